@@ -80,19 +80,20 @@ fn a_sand_heap_stands_up_to_its_friction_angle() {
 }
 
 #[test]
-fn every_listed_case_runs() {
-    // The list `firn validate --all` uses: the cases above plus `angle-of-repose`, which runs
-    // but does not pass (22 vs 33 degrees: the poured pile's avalanche runs out when the pour
-    // stops, docs/validation.md), so it is not asserted, `viscous-shear-decay` (asserted in firn-validate's own tests),
-    // `column-collapse-3d` (minutes: run by `firn validate`) and the four `fracture-*` cases,
-    // whose cheap versions are in tests/fracture.rs.
-    assert_eq!(firn::validate::CASES.len(), 20);
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
-    let r = firn::validate::run_case("angle-of-repose", pool).unwrap();
-    assert!(r.measured > 15.0 && r.measured < 45.0, "{r}");
+fn a_flowing_sand_layer_meets_the_cones_flow_friction() {
+    check("flow-friction");
+}
+
+#[test]
+fn a_poured_sand_pile_rests_at_its_flow_arrest_angle() {
+    check("angle-of-repose");
+}
+
+#[test]
+fn every_listed_case_is_covered() {
+    // The cases above, `viscous-shear-decay` (asserted in firn-validate's own tests),
+    // `column-collapse-3d` (minutes, and short of Lube 2004: run by `firn validate`,
+    // docs/validation.md), `inertial-flow` (about 2 minutes: run by `firn validate`) and the
+    // four `fracture-*` cases, whose cheap versions are in tests/fracture.rs.
+    assert_eq!(firn::validate::CASES.len(), 22);
 }

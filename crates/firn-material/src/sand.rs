@@ -5,7 +5,8 @@
 //! soils (the Drucker-Prager counterpart of Mohr-Coulomb's cohesion, apex at `c_MC cot(phi)`).
 //! [`CorrectedSand`] adds the volume correction of Tampubolon, Gast, Klar, Fu, Teran, Jiang and
 //! Museth 2017 ("Multi-species simulation of porous sand and water mixtures", section on volume
-//! correction).
+//! correction). [`Inertial`] adds the rate-dependent friction of dense granular flow, the mu(I)
+//! rheology of Jop, Forterre and Pouliquen 2006.
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
@@ -25,6 +26,78 @@ pub struct Sand {
     /// Cohesion (Pa): the mean Kirchhoff stress at the cone's apex, i.e. the isotropic tension
     /// the material carries (0 for dry sand).
     pub cohesion: Real,
+    /// Rate-dependent friction (mu(I)); `None` keeps Klar's rate-independent cone.
+    pub inertial: Option<Inertial>,
+}
+
+/// The mu(I) rheology of dense granular flow (Jop, Forterre and Pouliquen 2006, eq. 2):
+/// friction rises from its static value by `delta_mu I / (i0 + I)` with the inertial number
+/// `I = gamma_dot d / sqrt(p / rho)`, so a fast avalanche brakes harder than a creeping one and
+/// a flow that slows down ends at the static cone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertial {
+    /// Grain diameter d (m).
+    pub grain_diameter: Real,
+    /// Friction rise at large I, `mu_2 - mu_s` (0.26 for Jop 2006's glass beads).
+    pub delta_mu: Real,
+    /// Inertial number at which half the rise is reached, `I_0` (0.279 in Jop 2006).
+    pub i0: Real,
+}
+
+impl Inertial {
+    /// The plastic shear increment of a return mapping whose rate-independent increment is
+    /// `dgamma0 > 0`, on a cone of radius `c alpha` (log strain), at confining pressure `p`
+    /// (Pa), density `rho` (kg/m^3) and step `dt` (s): the root `x` of
+    /// `x = dgamma0 - c delta_alpha I / (i0 + I)` with `I = k x`, the inertial number of the
+    /// plastic shear rate `sqrt(2) x / dt` (the simple-shear rate of a log-strain increment
+    /// of norm `x`), and `delta_alpha = sqrt(2) delta_mu / D` (the cone's `alpha` per unit of
+    /// flow friction, [`Sand::flow_friction`]). Implicit in the rate, so it stays stable at any
+    /// `dt`; `x` is the positive root of `k x^2 + (i0 + k (c delta_alpha - dgamma0)) x -
+    /// i0 dgamma0 = 0`.
+    pub fn plastic_shear<const D: usize>(
+        &self,
+        dgamma0: Real,
+        c: Real,
+        p: Real,
+        rho: Real,
+        dt: Real,
+    ) -> Real {
+        if !(p > 0.0 && dt > 0.0) {
+            return dgamma0;
+        }
+        let sqrt2 = (2.0 as Real).sqrt();
+        let k = sqrt2 * self.grain_diameter / (dt * (p / rho).sqrt());
+        let delta_alpha = sqrt2 * self.delta_mu / D as Real;
+        let b = self.i0 + k * (c * delta_alpha - dgamma0);
+        let disc = (b * b + 4.0 * k * self.i0 * dgamma0).sqrt();
+        // The two algebraically equal forms, each free of cancellation on its side of b = 0.
+        if b >= 0.0 {
+            2.0 * self.i0 * dgamma0 / (b + disc)
+        } else {
+            (disc - b) / (2.0 * k)
+        }
+    }
+
+    /// Jop et al. 2006's `delta_mu = 0.26` and `i0 = 0.279` for grains of `grain_diameter` (m).
+    pub fn jop_2006(grain_diameter: Real) -> Result<Self, MaterialError> {
+        Inertial::new(grain_diameter, 0.26, 0.279)
+    }
+
+    /// From the grain diameter (m, > 0), the friction rise (>= 0) and `i0` (> 0).
+    pub fn new(grain_diameter: Real, delta_mu: Real, i0: Real) -> Result<Self, MaterialError> {
+        if !(delta_mu.is_finite() && delta_mu >= 0.0) {
+            return Err(MaterialError::OutOfRange {
+                name: "delta_mu",
+                value: delta_mu as f64,
+                expected: "a finite value >= 0",
+            });
+        }
+        Ok(Inertial {
+            grain_diameter: positive("grain_diameter", grain_diameter)?,
+            delta_mu,
+            i0: positive("i0", i0)?,
+        })
+    }
 }
 
 /// Per-particle sand state: elastic deformation `F_E` and accumulated plastic strain `q`.
@@ -67,7 +140,16 @@ impl Sand {
             density: positive("density", density)?,
             hardening,
             cohesion,
+            inertial: None,
         })
+    }
+
+    /// This sand with the rate-dependent friction `inertial`.
+    pub fn with_inertial(self, inertial: Inertial) -> Self {
+        Sand {
+            inertial: Some(inertial),
+            ..self
+        }
     }
 
     /// Klar et al. 2016's sand: E = 3.537e5 Pa, nu = 0.3, rho = 2200 kg/m^3, h0 = 35 deg,
@@ -78,6 +160,7 @@ impl Sand {
             density: 2200.0,
             hardening: [35.0, 9.0, 0.2, 10.0],
             cohesion: 0.0,
+            inertial: None,
         }
     }
 
@@ -100,38 +183,66 @@ impl Sand {
         (2.0 / 3.0 as Real).sqrt() * 2.0 * s / (3.0 - s)
     }
 
+    /// Friction coefficient of steady plastic shear flow at hardening state `q`: the ratio of
+    /// shear to normal stress on the shear plane, `D alpha / sqrt(2)` in `D` dimensions. The
+    /// return mapping flows along `dev tau` without dilation, so in steady simple shear the
+    /// stress deviator is pure shear (Davis 1968's non-dilatant flow): `|dev tau| = sqrt(2) s`
+    /// and `-tr tau = D p` turn the cone into `s / p = D alpha / sqrt(2)`. A layer flows down a
+    /// slope steeper than `atan` of this and stops on a gentler one: 28.6 degrees in 2D and
+    /// 39.3 degrees in 3D for `phi = 35` (the 2D cone's static Mohr-Coulomb angle is 33.1).
+    /// This is the small-elastic-strain value: at Klar's stiffness the elastic shear strain
+    /// tilts the stress a little and the shear plane sees up to 5% less (3D: 0.78 for 0.82).
+    pub fn flow_friction<const D: usize>(&self, q: Real) -> Real {
+        D as Real * self.alpha(q) / (2.0 as Real).sqrt()
+    }
+
     /// Return mapping of principal stretches `sigma` (Klar 2016, sec. 7.3, algorithm 2, with the
     /// apex shifted to `tr(eps) = tip_trace`) of the log strain `ln sigma + vc / D` (the volume
-    /// correction of Tampubolon 2017; `vc = 0` without it): the projected stretches and
-    /// the plastic strain increment `delta q`.
+    /// correction of Tampubolon 2017; `vc = 0` without it), over a step of `dt` seconds (used
+    /// only by [`Inertial`] friction): the projected stretches and the plastic strain increment
+    /// `delta q`.
     pub fn project<const D: usize>(
         &self,
         sigma: &Vector<D>,
         alpha: Real,
         vc: Real,
+        dt: Real,
     ) -> (Vector<D>, Real) {
         let (mu, lambda) = (self.lame.mu, self.lame.lambda);
-        let shift = vc / D as Real;
+        let d = D as Real;
+        let shift = vc / d;
         let eps = sigma.map(|s| s.abs().max(1e-6).ln() + shift);
         let tip = self.tip_trace::<D>();
         let tr = eps.sum();
         // Case II: expansion past the apex projects to the apex (pulled sand falls apart; soil
         // keeps the tension `c`).
         if tr >= tip {
-            let eps_tip = Vector::<D>::repeat(tip / D as Real);
+            let eps_tip = Vector::<D>::repeat(tip / d);
             return (eps_tip.map(|x| x.exp()), (eps - eps_tip).norm());
         }
-        let eps_hat = eps.add_scalar(-tr / D as Real);
+        let eps_hat = eps.add_scalar(-tr / d);
         let hat_norm = eps_hat.norm();
-        let dgamma = hat_norm + (D as Real * lambda + 2.0 * mu) / (2.0 * mu) * (tr - tip) * alpha;
+        // `c alpha` is the cone's radius in log-strain space at this trace.
+        let c = -(d * lambda + 2.0 * mu) / (2.0 * mu) * (tr - tip);
+        let mut dgamma = hat_norm - c * alpha;
         // Case I: inside the cone (a purely volumetric compression included), elastic.
         if dgamma <= 0.0 {
             return (sigma * shift.exp(), 0.0);
+        }
+        if let Some(r) = self.inertial {
+            dgamma = r.plastic_shear::<D>(dgamma, c, self.pressure::<D>(tr), self.density, dt);
         }
         // Case III: project onto the cone surface along the deviatoric direction (here
         // `hat_norm > 0`, since `dgamma > 0` and `tr < tip`).
         let h = eps - eps_hat * (dgamma / hat_norm);
         (h.map(|x| x.exp()), dgamma)
+    }
+
+    /// Confining pressure (Pa) of a log strain of trace `tr`, measured from the apex:
+    /// `-(tr(tau) - D c) / D`.
+    fn pressure<const D: usize>(&self, tr: Real) -> Real {
+        let d = D as Real;
+        -(d * self.lame.lambda + 2.0 * self.lame.mu) * (tr - self.tip_trace::<D>()) / d
     }
 
     /// Kirchhoff stress of the Hencky (St. Venant-Kirchhoff in log strain) energy:
@@ -172,7 +283,7 @@ impl<const D: usize> Constitutive<D> for Sand {
     fn advance(&self, s: &mut SandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
         let d = svd(&trial);
-        let (sigma, dq) = self.project(&d.sigma, self.alpha(s.q), 0.0);
+        let (sigma, dq) = self.project(&d.sigma, self.alpha(s.q), 0.0, dt);
         s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
         s.q += dq;
     }
@@ -239,7 +350,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     fn advance(&self, s: &mut CorrectedSandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
         let d = svd(&trial);
-        let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha(s.q), s.vc);
+        let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha(s.q), s.vc, dt);
         // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
         let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
         s.vc = (s.vc + ln_det(&d.sigma) - ln_det(&sigma)).max(0.0);
@@ -296,7 +407,7 @@ mod tests {
             let alpha = m.alpha(q);
             let tip = m.tip_trace::<3>();
             let sigma = Vector3::new(s0, s1, s2);
-            let (p, dq) = m.project(&sigma, alpha, 0.0);
+            let (p, dq) = m.project(&sigma, alpha, 0.0, 1e-4);
             prop_assert!(dq >= 0.0);
             prop_assert!(yield_value(&m, &p, alpha) <= 1e-4, "{p}");
             let tr: Real = sigma.map(|s| s.ln()).sum();
@@ -305,7 +416,11 @@ mod tests {
                 let apex = Vector3::repeat((tip / 3.0).exp());
                 prop_assert!((p - apex).norm() < 1e-6);
                 let tau = m.kirchhoff_of(&Matrix::<3>::from_diagonal(&p));
-                prop_assert!((tau.trace() / 3.0 - c).abs() <= 1e-3 * c.max(1.0), "{tau}");
+                // Within 0.1% of c, or the stress of one f32 rounding of the stretches (the
+                // apex stretch `exp(tip / 3)` is 1 + 1e-6 for c = 1 Pa, so ~10% of it rounds
+                // away).
+                let rounding = (3.0 * m.lame.lambda + 2.0 * m.lame.mu) * 4.0 * Real::EPSILON;
+                prop_assert!((tau.trace() / 3.0 - c).abs() <= 1e-3 * c + rounding, "{tau}");
             } else if yield_value(&m, &sigma, alpha) <= 0.0 {
                 // An elastic state is untouched.
                 prop_assert_eq!(p, sigma);
@@ -319,20 +434,97 @@ mod tests {
         }
     }
 
+    proptest! {
+        #[test]
+        fn inertial_friction_solves_its_rate_equation_and_only_brakes(
+            dgamma0 in 1e-7f32..1e-2, c in 1e-4f32..1e-2, p in 1.0f32..1e5,
+            dt in 1e-6f32..1e-3, d in 1e-4f32..1e-2,
+        ) {
+            let r = Inertial::jop_2006(d).unwrap();
+            let x = r.plastic_shear::<3>(dgamma0, c, p, 2200.0, dt);
+            // 0 < x <= dgamma0: rate dependence only adds friction.
+            prop_assert!(x > 0.0 && x <= dgamma0, "{x} vs {dgamma0}");
+            // x is the root of x = dgamma0 - c delta_alpha I / (i0 + I), I = k x.
+            let k = (2.0f32).sqrt() * d / (dt * (p / 2200.0).sqrt());
+            let i = k * x;
+            let rhs = dgamma0 - c * (2.0f32).sqrt() * r.delta_mu / 3.0 * i / (r.i0 + i);
+            prop_assert!((x - rhs).abs() <= 1e-4 * dgamma0, "{x} vs {rhs}");
+        }
+    }
+
+    #[test]
+    fn inertial_friction_vanishes_for_slow_flow_and_saturates_for_fast() {
+        let r = Inertial::jop_2006(5e-4).unwrap();
+        let (dgamma0, c, p) = (1e-3, 1e-3, 100.0);
+        // A very long step means a slow shear rate: Klar's increment.
+        let slow = r.plastic_shear::<2>(dgamma0, c, p, 2200.0, 1e6);
+        assert!((slow - dgamma0).abs() < 1e-6 * dgamma0);
+        // A very short step: the friction rises by the whole delta_mu.
+        let fast = r.plastic_shear::<2>(dgamma0, c, p, 2200.0, 1e-12);
+        let full = dgamma0 - c * (2.0f32).sqrt() * r.delta_mu / 2.0;
+        assert!((fast - full).abs() < 1e-3 * dgamma0, "{fast} vs {full}");
+        assert!(Inertial::new(-1e-3, 0.26, 0.279).is_err());
+        assert!(Inertial::new(1e-3, f32::NAN, 0.279).is_err());
+        assert!(Inertial::new(1e-3, 0.26, 0.0).is_err());
+    }
+
+    /// Shear stress over mean pressure, `|tau_xy| / p`, and over the normal stress on the shear
+    /// plane, `|tau_xy| / -tau_yy`, after shearing a pre-compressed point of `m` by
+    /// `u_x = gamma y` up to `gamma = 2`.
+    fn steady_shear_ratio<const D: usize>(m: &Sand) -> (Real, Real) {
+        let mut s = SandState::<D> {
+            fe: Matrix::<D>::identity() * 0.99,
+            q: 0.0,
+        };
+        let mut grad_v = Matrix::<D>::zeros();
+        grad_v[(0, 1)] = 1.0;
+        for _ in 0..2000 {
+            m.advance(&mut s, &grad_v, 1e-3);
+        }
+        let tau = m.kirchhoff(&s);
+        let p = -tau.trace() / D as Real;
+        (tau[(0, 1)].abs() / p, tau[(0, 1)].abs() / -tau[(1, 1)])
+    }
+
+    #[test]
+    fn steady_simple_shear_mobilises_the_flow_friction() {
+        // Davis 1968: non-dilatant flow along dev tau makes the deviator pure shear, so the
+        // shear plane carries s / p = D alpha / sqrt(2), not the Mohr-Coulomb tan(phi).
+        let m = Sand {
+            hardening: [35.0, 0.0, 0.0, 0.0],
+            ..Sand::klar_2016()
+        };
+        for (d, (over_p, over_n), f) in [
+            (2, steady_shear_ratio::<2>(&m), m.flow_friction::<2>(0.0)),
+            (3, steady_shear_ratio::<3>(&m), m.flow_friction::<3>(0.0)),
+        ] {
+            assert!((over_p - f).abs() < 0.005 * f, "{d}D: {over_p} vs {f}");
+            // The finite elastic shear strain (about p / mu) tilts the principal axes a little
+            // and raises tau_yy above p: the shear plane sees up to 5% less (3D: 0.783).
+            assert!(
+                over_n <= over_p && over_n > 0.95 * f,
+                "{d}D: {over_n} vs {f}"
+            );
+        }
+    }
+
     #[test]
     fn cohesive_soil_carries_tension_that_sand_does_not() {
         let soil = material(5e3);
         let sand = material(0.0);
         // A small isotropic stretch below the apex is elastic for soil: tensile stress.
         let stretch = Vector3::repeat(1.0 + 0.5 * soil.tip_trace::<3>() / 3.0);
-        let (p, dq) = soil.project(&stretch, soil.alpha(0.0), 0.0);
+        let (p, dq) = soil.project(&stretch, soil.alpha(0.0), 0.0, 1e-4);
         assert_eq!((p, dq), (stretch, 0.0));
         assert!(soil.kirchhoff_of(&Matrix::<3>::from_diagonal(&p))[(0, 0)] > 0.0);
-        let (p, _) = sand.project(&stretch, sand.alpha(0.0), 0.0);
+        let (p, _) = sand.project(&stretch, sand.alpha(0.0), 0.0, 1e-4);
         assert_eq!(p, Vector3::repeat(1.0));
         // A purely volumetric compression is elastic (case I), not sent to the apex.
         let squeeze = Vector3::repeat(0.99);
-        assert_eq!(sand.project(&squeeze, sand.alpha(0.0), 0.0), (squeeze, 0.0));
+        assert_eq!(
+            sand.project(&squeeze, sand.alpha(0.0), 0.0, 1e-4),
+            (squeeze, 0.0)
+        );
     }
 
     /// Expand isotropically by `ln(1 + r dt)` per step for `n` steps, then compress back exactly:

@@ -4,8 +4,8 @@ use crate::error::SceneError;
 use crate::format::{BodySpec, ColliderShapeSpec, MaterialSpec, Scene, ShapeSpec};
 use crate::sampler::{Sampling, Shape, sample};
 use firn_material::{
-    CorrectedSand, FixedCorotated, Fluid, Fracture, MaterialError, NeoHookean, Sand, Snapshot,
-    Snow, ViscousFluid, VonMises,
+    CorrectedSand, FixedCorotated, Fluid, Fracture, Inertial, MaterialError, NeoHookean, Sand,
+    Snapshot, Snow, ViscousFluid, VonMises,
 };
 use firn_math::{KernelKind, Real, Vector};
 use firn_sim::{
@@ -917,9 +917,10 @@ where
             friction_hardening,
             cohesion,
             volume_correction,
+            inertial,
         } => {
             let p = Sand::klar_2016();
-            let m = Sand::new(
+            let mut m = Sand::new(
                 youngs_modulus.map(|x| x as Real).unwrap_or(3.537e5),
                 poisson_ratio.map(|x| x as Real).unwrap_or(0.3),
                 density.map(|x| x as Real).unwrap_or(p.density),
@@ -929,6 +930,15 @@ where
                 cohesion.unwrap_or(0.0) as Real,
             )
             .map_err(merr)?;
+            if let Some(r) = inertial {
+                let r = Inertial::new(
+                    r.grain_diameter as Real,
+                    r.delta_mu.unwrap_or(0.26) as Real,
+                    r.i0.unwrap_or(0.279) as Real,
+                )
+                .map_err(|e| cx.material_err(ms.clone(), &f("material.inertial"), e))?;
+                m = m.with_inertial(r);
+            }
             if volume_correction.unwrap_or(false) {
                 Box::new(Body::new(name, CorrectedSand(m), x, v, volume))
             } else {

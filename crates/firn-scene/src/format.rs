@@ -207,7 +207,22 @@ pub enum MaterialSpec {
         /// Tampubolon et al. 2017's volume correction (default false): sand pulled apart
         /// compacts back to its density instead of keeping the gained volume.
         volume_correction: Option<bool>,
+        /// `[body.material.inertial]`: rate-dependent friction (mu(I), Jop et al. 2006), off
+        /// by default.
+        inertial: Option<InertialSpec>,
     },
+}
+
+/// `[body.material.inertial]`: the mu(I) rheology of dense granular flow on a `sand` body.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InertialSpec {
+    /// Grain diameter d (m), > 0.
+    pub grain_diameter: f64,
+    /// Friction rise at large inertial number, `mu_2 - mu_s` (>= 0), default 0.26.
+    pub delta_mu: Option<f64>,
+    /// Inertial number of half the rise, `I_0` (> 0), default 0.279.
+    pub i0: Option<f64>,
 }
 
 /// `[body.shape]`: the region a body fills, tagged by `type`.

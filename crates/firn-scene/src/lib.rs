@@ -15,8 +15,8 @@ mod sampler;
 pub use build::BuiltScene;
 pub use error::SceneError;
 pub use format::{
-    BodySpec, ColliderShapeSpec, ColliderSpec, DomainSpec, EmitterSpec, MaterialSpec, OutputSpec,
-    Scene, ShapeSpec, SimSpec, WallKindsSpec,
+    BodySpec, ColliderShapeSpec, ColliderSpec, DomainSpec, EmitterSpec, InertialSpec, MaterialSpec,
+    OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
 pub use mesh::TriangleMesh;
 pub use presets::{PRESETS, preset};

@@ -83,6 +83,7 @@ pub fn preset(name: &str) -> Option<MaterialSpec> {
             friction_hardening: None,
             cohesion: None,
             volume_correction: None,
+            inertial: None,
         },
         // A cohesive soil (damp sand / silty soil): Klar 2016's elasticity, a constant 30 degree
         // friction angle and an apex tension of 5 kPa (Mohr-Coulomb cohesion about 2.6 kPa in
@@ -94,6 +95,7 @@ pub fn preset(name: &str) -> Option<MaterialSpec> {
             friction_hardening: Some([30.0, 0.0, 0.0, 0.0]),
             cohesion: Some(5e3),
             volume_correction: None,
+            inertial: None,
         },
         _ => return None,
     })

@@ -142,3 +142,31 @@ fn volume_correction_prevents_the_volume_gain_of_a_dilated_layer() {
         "corrected sand settles at {corrected}"
     );
 }
+
+#[test]
+fn inertial_friction_fields_are_validated() {
+    let with = |table: &str| {
+        SOIL_CUT.replacen(
+            "preset = \"soil\"\nparticles_per_cell = 4",
+            &format!("particles_per_cell = 4\n[body.material]\nmodel = \"sand\"\n{table}"),
+            1,
+        )
+    };
+    let ok = with("[body.material.inertial]\ngrain_diameter = 5e-4");
+    build(&ok).expect("a sand body with mu(I) builds");
+    let msg = build(&with("[body.material.inertial]\ngrain_diameter = -5e-4"))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(msg.contains("scenes/soil_cut_2d.toml:"), "{msg}");
+    assert!(
+        msg.contains("body[0].material.inertial.grain_diameter"),
+        "{msg}"
+    );
+    assert!(msg.contains("-0.0005"), "{msg}");
+    let msg = build(&with("[body.material.inertial]\ngrain_size = 5e-4"))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(msg.contains("grain_size"), "{msg}");
+}

@@ -26,6 +26,8 @@ pub const CASES: &[&str] = &[
     "column-collapse",
     "angle-of-repose",
     "critical-slope",
+    "flow-friction",
+    "inertial-flow",
     "viscous-shear-decay",
     "column-collapse-3d",
     "fracture-energy-balance",
@@ -53,6 +55,8 @@ pub fn run_case(name: &str, pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, 
         "viscous-shear-decay" => crate::viscous::viscous_shear_decay(pool),
         "column-collapse-3d" => crate::granular::column_collapse_3d(pool),
         "critical-slope" => crate::granular::critical_slope(pool),
+        "flow-friction" => crate::granular::flow_friction(pool),
+        "inertial-flow" => crate::granular::inertial_flow(pool),
         "fracture-energy-balance" => crate::fracture::energy_balance_case(pool),
         "fracture-notch" => crate::fracture::notch_case(pool),
         "fracture-fragments" => crate::fracture::fragments_case(pool),
@@ -678,25 +682,23 @@ pub(crate) fn flank_angles(sim: &Simulation<2>, dx: Real) -> FlankAngles {
     (flank(true), flank(false), h_max)
 }
 
-/// Angle of repose of a 2D pile of constant-friction (35 degree) sand against the friction
-/// angle the plane-strain Drucker-Prager cone implies: in 2D, Klar 2016's cone
-/// `|dev tau| <= -alpha tr(tau)` is the Mohr-Coulomb line of `sin(phi_2D) = sqrt(2) alpha`,
-/// 33.1 degrees for phi = 35. Measured 1 s after the pour stops; the angle 0.2 s after it is in
-/// the detail. The pile settles about 10 degrees low: the fed surface avalanche runs out when the
-/// pour stops (rate-independent friction, no other dissipation), while a heap built at rest
-/// holds up to 32-33 degrees (`critical-slope`; docs/validation.md).
+/// Angle of repose of a 2D pile of constant-friction (35 degree) sand poured slowly (the
+/// quasi-static limit: 0.00167 m^2/s for 13.5 s, a pile about 40 cells high) against the angle at which its flow stops,
+/// `atan(sqrt(2) alpha)` = 28.6 degrees ([`Sand::flow_friction`], measured by `flow-friction`):
+/// a pile is built by avalanches, and an avalanche on this non-dilatant cone halts below that
+/// slope. Heaps built at rest stand steeper, up to the cone's static Mohr-Coulomb angle
+/// `asin(sqrt(2) alpha)` = 33.1 degrees (`critical-slope`). Measured 1 s after the pour stops;
+/// the angle 0.2 s after it is in the detail (docs/validation.md).
 fn angle_of_repose(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
     let sand = Sand {
         hardening: [35.0, 0.0, 0.0, 0.0],
         ..Sand::klar_2016()
     };
-    let (angles, n) = repose_angles(pool, sand, 0.005, 1.5, &[0.2, 1.0])?;
+    let (angles, n) = repose_angles(pool, sand, 0.00167, 13.5, &[0.2, 1.0])?;
     let (l0, r0, h0) = angles[0];
     let (left, right, h_max) = angles[1];
     let measured = 0.5 * (left + right);
-    let reference = ((2.0f64).sqrt() * sand.alpha(0.0) as f64)
-        .asin()
-        .to_degrees();
+    let reference = (sand.flow_friction::<2>(0.0) as f64).atan().to_degrees();
     let mut r = CaseReport::new(
         "angle-of-repose",
         "pile flank angle (degrees), mean of both flanks",
@@ -705,7 +707,7 @@ fn angle_of_repose(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateE
         (measured - reference).abs(),
         4.0,
         format!(
-            "1 s after the pour: left {left:.1}, right {right:.1}, height {h_max:.3} m; 0.2 s after: left {l0:.1}, right {r0:.1}, height {h0:.3} m; {n} particles; error in degrees"
+            "reference: the flow-arrest angle; 1 s after the pour: left {left:.1}, right {right:.1}, height {h_max:.3} m; 0.2 s after: left {l0:.1}, right {r0:.1}, height {h0:.3} m; {n} particles; error in degrees"
         ),
     );
     r.pass = r.pass && left.is_finite() && right.is_finite();

@@ -224,3 +224,184 @@ pub(crate) fn critical_slope(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport,
         ),
     ))
 }
+
+/// Mean downslope speed (m/s) of the middle third of a layer of `sand` on a rough incline at
+/// `theta` degrees (gravity tilted, rough floor), at each of `times` (s, increasing): a slab
+/// `depth` m deep and `length` m long (from 0.1 m) launched at `speed` m/s, in 3D 0.04 m wide
+/// between slip walls, in a domain 0.3 m longer; `2^D` particles per cell.
+pub fn sliding_layer<const D: usize>(
+    pool: Arc<rayon::ThreadPool>,
+    sand: Sand,
+    theta: f64,
+    (depth, length): (Real, Real),
+    dx: Real,
+    speed: Real,
+    times: &[f64],
+) -> Result<Vec<f64>, ValidateError> {
+    let g = 9.8;
+    let wall = 3.0 * dx;
+    let mut cfg = SimConfig::<D>::unit_box(dx);
+    cfg.domain_max[0] = ((length + 0.4) / dx).ceil() * dx;
+    cfg.domain_max[1] = ((depth + 0.07) / dx).ceil() * dx;
+    if D == 3 {
+        cfg.domain_max[2] = ((2.0 * wall + 0.04) / dx).ceil() * dx;
+        cfg.walls.faces[2] = [Some(WallKind::Slip); 2];
+    }
+    cfg.walls.kind = WallKind::Sticky;
+    cfg.transfer = Transfer::Apic;
+    let th = theta.to_radians();
+    cfg.gravity = [0.0; D];
+    cfg.gravity[0] = (g * th.sin()) as Real;
+    cfg.gravity[1] = (-g * th.cos()) as Real;
+    let top = cfg.domain_max;
+    let shape = Shape::Box {
+        min: firn_math::Vector::<D>::from_fn(|i, _| [0.1, wall, wall][i]),
+        max: firn_math::Vector::<D>::from_fn(|i, _| [0.1 + length, wall + depth, top[i] - wall][i]),
+    };
+    let (x, vol) = sample(&shape, dx, 1 << D, Sampling::Lattice, 0);
+    let mut v0 = firn_math::Vector::<D>::zeros();
+    v0[0] = speed;
+    let v = vec![v0; x.len()];
+    let body: AnyBody<D> = Box::new(Body::new("sand", sand, x, v, vol));
+    let mut sim = Simulation::new(cfg, vec![body], pool)?;
+    let mut out = Vec::new();
+    for &t in times {
+        sim.advance_to(t)?;
+        let b = &sim.bodies()[0];
+        let middle: Vec<f64> = b
+            .positions()
+            .iter()
+            .zip(b.velocities())
+            .filter(|(p, _)| p[0] > 0.1 + length / 3.0 && p[0] < 0.1 + 2.0 * length / 3.0)
+            .map(|(_, v)| v[0] as f64)
+            .collect();
+        out.push(middle.iter().sum::<f64>() / middle.len().max(1) as f64);
+    }
+    Ok(out)
+}
+
+/// Effective friction coefficient of a layer of `sand` launched at 0.5 m/s down a rough
+/// incline at `theta` degrees ([`sliding_layer`]): the mean speed is fitted by least squares
+/// over 0.05-0.2 s, and a deceleration `a` means a friction `tan(theta) + a / (g cos(theta))`.
+pub fn sliding_friction<const D: usize>(
+    pool: Arc<rayon::ThreadPool>,
+    sand: Sand,
+    theta: f64,
+    dx: Real,
+) -> Result<f64, ValidateError> {
+    let times: Vec<f64> = (0..=15).map(|k| 0.05 + 0.01 * k as f64).collect();
+    let speeds = sliding_layer::<D>(pool, sand, theta, (0.03, 0.7), dx, 0.5, &times)?;
+    let n = times.len() as f64;
+    let (mt, mv) = (
+        times.iter().sum::<f64>() / n,
+        speeds.iter().sum::<f64>() / n,
+    );
+    let stt: f64 = times.iter().map(|t| (t - mt).powi(2)).sum();
+    let stv: f64 = times
+        .iter()
+        .zip(&speeds)
+        .map(|(t, v)| (t - mt) * (v - mv))
+        .sum();
+    let decel = -stv / stt;
+    let th = theta.to_radians();
+    Ok(th.tan() + decel / (9.8 * th.cos()))
+}
+
+/// The friction a flowing layer of constant 35 degree sand meets, in 2D and 3D, against the
+/// cone's steady-shear friction `D alpha / sqrt(2)` ([`Sand::flow_friction`]): 0.546 in 2D,
+/// 0.819 in 3D. The incline is 6 degrees below each flow angle, so the layer decelerates.
+pub(crate) fn flow_friction(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
+    let sand = Sand {
+        hardening: [35.0, 0.0, 0.0, 0.0],
+        ..Sand::klar_2016()
+    };
+    let mut worst: f64 = 0.0;
+    let mut at_worst = (0.0, 0.0);
+    let mut detail = Vec::new();
+    for d in [2, 3] {
+        let reference = if d == 2 {
+            sand.flow_friction::<2>(0.0)
+        } else {
+            sand.flow_friction::<3>(0.0)
+        } as f64;
+        let theta = reference.atan().to_degrees() - 6.0;
+        let measured = if d == 2 {
+            sliding_friction::<2>(pool.clone(), sand, theta, 1.0 / 256.0)?
+        } else {
+            sliding_friction::<3>(pool.clone(), sand, theta, 1.0 / 128.0)?
+        };
+        let err = (measured - reference).abs() / reference;
+        detail.push(format!(
+            "{d}D on {theta:.1} deg: {measured:.3} vs {reference:.3} ({:+.1}%)",
+            100.0 * (measured - reference) / reference
+        ));
+        if err > worst {
+            worst = err;
+            at_worst = (measured, reference);
+        }
+    }
+    Ok(CaseReport::new(
+        "flow-friction",
+        "friction coefficient of a sliding sand layer, worst of 2D and 3D",
+        at_worst.0,
+        at_worst.1,
+        worst,
+        0.1,
+        format!(
+            "slab 0.03 m deep launched at 0.5 m/s down a rough incline, dx = 1/256 m (2D), 1/128 m (3D); {}",
+            detail.join("; ")
+        ),
+    ))
+}
+
+/// Steady flow of mu(I) sand down a 32 degree incline (2D) against Bagnold's profile: with
+/// `tan(theta) = mu(I)` the inertial number is uniform, `I = I0 (tan(theta) - mu_s) /
+/// (mu_s + delta_mu - tan(theta))`, and the depth-averaged speed of a layer `h` deep is
+/// `(2/5) (I / d) sqrt(g cos(theta)) h^(3/2)` (GDR MiDi 2004). Grains of 5 mm, static flow
+/// friction `mu_s` from [`Sand::flow_friction`]; a layer 0.06 m (15 cells) deep starts at rest
+/// and is measured at 0.8-1.0 s, once its speed has nearly levelled off (it may still change
+/// by less than 10% over that time). Without mu(I) the same layer runs faster by half and keeps
+/// accelerating (asserted).
+pub(crate) fn inertial_flow(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
+    let plain = Sand {
+        hardening: [35.0, 0.0, 0.0, 0.0],
+        ..Sand::klar_2016()
+    };
+    let d = 1e-2;
+    let inertial =
+        firn_material::Inertial::jop_2006(d).map_err(|e| ValidateError::Setup(e.to_string()))?;
+    let sand = plain.with_inertial(inertial);
+    let (theta, h, g) = (32.0f64, 0.06f64, 9.8f64);
+    let th = theta.to_radians();
+    let mu_s = plain.flow_friction::<2>(0.0) as f64;
+    let (dmu, i0) = (inertial.delta_mu as f64, inertial.i0 as f64);
+    let i = i0 * (th.tan() - mu_s) / (mu_s + dmu - th.tan());
+    let reference = 0.4 * i / d as f64 * (g * th.cos()).sqrt() * h.powf(1.5);
+    let times = [0.6, 0.8, 0.9, 1.0];
+    let dx = 1.0 / 256.0;
+    let size = (h as Real, 1.5);
+    let with = sliding_layer::<2>(pool.clone(), sand, theta, size, dx, 0.0, &times)?;
+    let without = sliding_layer::<2>(pool, plain, theta, size, dx, 0.0, &times)?;
+    let measured = (with[1] + with[2] + with[3]) / 3.0;
+    let (plain_speed, plain_gain) = (
+        (without[1] + without[2] + without[3]) / 3.0,
+        without[3] - without[0],
+    );
+    let mut r = CaseReport::new(
+        "inertial-flow",
+        "depth-averaged speed (m/s) of a mu(I) sand layer in steady flow down a 32 degree incline",
+        measured,
+        reference,
+        (measured - reference).abs() / reference,
+        0.3,
+        format!(
+            "2D, layer 0.06 m = 15 cells deep and 1.5 m long, d = 10 mm, I = {i:.3}; speed at 0.6, 0.8, 0.9, 1.0 s: {:.3}, {:.3}, {:.3}, {:.3}; without mu(I): {:.3}, {:.3}, {:.3}, {:.3}",
+            with[0], with[1], with[2], with[3], without[0], without[1], without[2], without[3]
+        ),
+    );
+    r.pass = r.pass
+        && plain_speed > 1.5 * measured
+        && plain_gain > 0.0
+        && (with[3] - with[1]).abs() < 0.1 * measured;
+    Ok(r)
+}

@@ -9,5 +9,7 @@ mod report;
 mod viscous;
 
 pub use cases::{CASES, FlankAngles, column_runout, lube_2005_runout, repose_angles, run_case};
-pub use granular::{column_runout_3d, heap_slope_after, lube_2004_runout};
+pub use granular::{
+    column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
+};
 pub use report::{CaseReport, ValidateError};
