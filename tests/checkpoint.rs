@@ -70,6 +70,15 @@ fn all_models_scene(dim: usize) -> String {
         corner(0.4, 0.5, 0.4),
         corner(0.5, 0.6, 0.55)
     );
+    // Snow of varied hardness (one more state word) with a bounded hardening factor.
+    s += &format!(
+        "[[body]]\nname = \"varied-snow\"\nvelocity = {}\n[body.material]\nmodel = \"snow\"\n\
+         hardening_range = [0.1, 5.0]\nhardness_variation = 0.5\nhardness_length = 0.03\n\
+         [body.shape]\ntype = \"box\"\nmin = {}\nmax = {}\n",
+        v(-1.0),
+        corner(0.52, 0.5, 0.4),
+        corner(0.62, 0.6, 0.55)
+    );
     let (emin, emax, ev) = if dim == 2 {
         ("[0.45, 0.7]", "[0.55, 0.72]", "[0.0, -1.0]")
     } else {

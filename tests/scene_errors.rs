@@ -245,3 +245,53 @@ fn bad_output_settings_name_the_field_and_value() {
     ))
     .unwrap();
 }
+
+#[test]
+fn bad_snow_hardness_settings_name_the_field_and_value() {
+    let snow = |extra: &str| {
+        GOOD.replace(
+            "model = \"neo-hookean\"\nyoungs_modulus = 1e4\npoisson_ratio = 0.3\ndensity = 1000.0",
+            &format!("model = \"snow\"\n{extra}"),
+        )
+    };
+    build(&snow("hardness_variation = 0.5\nhardness_length = 0.05")).unwrap();
+    build(&snow("hardening_range = [0.1, 5.0]")).unwrap();
+    let cases = [
+        (
+            "hardness_variation = -0.3\nhardness_length = 0.05",
+            "body[0].material.hardness_variation",
+            "-0.3",
+        ),
+        (
+            "hardness_variation = 2.5\nhardness_length = 0.05",
+            "body[0].material.hardness_variation",
+            "2.5",
+        ),
+        (
+            "hardness_variation = 0.5",
+            "body[0].material.hardness_length",
+            "missing",
+        ),
+        (
+            "hardness_variation = 0.5\nhardness_length = 0.0",
+            "body[0].material.hardness_length",
+            "= 0",
+        ),
+        (
+            "hardening_range = [2.0, 5.0]",
+            "body[0].material.hardening_range",
+            "2",
+        ),
+        (
+            "hardening_range = [0.1, 0.5]",
+            "body[0].material.hardening_range",
+            "0.5",
+        ),
+    ];
+    for (extra, field, value) in cases {
+        let msg = message(&snow(extra));
+        assert!(msg.contains("scenes/test.toml:"), "{extra}: {msg}");
+        assert!(msg.contains(field), "{extra}: {msg}");
+        assert!(msg.contains(value), "{extra}: {msg}");
+    }
+}

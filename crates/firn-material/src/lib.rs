@@ -29,6 +29,6 @@ pub use model::{Constitutive, Failure};
 pub use neo_hookean::NeoHookean;
 pub use sand::{CorrectedSand, CorrectedSandState, Sand, SandState};
 pub use snapshot::{Column, DAMAGE, JP, PLASTIC_STRAIN, Snapshot};
-pub use snow::{Snow, SnowState};
+pub use snow::{Snow, SnowState, VariedSnow, VariedSnowState};
 pub use viscous::{ViscousFluid, ViscousState};
 pub use von_mises::{VonMises, VonMisesState};

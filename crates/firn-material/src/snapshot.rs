@@ -11,11 +11,12 @@ use crate::fixed_corotated::Corotated3;
 use crate::fracture::FractureState;
 use crate::model::Constitutive;
 use crate::sand::{CorrectedSandState, SandState};
-use crate::snow::SnowState;
+use crate::snow::{SnowState, VariedSnowState};
 use crate::viscous::ViscousState;
 use crate::von_mises::VonMisesState;
 use crate::{
-    CorrectedSand, FixedCorotated, Fluid, Fracture, NeoHookean, Sand, Snow, ViscousFluid, VonMises,
+    CorrectedSand, FixedCorotated, Fluid, Fracture, NeoHookean, Sand, Snow, VariedSnow,
+    ViscousFluid, VonMises,
 };
 use firn_math::{Matrix, Quat, Real};
 
@@ -131,6 +132,26 @@ impl<const D: usize> Snapshot<D> for Snow {
         }
     }
     fn column_values(&self, s: &SnowState<D>, out: &mut [f32]) {
+        out[0] = s.jp;
+    }
+}
+
+impl<const D: usize> Snapshot<D> for VariedSnow {
+    const WORDS: usize = D * D + 2;
+    const COLUMNS: &'static [Column] = &[JP];
+    fn pack(s: &VariedSnowState<D>, out: &mut Vec<f32>) {
+        put_matrix(&s.fe, out);
+        out.push(s.jp);
+        out.push(s.hardness);
+    }
+    fn unpack(w: &[f32]) -> VariedSnowState<D> {
+        VariedSnowState {
+            fe: get_matrix(w),
+            jp: w[D * D],
+            hardness: w[D * D + 1],
+        }
+    }
+    fn column_values(&self, s: &VariedSnowState<D>, out: &mut [f32]) {
         out[0] = s.jp;
     }
 }
@@ -255,6 +276,11 @@ mod tests {
         round_trip::<3, Snow>(SnowState {
             fe: odd_matrix::<3>(),
             jp: 0.93,
+        });
+        round_trip::<2, VariedSnow>(VariedSnowState {
+            fe: odd_matrix::<2>(),
+            jp: 1.01,
+            hardness: 0.731,
         });
         round_trip::<2, Sand>(SandState {
             fe: odd_matrix::<2>(),

@@ -1,5 +1,9 @@
 //! Snow plasticity (Stomakhin, Schroeder, Chai, Teran, Selle 2013, "A material point method for
 //! snow simulation", sec. 5 and eq. 2 / 3).
+//!
+//! [`VariedSnow`] is the same snow with a per-particle hardness `h` that scales the initial Lamé
+//! parameters (the paper varies material properties across its snowballs, sec. 8); only a
+//! scene that asks for it stores the extra word.
 
 use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
@@ -23,7 +27,13 @@ pub struct Snow {
     pub theta_s: Real,
     /// Hardening coefficient `xi`.
     pub hardening: Real,
+    /// Bounds `[h_min, h_max]` of the hardening factor `exp(xi (1 - J_P))`; the paper has none
+    /// (`[0, inf]`; the exponent is capped at 20 only to keep it finite).
+    pub hardening_range: [Real; 2],
 }
+
+/// The hardening factor's range when none is given (the paper's unbounded factor).
+const NO_HARDENING_BOUNDS: [Real; 2] = [0.0, Real::INFINITY];
 
 /// Per-particle snow state: elastic deformation `F_E` and plastic volume ratio `J_P`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,7 +68,31 @@ impl Snow {
             theta_c,
             theta_s: positive("critical_stretch", theta_s)?,
             hardening: positive("hardening", hardening)?,
+            hardening_range: NO_HARDENING_BOUNDS,
         })
+    }
+
+    /// This snow with the hardening factor `exp(xi (1 - J_P))` clamped to `[lo, hi]`
+    /// (`0 <= lo <= 1 <= hi`): a deviation from the paper, as in Taichi's snow examples
+    /// (`mpm128.py`: `[0.1, 5]`), that bounds how stiff compacted snow and how soft stretched
+    /// snow become.
+    pub fn with_hardening_range(mut self, lo: Real, hi: Real) -> Result<Self, MaterialError> {
+        if !(lo.is_finite() && (0.0..=1.0).contains(&lo)) {
+            return Err(MaterialError::OutOfRange {
+                name: "hardening_range",
+                value: lo as f64,
+                expected: "a lower bound 0 <= h_min <= 1",
+            });
+        }
+        if !(hi.is_finite() && hi >= 1.0) {
+            return Err(MaterialError::OutOfRange {
+                name: "hardening_range",
+                value: hi as f64,
+                expected: "an upper bound h_max >= 1",
+            });
+        }
+        self.hardening_range = [lo, hi];
+        Ok(self)
     }
 
     /// The paper's snow (sec. 8, "reference" parameters): E0 = 1.4e5 Pa, nu = 0.2,
@@ -70,15 +104,65 @@ impl Snow {
             theta_c: 2.5e-2,
             theta_s: 7.5e-3,
             hardening: 10.0,
+            hardening_range: NO_HARDENING_BOUNDS,
         }
     }
 
-    /// Hardened Lamé parameters `(mu, lambda)` at plastic volume ratio `jp` (eq. 3), with the
-    /// exponent capped so that extreme compaction cannot overflow.
+    /// Hardened Lamé parameters `(mu, lambda)` (Pa) at plastic volume ratio `jp` (eq. 3), the
+    /// factor clamped to [`Snow::hardening_range`].
     #[inline(always)]
     pub fn hardened(&self, jp: Real) -> (Real, Real) {
-        let h = (self.hardening * (1.0 - jp)).min(20.0).exp();
+        let [lo, hi] = self.hardening_range;
+        let h = (self.hardening * (1.0 - jp)).min(20.0).exp().clamp(lo, hi);
         (self.lame.mu * h, self.lame.lambda * h)
+    }
+
+    /// Dilational wave speed (m/s) of a particle with elastic part `fe`, plastic volume ratio
+    /// `jp` and moduli scaled by `hardness`, never below that of fresh snow of that hardness.
+    #[inline(always)]
+    fn wave_speed_of<const D: usize>(&self, fe: &Matrix<D>, jp: Real, hardness: Real) -> Real {
+        // Hardening raises the moduli by exp(xi (1 - J_P)) and compaction raises the density
+        // by 1 / (J_E J_P): the CFL step follows the stiffest particle.
+        let (mu, lambda) = self.hardened(jp);
+        let m = hardness * (lambda + 2.0 * mu);
+        let rho = self.density / (det(fe) * jp).max(1e-6);
+        (m / rho).sqrt().max((m / self.density).sqrt())
+    }
+
+    /// Elastic trial step of `fe` under `grad_v` over `dt` (s), then the clamp of its singular
+    /// values (sec. 5, eq. 10-11); `jp` absorbs what the clamp removed.
+    #[inline(always)]
+    fn return_map<const D: usize>(
+        &self,
+        fe: &mut Matrix<D>,
+        jp: &mut Real,
+        grad_v: &Matrix<D>,
+        dt: Real,
+    ) {
+        let trial = advance_f(fe, grad_v, dt);
+        let d = svd(&trial);
+        let mut clamped = Vector::<D>::zeros();
+        let (mut j_trial, mut j_clamped) = (1.0, 1.0);
+        for a in 0..D {
+            clamped[a] = d.sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
+            j_trial *= d.sigma[a];
+            j_clamped *= clamped[a];
+        }
+        *fe = d.u * Matrix::<D>::from_diagonal(&clamped) * d.v.transpose();
+        // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
+        *jp *= j_trial / j_clamped;
+    }
+}
+
+/// Check of a snow state: finite and not inverted.
+#[inline(always)]
+fn check_snow<const D: usize>(fe: &Matrix<D>, jp: Real) -> Result<(), Failure> {
+    if !(finite(fe) && jp.is_finite()) {
+        Err(Failure::NonFinite)
+    } else if jp <= 0.0 {
+        Err(Failure::Inverted { j: jp })
+    } else {
+        Ok(())
     }
 }
 
@@ -97,13 +181,7 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn wave_speed_at(&self, s: &SnowState<D>) -> Real {
-        // Hardening raises the moduli by exp(xi (1 - J_P)) and compaction raises the density
-        // by 1 / (J_E J_P): the CFL step follows the stiffest particle.
-        let (mu, lambda) = self.hardened(s.jp);
-        let rho = self.density / (det(&s.fe) * s.jp).max(1e-6);
-        ((lambda + 2.0 * mu) / rho)
-            .sqrt()
-            .max(((lambda + 2.0 * mu) / self.density).sqrt())
+        self.wave_speed_of(&s.fe, s.jp, 1.0)
     }
 
     fn rest_state(&self) -> SnowState<D> {
@@ -121,19 +199,7 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn advance(&self, s: &mut SnowState<D>, grad_v: &Matrix<D>, dt: Real) {
-        // Elastic trial step, then clamp the singular values (sec. 5, eq. 10-11).
-        let trial = advance_f(&s.fe, grad_v, dt);
-        let d = svd(&trial);
-        let mut clamped = Vector::<D>::zeros();
-        let (mut j_trial, mut j_clamped) = (1.0, 1.0);
-        for a in 0..D {
-            clamped[a] = d.sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
-            j_trial *= d.sigma[a];
-            j_clamped *= clamped[a];
-        }
-        s.fe = d.u * Matrix::<D>::from_diagonal(&clamped) * d.v.transpose();
-        // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
-        s.jp *= j_trial / j_clamped;
+        self.return_map(&mut s.fe, &mut s.jp, grad_v, dt);
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -142,13 +208,99 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn check(&self, s: &SnowState<D>) -> Result<(), Failure> {
-        if !(finite(&s.fe) && s.jp.is_finite()) {
-            Err(Failure::NonFinite)
-        } else if s.jp <= 0.0 {
-            Err(Failure::Inverted { j: s.jp })
-        } else {
-            Ok(())
+        check_snow(&s.fe, s.jp)
+    }
+}
+
+/// Stomakhin 2013 snow whose initial Lamé parameters vary per particle: particle `p` has
+/// `mu0 h_p`, `lambda0 h_p` (eq. 3 then hardens both by `exp(xi (1 - J_P))`), with the critical
+/// strains unchanged, so a harder particle is stiffer and, at the same yield strains, stronger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VariedSnow {
+    /// The snow of hardness 1.
+    pub snow: Snow,
+    /// Largest hardness of any particle (it sets the first time step).
+    pub max_hardness: Real,
+}
+
+/// Per-particle state of [`VariedSnow`]: the snow state plus the particle's hardness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VariedSnowState<const D: usize> {
+    /// Elastic part of the deformation gradient.
+    pub fe: Matrix<D>,
+    /// Plastic volume ratio `det F_P` (< 1: compacted, harder).
+    pub jp: Real,
+    /// Factor on the initial Lamé parameters (> 0; 1 is the plain snow).
+    pub hardness: Real,
+}
+
+impl VariedSnow {
+    /// `snow` with hardnesses up to `max_hardness` (> 0).
+    pub fn new(snow: Snow, max_hardness: Real) -> Result<Self, MaterialError> {
+        Ok(VariedSnow {
+            snow,
+            max_hardness: positive("max_hardness", max_hardness)?,
+        })
+    }
+
+    /// The undeformed state of a particle of hardness `hardness` (> 0, finite).
+    pub fn rest_state_with<const D: usize>(
+        &self,
+        hardness: Real,
+    ) -> Result<VariedSnowState<D>, MaterialError> {
+        Ok(VariedSnowState {
+            fe: Matrix::<D>::identity(),
+            jp: 1.0,
+            hardness: positive("hardness", hardness)?,
+        })
+    }
+}
+
+impl<const D: usize> Constitutive<D> for VariedSnow {
+    type State = VariedSnowState<D>;
+    const NAME: &'static str = "snow";
+
+    fn density(&self) -> Real {
+        self.snow.density
+    }
+
+    fn wave_speed(&self) -> Real {
+        // Fresh snow of the largest hardness.
+        <Snow as Constitutive<D>>::wave_speed(&self.snow) * self.max_hardness.sqrt()
+    }
+
+    #[inline(always)]
+    fn wave_speed_at(&self, s: &VariedSnowState<D>) -> Real {
+        self.snow.wave_speed_of(&s.fe, s.jp, s.hardness)
+    }
+
+    fn rest_state(&self) -> VariedSnowState<D> {
+        // Particles added later (emitters) get the plain snow's hardness.
+        VariedSnowState {
+            fe: Matrix::<D>::identity(),
+            jp: 1.0,
+            hardness: 1.0,
         }
+    }
+
+    #[inline(always)]
+    fn kirchhoff(&self, s: &VariedSnowState<D>) -> Matrix<D> {
+        let (mu, lambda) = self.snow.hardened(s.jp);
+        FixedCorotated::kirchhoff_with(mu * s.hardness, lambda * s.hardness, &s.fe)
+    }
+
+    #[inline(always)]
+    fn advance(&self, s: &mut VariedSnowState<D>, grad_v: &Matrix<D>, dt: Real) {
+        self.snow.return_map(&mut s.fe, &mut s.jp, grad_v, dt);
+    }
+
+    fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {
+        det(&s.fe) * s.jp
+    }
+
+    #[inline(always)]
+    fn check(&self, s: &VariedSnowState<D>) -> Result<(), Failure> {
+        check_snow(&s.fe, s.jp)
     }
 }
 
@@ -247,5 +399,45 @@ mod tests {
         <Snow as Constitutive<3>>::advance(&m, &mut s, &grad, 1e-3);
         assert_eq!(s.jp, 1.0);
         assert!((s.fe - (Matrix3::identity() + grad * 1e-3)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn varied_snow_of_hardness_one_is_the_plain_snow_and_hardness_scales_the_stress() {
+        let m = snow();
+        let v = VariedSnow::new(m, 2.0).unwrap();
+        let grad = Matrix3::new(-3.0, 1.0, 0.0, 0.5, 2.0, -1.0, 0.0, 0.2, -4.0);
+        let mut plain = <Snow as Constitutive<3>>::rest_state(&m);
+        let mut one = v.rest_state_with::<3>(1.0).unwrap();
+        let mut hard = v.rest_state_with::<3>(1.7).unwrap();
+        for _ in 0..30 {
+            <Snow as Constitutive<3>>::advance(&m, &mut plain, &grad, 1e-3);
+            <VariedSnow as Constitutive<3>>::advance(&v, &mut one, &grad, 1e-3);
+            <VariedSnow as Constitutive<3>>::advance(&v, &mut hard, &grad, 1e-3);
+        }
+        // The plastic flow is the plain snow's (same critical strains), bit for bit.
+        assert!(plain.jp < 1.0);
+        assert_eq!((one.fe, one.jp), (plain.fe, plain.jp));
+        assert_eq!((hard.fe, hard.jp), (plain.fe, plain.jp));
+        let tau = <Snow as Constitutive<3>>::kirchhoff(&m, &plain);
+        assert_eq!(<VariedSnow as Constitutive<3>>::kirchhoff(&v, &one), tau);
+        let hard_tau = <VariedSnow as Constitutive<3>>::kirchhoff(&v, &hard);
+        assert!((hard_tau - tau * 1.7).norm() < 1e-5 * tau.norm() * 1.7);
+        // Wave speeds follow sqrt(hardness); the first step uses the hardest particle.
+        let c = <Snow as Constitutive<3>>::wave_speed_at(&m, &plain);
+        let ch = <VariedSnow as Constitutive<3>>::wave_speed_at(&v, &hard);
+        assert!((ch / c - 1.7f32.sqrt()).abs() < 1e-5, "{ch} vs {c}");
+        let fresh = <Snow as Constitutive<3>>::wave_speed(&m);
+        let first = <VariedSnow as Constitutive<3>>::wave_speed(&v);
+        assert!((first / fresh - 2.0f32.sqrt()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_hardness_that_is_not_positive_is_refused() {
+        let v = VariedSnow::new(snow(), 1.5).unwrap();
+        for bad in [0.0, -0.5, Real::NAN, Real::INFINITY] {
+            let e = v.rest_state_with::<2>(bad).unwrap_err();
+            assert!(e.to_string().contains("hardness"), "{e}");
+        }
+        assert!(VariedSnow::new(snow(), 0.0).is_err());
     }
 }

@@ -1,11 +1,12 @@
 //! From a parsed [`Scene`] to a [`Simulation`], validating every value on the way.
 
 use crate::error::SceneError;
+use crate::field::RandomField;
 use crate::format::{BodySpec, ColliderShapeSpec, MaterialSpec, Scene, ShapeSpec};
 use crate::sampler::{Sampling, Shape, sample};
 use firn_material::{
     CorrectedSand, FixedCorotated, Fluid, Fracture, MaterialError, NeoHookean, Sand, Snapshot,
-    Snow, ViscousFluid, VonMises,
+    Snow, VariedSnow, ViscousFluid, VonMises,
 };
 use firn_math::{KernelKind, Real, Vector};
 use firn_sim::{
@@ -861,6 +862,10 @@ where
             critical_compression,
             critical_stretch,
             hardening,
+            hardening_range,
+            hardness_variation,
+            hardness_length,
+            hardness_seed,
         } => {
             let p = Snow::stomakhin_2013();
             let m = Snow::new(
@@ -872,7 +877,50 @@ where
                 hardening.map(|x| x as Real).unwrap_or(p.hardening),
             )
             .map_err(merr)?;
-            Box::new(Body::new(name, m, x, v, volume))
+            let m = match hardening_range {
+                Some([lo, hi]) => m
+                    .with_hardening_range(lo as Real, hi as Real)
+                    .map_err(merr)?,
+                None => m,
+            };
+            let spread = hardness_variation.unwrap_or(0.0);
+            if !(0.0..=2.0).contains(&spread) {
+                return Err(cx.invalid(
+                    ms,
+                    &f("material.hardness_variation"),
+                    spread,
+                    "must be 0 ..= 2 (the standard deviation of ln h)",
+                ));
+            }
+            if spread == 0.0 {
+                // Uniform snow stores no hardness.
+                return Ok(Box::new(Body::new(name, m, x, v, volume)));
+            }
+            let Some(length) = hardness_length else {
+                return Err(cx.invalid(
+                    ms,
+                    &f("material.hardness_length"),
+                    "",
+                    "missing: give the correlation length (m) of the hardness field",
+                ));
+            };
+            let length = cx.positive_at(length, ms.clone(), &f("material.hardness_length"))?;
+            let seed = hardness_seed.unwrap_or(b.seed.unwrap_or(i as u64));
+            let field = RandomField::<D>::new(length, seed);
+            // Log-normal, mean 1: h = exp(a n - a^2 / 2).
+            let a = spread as Real;
+            let hardness: Vec<Real> = x
+                .iter()
+                .map(|p| (a * field.at(p) - 0.5 * a * a).exp())
+                .collect();
+            let max = hardness.iter().copied().fold(1.0, Real::max);
+            let m = VariedSnow::new(m, max).map_err(merr)?;
+            let states = hardness
+                .iter()
+                .map(|&h| m.rest_state_with::<D>(h))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(merr)?;
+            Box::new(Body::with_states(name, m, x, v, volume, states))
         }
         MaterialSpec::VonMises {
             youngs_modulus,

@@ -165,6 +165,16 @@ pub enum MaterialSpec {
         critical_stretch: Option<f64>,
         /// Hardening coefficient xi, default 10.
         hardening: Option<f64>,
+        /// Bounds [h_min, h_max] of the hardening factor exp(xi (1 - J_P)), default none (the
+        /// paper); Taichi's snow examples use [0.1, 5].
+        hardening_range: Option<[f64; 2]>,
+        /// Spread of a per-particle hardness `h = exp(a n(x) - a^2 / 2)` scaling E0 (a smooth
+        /// Gaussian random field `n` of unit variance; mean hardness 1), default 0 (uniform).
+        hardness_variation: Option<f64>,
+        /// Correlation length of that field (m); required when `hardness_variation > 0`.
+        hardness_length: Option<f64>,
+        /// Seed of that field (default: the body's sampler seed).
+        hardness_seed: Option<u64>,
     },
     /// Von Mises (J2) plasticity with linear isotropic hardening (metals).
     VonMises {

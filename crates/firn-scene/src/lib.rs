@@ -7,6 +7,7 @@
 
 mod build;
 mod error;
+mod field;
 mod format;
 mod mesh;
 mod presets;
@@ -14,6 +15,7 @@ mod sampler;
 
 pub use build::BuiltScene;
 pub use error::SceneError;
+pub use field::RandomField;
 pub use format::{
     BodySpec, ColliderShapeSpec, ColliderSpec, DomainSpec, EmitterSpec, MaterialSpec, OutputSpec,
     Scene, ShapeSpec, SimSpec, WallKindsSpec,

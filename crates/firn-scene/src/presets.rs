@@ -74,6 +74,10 @@ pub fn preset(name: &str) -> Option<MaterialSpec> {
             critical_compression: None,
             critical_stretch: None,
             hardening: None,
+            hardening_range: None,
+            hardness_variation: None,
+            hardness_length: None,
+            hardness_seed: None,
         },
         // Klar et al. 2016's sand (defaults of the `sand` model).
         "sand" => MaterialSpec::Sand {

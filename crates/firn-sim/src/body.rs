@@ -48,8 +48,22 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         velocities: Vec<Vector<D>>,
         particle_volume: Real,
     ) -> Self {
+        let rest = vec![material.rest_state(); positions.len()];
+        Self::with_states(name, material, positions, velocities, particle_volume, rest)
+    }
+
+    /// As [`Body::new`], but particle `i` starts in `states[i]` (e.g. a per-particle hardness).
+    pub fn with_states(
+        name: impl Into<String>,
+        material: M,
+        positions: Vec<Vector<D>>,
+        velocities: Vec<Vector<D>>,
+        particle_volume: Real,
+        states: Vec<M::State>,
+    ) -> Self {
         let n = positions.len();
         assert_eq!(n, velocities.len(), "one velocity per particle");
+        assert_eq!(n, states.len(), "one state per particle");
         let mass = particle_volume * material.density();
         let rest = material.rest_state();
         Body {
@@ -60,7 +74,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             x: positions,
             v: velocities,
             c: vec![Matrix::<D>::zeros(); n],
-            s: vec![rest; n],
+            s: states,
             code: vec![0; n],
             binning: Binning::default(),
             order: (0..n as u32).collect(),
