@@ -1,7 +1,8 @@
 //! A Stomakhin-2013 snowball thrown at a wall breaks into chunks; the same ball thrown gently
-//! stays in one piece (the control). A 2D plane-strain version of `scenes/snowball.toml`, so it
-//! runs in seconds: pieces are the connected components of particles closer than 1.5 particle
-//! spacings, found with a hash grid and union-find.
+//! stays in one piece (the control). A 2D plane-strain version of `scenes/snowball.toml` runs in
+//! seconds, and the built-in default scene (3D) runs to a quarter second: pieces are the
+//! connected components of particles closer than 1.5 particle spacings, found with a hash grid
+//! and union-find.
 
 use firn::prelude::*;
 use std::collections::HashMap;
@@ -138,4 +139,32 @@ fn a_snowball_thrown_at_a_wall_breaks_into_chunks() {
     // and stays in one piece.
     let (slow, n) = throw([0.42, -0.28], 0.2);
     assert_eq!(slow, vec![n], "slow ball split into {} pieces", slow.len());
+}
+
+#[test]
+fn the_default_scene_breaks_into_four_chunks_in_3d() {
+    // The built-in default scene (ball radius 9.6 cells, 8 particles per cell, hardening factor
+    // capped at 5) at 0.25 s, 0.2 s after impact: measured 20497, 2551, 1585 and 1093 of 29614
+    // particles (69%, 8.6%, 5.4%, 3.7%) and 1551 pieces in all. 35-45 s on 2 threads.
+    let src = firn::scene::DEFAULT_SCENE;
+    let path = Path::new("default.toml");
+    let scene = Scene::parse(src, path).unwrap();
+    let pool = Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap(),
+    );
+    let mut built = scene.build::<3>(src, path, pool).unwrap();
+    built.sim.advance_to(0.25).unwrap();
+    let x = built.sim.bodies()[0].positions();
+    let n = x.len();
+    let spacing = built.sim.config().dx / 2.0;
+    let all = pieces(x, 1.5 * spacing);
+    let chunks: Vec<usize> = all.iter().copied().filter(|&s| s * 100 >= 3 * n).collect();
+    assert!(
+        chunks.len() >= 4 && chunks[0] * 4 < n * 3,
+        "pieces of at least 3% of {n} particles: {chunks:?} ({} pieces)",
+        all.len()
+    );
 }
