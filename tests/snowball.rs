@@ -144,8 +144,8 @@ fn a_snowball_thrown_at_a_wall_breaks_into_chunks() {
 #[test]
 fn the_default_scene_breaks_into_four_chunks_in_3d() {
     // The built-in default scene (ball radius 9.6 cells, 8 particles per cell, hardening factor
-    // capped at 5) at 0.25 s, 0.2 s after impact: measured 20497, 2551, 1585 and 1093 of 29614
-    // particles (69%, 8.6%, 5.4%, 3.7%) and 1551 pieces in all. 35-45 s on 2 threads.
+    // capped at 5) at 0.25 s, 0.2 s after impact: measured 20546, 2574, 1537 and 1305 of 29614
+    // particles (69%, 8.7%, 5.2%, 4.4%) and 1535 pieces in all. 35-45 s on 2 threads.
     let src = firn::scene::DEFAULT_SCENE;
     let path = Path::new("default.toml");
     let scene = Scene::parse(src, path).unwrap();
@@ -162,6 +162,7 @@ fn the_default_scene_breaks_into_four_chunks_in_3d() {
     let spacing = built.sim.config().dx / 2.0;
     let all = pieces(x, 1.5 * spacing);
     let chunks: Vec<usize> = all.iter().copied().filter(|&s| s * 100 >= 3 * n).collect();
+    println!("pieces of at least 3% of {n}: {chunks:?}, {} pieces in all", all.len());
     assert!(
         chunks.len() >= 4 && chunks[0] * 4 < n * 3,
         "pieces of at least 3% of {n} particles: {chunks:?} ({} pieces)",
