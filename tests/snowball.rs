@@ -162,7 +162,10 @@ fn the_default_scene_breaks_into_four_chunks_in_3d() {
     let spacing = built.sim.config().dx / 2.0;
     let all = pieces(x, 1.5 * spacing);
     let chunks: Vec<usize> = all.iter().copied().filter(|&s| s * 100 >= 3 * n).collect();
-    println!("pieces of at least 3% of {n}: {chunks:?}, {} pieces in all", all.len());
+    println!(
+        "pieces of at least 3% of {n}: {chunks:?}, {} pieces in all",
+        all.len()
+    );
     assert!(
         chunks.len() >= 4 && chunks[0] * 4 < n * 3,
         "pieces of at least 3% of {n} particles: {chunks:?} ({} pieces)",

@@ -90,10 +90,14 @@ fn a_poured_sand_pile_rests_at_its_flow_arrest_angle() {
 }
 
 #[test]
+fn a_3d_sand_column_on_the_plane_strain_cone_follows_lube_2004() {
+    check("column-collapse-3d");
+}
+
+#[test]
 fn every_listed_case_is_covered() {
     // The cases above, `viscous-shear-decay` (asserted in firn-validate's own tests),
-    // `column-collapse-3d` (minutes, and short of Lube 2004: run by `firn validate`,
-    // docs/validation.md), `inertial-flow` (about 2 minutes: run by `firn validate`) and the
-    // four `fracture-*` cases, whose cheap versions are in tests/fracture.rs.
+    // `inertial-flow` (about 2 minutes: run by `firn validate`) and the four `fracture-*`
+    // cases, whose cheap versions are in tests/fracture.rs.
     assert_eq!(firn::validate::CASES.len(), 22);
 }

@@ -27,7 +27,7 @@ pub use fracture::{Fracture, FractureState};
 pub use lame::Lame;
 pub use model::{Constitutive, Failure};
 pub use neo_hookean::NeoHookean;
-pub use sand::{CorrectedSand, CorrectedSandState, Inertial, Sand, SandState};
+pub use sand::{Cone, CorrectedSand, CorrectedSandState, Inertial, Sand, SandState};
 pub use snapshot::{Column, DAMAGE, JP, PLASTIC_STRAIN, Snapshot};
 pub use snow::{Snow, SnowState, VariedSnow, VariedSnowState};
 pub use viscous::{ViscousFluid, ViscousState};

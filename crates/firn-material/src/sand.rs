@@ -28,6 +28,23 @@ pub struct Sand {
     pub cohesion: Real,
     /// Rate-dependent friction (mu(I)); `None` keeps Klar's rate-independent cone.
     pub inertial: Option<Inertial>,
+    /// How the friction angle sets the cone's slope `alpha`.
+    pub cone: Cone,
+}
+
+/// How a friction angle `phi` sets the slope `alpha` of the Drucker-Prager cone
+/// `|dev tau| <= -alpha tr(tau)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Cone {
+    /// Klar 2016, eq. 28: `alpha = sqrt(2/3) 2 sin(phi) / (3 - sin(phi))`, the cone through
+    /// Mohr-Coulomb's triaxial-compression corners. Its flow friction `D alpha / sqrt(2)` is
+    /// 1.5 times larger in 3D than in 2D (39.3 against 28.6 degrees for `phi = 35`).
+    #[default]
+    Compression,
+    /// `alpha = sqrt(2) sin(phi) / D`: the cone that flows like a non-dilatant Mohr-Coulomb
+    /// material in plane strain, with flow friction `sin(phi)` in 2D and 3D alike (Davis
+    /// 1968; 29.8 degrees for `phi = 35`); in 2D it is Mohr-Coulomb of angle `phi` itself.
+    PlaneStrain,
 }
 
 /// The mu(I) rheology of dense granular flow (Jop, Forterre and Pouliquen 2006, eq. 2):
@@ -141,6 +158,7 @@ impl Sand {
             hardening,
             cohesion,
             inertial: None,
+            cone: Cone::Compression,
         })
     }
 
@@ -161,6 +179,7 @@ impl Sand {
             hardening: [35.0, 9.0, 0.2, 10.0],
             cohesion: 0.0,
             inertial: None,
+            cone: Cone::Compression,
         }
     }
 
@@ -177,10 +196,15 @@ impl Sand {
         (h0 + (h1 * q - h3) * (-h2 * q).exp()).to_radians()
     }
 
-    /// Friction coefficient `alpha = sqrt(2/3) 2 sin(phi) / (3 - sin(phi))` (Klar 2016, eq. 28).
-    pub fn alpha(&self, q: Real) -> Real {
+    /// Friction coefficient `alpha` of the cone in `D` dimensions at hardening state `q`:
+    /// `sqrt(2/3) 2 sin(phi) / (3 - sin(phi))` (Klar 2016, eq. 28) or, for
+    /// [`Cone::PlaneStrain`], `sqrt(2) sin(phi) / D`.
+    pub fn alpha<const D: usize>(&self, q: Real) -> Real {
         let s = self.friction_angle(q).sin();
-        (2.0 / 3.0 as Real).sqrt() * 2.0 * s / (3.0 - s)
+        match self.cone {
+            Cone::Compression => (2.0 / 3.0 as Real).sqrt() * 2.0 * s / (3.0 - s),
+            Cone::PlaneStrain => (2.0 as Real).sqrt() * s / D as Real,
+        }
     }
 
     /// Friction coefficient of steady plastic shear flow at hardening state `q`: the ratio of
@@ -193,7 +217,7 @@ impl Sand {
     /// This is the small-elastic-strain value: at Klar's stiffness the elastic shear strain
     /// tilts the stress a little and the shear plane sees up to 5% less (3D: 0.78 for 0.82).
     pub fn flow_friction<const D: usize>(&self, q: Real) -> Real {
-        D as Real * self.alpha(q) / (2.0 as Real).sqrt()
+        D as Real * self.alpha::<D>(q) / (2.0 as Real).sqrt()
     }
 
     /// Return mapping of principal stretches `sigma` (Klar 2016, sec. 7.3, algorithm 2, with the
@@ -283,7 +307,7 @@ impl<const D: usize> Constitutive<D> for Sand {
     fn advance(&self, s: &mut SandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
         let d = svd(&trial);
-        let (sigma, dq) = self.project(&d.sigma, self.alpha(s.q), 0.0, dt);
+        let (sigma, dq) = self.project(&d.sigma, self.alpha::<D>(s.q), 0.0, dt);
         s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
         s.q += dq;
     }
@@ -350,7 +374,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     fn advance(&self, s: &mut CorrectedSandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
         let d = svd(&trial);
-        let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha(s.q), s.vc, dt);
+        let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha::<D>(s.q), s.vc, dt);
         // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
         let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
         s.vc = (s.vc + ln_det(&d.sigma) - ln_det(&sigma)).max(0.0);
@@ -404,7 +428,7 @@ mod tests {
             c in prop_oneof![Just(0.0f32), 1.0f32..2e4],
         ) {
             let m = material(c);
-            let alpha = m.alpha(q);
+            let alpha = m.alpha::<3>(q);
             let tip = m.tip_trace::<3>();
             let sigma = Vector3::new(s0, s1, s2);
             let (p, dq) = m.project(&sigma, alpha, 0.0, 1e-4);
@@ -514,15 +538,15 @@ mod tests {
         let sand = material(0.0);
         // A small isotropic stretch below the apex is elastic for soil: tensile stress.
         let stretch = Vector3::repeat(1.0 + 0.5 * soil.tip_trace::<3>() / 3.0);
-        let (p, dq) = soil.project(&stretch, soil.alpha(0.0), 0.0, 1e-4);
+        let (p, dq) = soil.project(&stretch, soil.alpha::<3>(0.0), 0.0, 1e-4);
         assert_eq!((p, dq), (stretch, 0.0));
         assert!(soil.kirchhoff_of(&Matrix::<3>::from_diagonal(&p))[(0, 0)] > 0.0);
-        let (p, _) = sand.project(&stretch, sand.alpha(0.0), 0.0, 1e-4);
+        let (p, _) = sand.project(&stretch, sand.alpha::<3>(0.0), 0.0, 1e-4);
         assert_eq!(p, Vector3::repeat(1.0));
         // A purely volumetric compression is elastic (case I), not sent to the apex.
         let squeeze = Vector3::repeat(0.99);
         assert_eq!(
-            sand.project(&squeeze, sand.alpha(0.0), 0.0, 1e-4),
+            sand.project(&squeeze, sand.alpha::<3>(0.0), 0.0, 1e-4),
             (squeeze, 0.0)
         );
     }
@@ -591,7 +615,28 @@ mod tests {
         assert!((m.friction_angle(100.0).to_degrees() - 35.0).abs() < 1e-3);
         let s = 25f32.to_radians().sin();
         let expect = (2.0f32 / 3.0).sqrt() * 2.0 * s / (3.0 - s);
-        assert!((m.alpha(0.0) - expect).abs() < 1e-6);
+        assert!((m.alpha::<2>(0.0) - expect).abs() < 1e-6);
+        assert_eq!(m.alpha::<2>(0.0), m.alpha::<3>(0.0));
+    }
+
+    #[test]
+    fn the_plane_strain_cone_flows_alike_in_2d_and_3d() {
+        let m = Sand {
+            hardening: [35.0, 0.0, 0.0, 0.0],
+            cone: Cone::PlaneStrain,
+            ..Sand::klar_2016()
+        };
+        let s = 35f32.to_radians().sin();
+        // In 2D the cone is Mohr-Coulomb of angle phi: sin(phi_2D) = sqrt(2) alpha.
+        assert!(((2.0f32).sqrt() * m.alpha::<2>(0.0) - s).abs() < 1e-6);
+        // Flow friction sin(phi) in both dimensions, from the formula and from shearing a point.
+        for (d, f, (over_p, _)) in [
+            (2, m.flow_friction::<2>(0.0), steady_shear_ratio::<2>(&m)),
+            (3, m.flow_friction::<3>(0.0), steady_shear_ratio::<3>(&m)),
+        ] {
+            assert!((f - s).abs() < 1e-6, "{d}D: {f} vs {s}");
+            assert!((over_p - s).abs() < 0.005 * s, "{d}D: {over_p} vs {s}");
+        }
     }
 
     #[test]

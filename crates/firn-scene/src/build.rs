@@ -2,11 +2,11 @@
 
 use crate::error::SceneError;
 use crate::field::RandomField;
-use crate::format::{BodySpec, ColliderShapeSpec, MaterialSpec, Scene, ShapeSpec};
+use crate::format::{BodySpec, ColliderShapeSpec, ConeSpec, MaterialSpec, Scene, ShapeSpec};
 use crate::sampler::{Sampling, Shape, sample};
 use firn_material::{
-    CorrectedSand, FixedCorotated, Fluid, Fracture, Inertial, MaterialError, NeoHookean, Sand,
-    Snapshot, Snow, VariedSnow, ViscousFluid, VonMises,
+    Cone, CorrectedSand, FixedCorotated, Fluid, Fracture, Inertial, MaterialError, NeoHookean,
+    Sand, Snapshot, Snow, VariedSnow, ViscousFluid, VonMises,
 };
 use firn_math::{KernelKind, Real, Vector};
 use firn_sim::{
@@ -966,6 +966,7 @@ where
             cohesion,
             volume_correction,
             inertial,
+            cone,
         } => {
             let p = Sand::klar_2016();
             let mut m = Sand::new(
@@ -978,6 +979,9 @@ where
                 cohesion.unwrap_or(0.0) as Real,
             )
             .map_err(merr)?;
+            if cone == Some(ConeSpec::PlaneStrain) {
+                m.cone = Cone::PlaneStrain;
+            }
             if let Some(r) = inertial {
                 let r = Inertial::new(
                     r.grain_diameter as Real,

@@ -220,7 +220,20 @@ pub enum MaterialSpec {
         /// `[body.material.inertial]`: rate-dependent friction (mu(I), Jop et al. 2006), off
         /// by default.
         inertial: Option<InertialSpec>,
+        /// How the friction angle sets the cone: `"compression"` (Klar 2016, default) or
+        /// `"plane-strain"` (the same flow friction in 2D and 3D).
+        cone: Option<ConeSpec>,
     },
+}
+
+/// `cone` of a `sand` body: which Drucker-Prager cone a friction angle means.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConeSpec {
+    /// Klar 2016's cone through Mohr-Coulomb's triaxial-compression corners.
+    Compression,
+    /// The cone that flows like Mohr-Coulomb in plane strain, alike in 2D and 3D.
+    PlaneStrain,
 }
 
 /// `[body.material.inertial]`: the mu(I) rheology of dense granular flow on a `sand` body.

@@ -17,8 +17,8 @@ pub use build::BuiltScene;
 pub use error::SceneError;
 pub use field::RandomField;
 pub use format::{
-    BodySpec, ColliderShapeSpec, ColliderSpec, DomainSpec, EmitterSpec, InertialSpec, MaterialSpec,
-    OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
+    BodySpec, ColliderShapeSpec, ColliderSpec, ConeSpec, DomainSpec, EmitterSpec, InertialSpec,
+    MaterialSpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
 pub use mesh::TriangleMesh;
 pub use presets::{PRESETS, preset};

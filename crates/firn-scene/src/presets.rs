@@ -88,6 +88,7 @@ pub fn preset(name: &str) -> Option<MaterialSpec> {
             cohesion: None,
             volume_correction: None,
             inertial: None,
+            cone: None,
         },
         // A cohesive soil (damp sand / silty soil): Klar 2016's elasticity, a constant 30 degree
         // friction angle and an apex tension of 5 kPa (Mohr-Coulomb cohesion about 2.6 kPa in
@@ -100,6 +101,7 @@ pub fn preset(name: &str) -> Option<MaterialSpec> {
             cohesion: Some(5e3),
             volume_correction: None,
             inertial: None,
+            cone: None,
         },
         _ => return None,
     })

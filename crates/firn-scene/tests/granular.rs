@@ -170,3 +170,24 @@ fn inertial_friction_fields_are_validated() {
         .to_string();
     assert!(msg.contains("grain_size"), "{msg}");
 }
+
+#[test]
+fn the_cone_choice_is_validated() {
+    let with = |cone: &str| {
+        SOIL_CUT.replacen(
+            "preset = \"soil\"\nparticles_per_cell = 4",
+            &format!("particles_per_cell = 4\n[body.material]\nmodel = \"sand\"\ncone = {cone}"),
+            1,
+        )
+    };
+    build(&with("\"plane-strain\"")).expect("the plane-strain cone builds");
+    build(&with("\"compression\"")).expect("Klar's cone builds");
+    let msg = build(&with("\"triaxial\""))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        msg.contains("triaxial") && msg.contains("plane-strain"),
+        "{msg}"
+    );
+}

@@ -3,7 +3,7 @@
 
 use crate::cases::flank_angles;
 use crate::report::{CaseReport, ValidateError};
-use firn_material::Sand;
+use firn_material::{Cone, Sand};
 use firn_math::{Real, Vector2, Vector3};
 use firn_scene::{Sampling, Shape, sample};
 use firn_sim::{AnyBody, Body, SimConfig, Simulation, Transfer, WallKind};
@@ -59,12 +59,13 @@ pub(crate) fn front(coords: impl Iterator<Item = Real>, spacing: Real, bins: usi
     (last + 1) as Real * spacing
 }
 
-/// Normalised runout `(R - R0) / R0` of a quarter square column of Klar 2016 sand, side `r0`
-/// (m) and height `a r0`, in a corner of slip walls on a rough (sticky) floor: the slip walls
-/// are the mirror planes that make it a square column of half-side `r0`. Measured along both
-/// walls' axes.
+/// Normalised runout `(R - R0) / R0` of a quarter square column of `sand`, side `r0` (m) and
+/// height `a r0`, in a corner of slip walls on a rough (sticky) floor: the slip walls are the
+/// mirror planes that make it a square column of half-side `r0`. Measured along both walls'
+/// axes.
 pub fn column_runout_3d(
     pool: Arc<rayon::ThreadPool>,
+    sand: Sand,
     a: f64,
     r0: Real,
     dx: Real,
@@ -89,7 +90,7 @@ pub fn column_runout_3d(
     };
     let (x, vol) = sample(&shape, dx, 8, Sampling::Lattice, 0);
     let v = vec![Vector3::zeros(); x.len()];
-    let body: AnyBody<3> = Box::new(Body::new("sand", Sand::klar_2016(), x, v, vol));
+    let body: AnyBody<3> = Box::new(Body::new("sand", sand, x, v, vol));
     let mut sim = Simulation::new(cfg, vec![body], pool)?;
     settle(&mut sim, h0)?;
     let spacing = 0.5 * dx;
@@ -114,30 +115,45 @@ pub fn column_runout_3d(
     Ok((((fx - r0) / r0) as f64, ((fz - r0) / r0) as f64))
 }
 
-/// The 3D column (`scenes/sand_column_3d.toml`, coarser) for a = 1 and 2 against Lube 2004.
+/// The 3D column (`scenes/sand_column_3d.toml`, coarser) for a = 1 and 2 against Lube 2004,
+/// with Klar's sand on the plane-strain cone ([`Cone::PlaneStrain`]), whose flow friction
+/// `sin(phi)` is within 0-12% of the 2D cone's `sqrt(2) alpha` that `column-collapse` checks:
+/// the same sand in flow. Klar's default cone flows 1.5x rougher in 3D
+/// ([`Sand::flow_friction`]); its runouts are in the detail, not judged.
 pub(crate) fn column_collapse_3d(
     pool: Arc<rayon::ThreadPool>,
 ) -> Result<CaseReport, ValidateError> {
+    let plane_strain = Sand {
+        cone: Cone::PlaneStrain,
+        ..Sand::klar_2016()
+    };
     let mut worst: f64 = 0.0;
     let mut at_worst = (0.0, 0.0);
     let mut detail = Vec::new();
     for a in [1.0, 2.0] {
-        let (rx, rz) = column_runout_3d(pool.clone(), a, 0.08, 1.0 / 128.0)?;
-        let measured = 0.5 * (rx + rz);
         let reference = lube_2004_runout(a);
-        let err = (measured - reference).abs() / reference;
-        detail.push(format!(
-            "a={a}: {measured:.2} (x {rx:.2}, z {rz:.2}) vs {reference:.2} ({:+.0}%)",
-            100.0 * (measured - reference) / reference
-        ));
-        if err > worst {
-            worst = err;
-            at_worst = (measured, reference);
+        let mut line = format!("a={a} (Lube {reference:.2}):");
+        for (name, sand) in [
+            ("plane-strain", plane_strain),
+            ("compression", Sand::klar_2016()),
+        ] {
+            let (rx, rz) = column_runout_3d(pool.clone(), sand, a, 0.08, 1.0 / 128.0)?;
+            let measured = 0.5 * (rx + rz);
+            let err = (measured - reference).abs() / reference;
+            line += &format!(
+                " {name} cone {measured:.2} (x {rx:.2}, z {rz:.2}, {:+.0}%)",
+                100.0 * (measured - reference) / reference
+            );
+            if sand.cone == Cone::PlaneStrain && err > worst {
+                worst = err;
+                at_worst = (measured, reference);
+            }
         }
+        detail.push(line);
     }
     Ok(CaseReport::new(
         "column-collapse-3d",
-        "normalised runout (R-R0)/R0, worst aspect ratio",
+        "normalised runout (R-R0)/R0 on the plane-strain cone, worst aspect ratio",
         at_worst.0,
         at_worst.1,
         worst,
@@ -208,7 +224,7 @@ pub(crate) fn critical_slope(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport,
         }
     }
     let measured = 0.5 * (stands + fails);
-    let reference = ((2.0f64).sqrt() * sand.alpha(0.0) as f64)
+    let reference = ((2.0f64).sqrt() * sand.alpha::<2>(0.0) as f64)
         .asin()
         .to_degrees();
     Ok(CaseReport::new(
