@@ -1,6 +1,6 @@
 //! The verification cases. Each is small enough for the test suite (seconds in release).
 
-use crate::report::{CaseReport, ValidateError};
+use crate::report::{CaseReport, ValidateError, Worst, rel};
 use firn_material::{Constitutive, FixedCorotated, Fluid, NeoHookean, Sand, Snapshot};
 use firn_math::{Matrix2, Matrix3, Real, Vector, Vector2, Vector3};
 use firn_scene::{Sampling, Shape, sample};
@@ -63,10 +63,6 @@ pub fn run_case(name: &str, pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, 
         "fracture-energy-resolution" => crate::fracture::resolution_case(pool),
         other => Err(ValidateError::UnknownCase(other.to_string())),
     }
-}
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs().max(1e-300)
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -582,28 +578,20 @@ pub fn column_runout(
 
 /// Granular column collapse against Lube et al. 2005, for a = 0.5, 1, 2, 4, 8.
 fn column_collapse(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
-    let mut worst: f64 = 0.0;
+    let mut worst = Worst::default();
     let mut detail = Vec::new();
-    let mut at_worst = (0.0, 0.0);
     for a in [0.5, 1.0, 2.0, 4.0, 8.0] {
         let measured = column_runout(pool.clone(), a, 0.08, 1.0 / 256.0)?;
         let reference = lube_2005_runout(a);
-        let err = rel(measured, reference);
+        worst.record(measured, reference);
         detail.push(format!(
             "a={a}: {measured:.2} vs {reference:.2} ({:+.0}%)",
             100.0 * (measured - reference) / reference
         ));
-        if err > worst {
-            worst = err;
-            at_worst = (measured, reference);
-        }
     }
-    Ok(CaseReport::new(
+    Ok(worst.report(
         "column-collapse",
         "normalised runout (L-L0)/L0, worst aspect ratio",
-        at_worst.0,
-        at_worst.1,
-        worst,
         0.15,
         detail.join("; "),
     ))

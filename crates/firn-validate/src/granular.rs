@@ -2,7 +2,7 @@
 //! axisymmetric runout law, and the critical slope of a 2D sand heap against its friction angle.
 
 use crate::cases::flank_angles;
-use crate::report::{CaseReport, ValidateError};
+use crate::report::{CaseReport, ValidateError, Worst};
 use firn_material::{Cone, Sand};
 use firn_math::{Real, Vector2, Vector3};
 use firn_scene::{Sampling, Shape, sample};
@@ -127,8 +127,7 @@ pub(crate) fn column_collapse_3d(
         cone: Cone::PlaneStrain,
         ..Sand::klar_2016()
     };
-    let mut worst: f64 = 0.0;
-    let mut at_worst = (0.0, 0.0);
+    let mut worst = Worst::default();
     let mut detail = Vec::new();
     for a in [1.0, 2.0] {
         let reference = lube_2004_runout(a);
@@ -139,24 +138,19 @@ pub(crate) fn column_collapse_3d(
         ] {
             let (rx, rz) = column_runout_3d(pool.clone(), sand, a, 0.08, 1.0 / 128.0)?;
             let measured = 0.5 * (rx + rz);
-            let err = (measured - reference).abs() / reference;
             line += &format!(
                 " {name} cone {measured:.2} (x {rx:.2}, z {rz:.2}, {:+.0}%)",
                 100.0 * (measured - reference) / reference
             );
-            if sand.cone == Cone::PlaneStrain && err > worst {
-                worst = err;
-                at_worst = (measured, reference);
+            if sand.cone == Cone::PlaneStrain {
+                worst.record(measured, reference);
             }
         }
         detail.push(line);
     }
-    Ok(CaseReport::new(
+    Ok(worst.report(
         "column-collapse-3d",
         "normalised runout (R-R0)/R0 on the plane-strain cone, worst aspect ratio",
-        at_worst.0,
-        at_worst.1,
-        worst,
         0.2,
         format!(
             "quarter square column between slip walls on a rough floor, R0 = 0.08 m = 10 cells, 8 particles per cell; {}",
@@ -331,8 +325,7 @@ pub(crate) fn flow_friction(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, 
         hardening: [35.0, 0.0, 0.0, 0.0],
         ..Sand::klar_2016()
     };
-    let mut worst: f64 = 0.0;
-    let mut at_worst = (0.0, 0.0);
+    let mut worst = Worst::default();
     let mut detail = Vec::new();
     for d in [2, 3] {
         let reference = if d == 2 {
@@ -346,22 +339,15 @@ pub(crate) fn flow_friction(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, 
         } else {
             sliding_friction::<3>(pool.clone(), sand, theta, 1.0 / 128.0)?
         };
-        let err = (measured - reference).abs() / reference;
+        worst.record(measured, reference);
         detail.push(format!(
             "{d}D on {theta:.1} deg: {measured:.3} vs {reference:.3} ({:+.1}%)",
             100.0 * (measured - reference) / reference
         ));
-        if err > worst {
-            worst = err;
-            at_worst = (measured, reference);
-        }
     }
-    Ok(CaseReport::new(
+    Ok(worst.report(
         "flow-friction",
         "friction coefficient of a sliding sand layer, worst of 2D and 3D",
-        at_worst.0,
-        at_worst.1,
-        worst,
         0.1,
         format!(
             "slab 0.03 m deep launched at 0.5 m/s down a rough incline, dx = 1/256 m (2D), 1/128 m (3D); {}",

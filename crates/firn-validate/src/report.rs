@@ -47,6 +47,50 @@ impl CaseReport {
     }
 }
 
+/// Relative error `|a - b| / |b|` of `a` against the reference `b`.
+pub(crate) fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-300)
+}
+
+/// The point of a series with the largest relative error, for cases judged by their worst
+/// point (a NaN error is kept, so it fails the case).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Worst {
+    /// Relative error `|measured - reference| / |reference|`.
+    pub error: f64,
+    /// Measured value at that point.
+    pub measured: f64,
+    /// Reference value at that point.
+    pub reference: f64,
+}
+
+impl Worst {
+    /// Keeps `(measured, reference)` when its relative error is the largest so far.
+    pub fn record(&mut self, measured: f64, reference: f64) {
+        let error = rel(measured, reference);
+        if !self.error.is_nan() && (error.is_nan() || error > self.error) {
+            *self = Worst {
+                error,
+                measured,
+                reference,
+            };
+        }
+    }
+
+    /// The report of `case`: this point against `tolerance` on its relative error.
+    pub fn report(self, case: &str, quantity: &str, tolerance: f64, detail: String) -> CaseReport {
+        CaseReport::new(
+            case,
+            quantity,
+            self.measured,
+            self.reference,
+            self.error,
+            tolerance,
+            detail,
+        )
+    }
+}
+
 impl std::fmt::Display for CaseReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
