@@ -47,10 +47,11 @@ pub enum Cone {
     PlaneStrain,
 }
 
-/// The mu(I) rheology of dense granular flow (Jop, Forterre and Pouliquen 2006, eq. 2):
-/// friction rises from its static value by `delta_mu I / (i0 + I)` with the inertial number
-/// `I = gamma_dot d / sqrt(p / rho)`, so a fast avalanche brakes harder than a creeping one and
-/// a flow that slows down ends at the static cone.
+/// The mu(I) rheology of dense granular flow (Jop, Forterre and Pouliquen 2006, "A constitutive
+/// law for dense granular flows"): friction rises from its static value by
+/// `delta_mu I / (i0 + I)` with the inertial number `I = gamma_dot d / sqrt(p / rho)`, so a
+/// fast avalanche brakes harder than a creeping one and a flow that slows down ends at the
+/// static cone.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Inertial {
     /// Grain diameter d (m).
