@@ -20,7 +20,7 @@
 use std::path::{Path, PathBuf};
 
 /// Container format version; bump when the layout or the state encoding changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Number of newest checkpoints kept; older ones are removed after each write.
 pub const KEEP: usize = 3;
 const MAGIC: &[u8; 8] = b"FIRNCKPT";
@@ -212,6 +212,14 @@ mod tests {
         let mut c = b.clone();
         c[8] = 9;
         assert!(decode(&c).unwrap_err().contains("version 9"));
+        // Version 1 states have no particle ids: refused by the container, never misread.
+        let mut c = b.clone();
+        c[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let e = decode(&c).unwrap_err();
+        assert!(
+            e.contains("version 1") && e.contains("reads version 2"),
+            "{e}"
+        );
         assert!(decode(b"PLY junk and more junk here").is_err());
     }
 }

@@ -417,10 +417,18 @@ fn write_frame<const D: usize>(
             .iter()
             .map(|(name, values)| ScalarColumn { name, values })
             .collect();
+        let particle_id: Vec<u32> = b
+            .sim
+            .bodies()
+            .iter()
+            .flat_map(|body| body.ids())
+            .copied()
+            .collect();
         let ply = PlyParticles {
             positions: &x,
             velocities: &v,
             body_id: &id,
+            id: &particle_id,
             material: &material,
             materials: &layout.materials,
             scalars: &scalars,

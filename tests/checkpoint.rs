@@ -137,6 +137,17 @@ where
     );
     b.sim.advance_to(t2).unwrap();
     assert_eq!(a.sim.steps(), b.sim.steps());
+    // The ids came back with the particles and the emitter went on numbering where it was.
+    let ids = |s: &firn::sim::Simulation<D>| -> Vec<Vec<u32>> {
+        s.bodies().iter().map(|b| b.ids().to_vec()).collect()
+    };
+    assert_eq!(ids(&a.sim), ids(&b.sim), "{D}D: ids differ after restart");
+    let mut all: Vec<u32> = ids(&b.sim).concat();
+    all.sort_unstable();
+    assert!(
+        all.iter().copied().eq(0..b.sim.num_particles() as u32),
+        "{D}D: ids are not 0..n, each once"
+    );
     assert!(
         a.sim.save_state() == b.sim.save_state(),
         "{D}D: the restarted run differs from the uninterrupted one"
@@ -187,6 +198,15 @@ fn restoring_into_another_scene_or_from_bad_bytes_is_an_error() {
     let mut d = build::<3>(&all_models_scene(3));
     let e = d.sim.restore_state(&saved).unwrap_err().to_string();
     assert!(e.contains("2D") && e.contains("3D"), "{e}");
+
+    // The next particle id follows dimension, time, steps, three speeds, and the one
+    // emitter's debt: a state whose ids are not below it is refused.
+    let at = 4 + 8 + 8 + 3 * 4 + 4 + 8;
+    let mut bad = saved.clone();
+    bad[at..at + 4].copy_from_slice(&1u32.to_le_bytes());
+    let mut f = build::<2>(&src);
+    let e = f.sim.restore_state(&bad).unwrap_err().to_string();
+    assert!(e.contains("particle id") && e.contains("next id 1"), "{e}");
 }
 
 // ---- the `firn` binary ----------------------------------------------------------------------

@@ -199,23 +199,29 @@ print(json.dumps(dict(n=len(m.points), keys=sorted(d.keys()),
     material=sorted(set(int(x) for x in d["material"])),
     body=sorted(set(int(x) for x in d["body"])),
     jp_min=float(d["jp"].min()), damage_max=float(d["damage"].max()),
-    y0=float(m.points[0][1]), J0=float(d["J"][0]))))
+    ids_dense=sorted(int(x) for x in d["id"]) == list(range(len(m.points))),
+    id0=int(d["id"][0]), y0=float(m.points[0][1]), J0=float(d["J"][0]))))
 "#,
         path = path.display().to_string()
     ));
     assert_eq!(m["n"], built.sim.num_particles());
     let keys: Vec<String> = serde_json::from_value(m["keys"].clone()).unwrap();
-    for k in ["vx", "vy", "vz", "body", "material", "J", "jp", "damage"] {
+    for k in [
+        "vx", "vy", "vz", "body", "id", "material", "J", "jp", "damage",
+    ] {
         assert!(keys.iter().any(|x| x == k), "{k} missing from {keys:?}");
     }
     assert_eq!(m["body"], serde_json::json!([0, 1]));
     assert_eq!(m["material"], serde_json::json!([0, 1]));
     assert!(m["jp_min"].as_f64().unwrap() > 0.5);
     assert!(m["damage_max"].as_f64().unwrap() <= 1.0);
+    // Without emitters the ids are exactly 0..n, each once.
+    assert_eq!(m["ids_dense"], true);
     // meshio sees the same numbers as firn's own reader.
     let ours = firn::io::read_ply(&path).unwrap();
     assert_eq!(m["y0"].as_f64().unwrap(), ours.columns[1][0]);
     assert_eq!(m["J0"].as_f64().unwrap(), ours.column("J").unwrap()[0]);
+    assert_eq!(m["id0"].as_f64().unwrap(), ours.column("id").unwrap()[0]);
     assert!(
         ours.comments
             .iter()

@@ -15,6 +15,7 @@
 //! property float vy
 //! property float vz
 //! property uint body
+//! property uint id          (stable particle id: follows the particle from frame to frame)
 //! property uchar material   (index into the `comment material K NAME` lines)
 //! property float <name> (one per ScalarColumn)
 //! end_header
@@ -44,6 +45,9 @@ pub struct PlyParticles<'a> {
     pub velocities: &'a [[f32; 3]],
     /// Body / object index of each particle, same length as `positions`.
     pub body_id: &'a [u32],
+    /// Stable particle id of each particle (the same particle has the same id in every
+    /// frame), same length as `positions`.
+    pub id: &'a [u32],
     /// Material index of each particle (into `materials`), same length as `positions`.
     pub material: &'a [u8],
     /// Material names, written as `comment material K NAME` header lines.
@@ -53,9 +57,9 @@ pub struct PlyParticles<'a> {
 }
 
 /// Names of the fixed properties, in file order; scalar columns may not reuse them.
-const FIXED_NAMES: [&str; 8] = ["x", "y", "z", "vx", "vy", "vz", "body", "material"];
-/// Bytes per particle of the fixed properties (six f32, one u32, one u8).
-const FIXED_BYTES: usize = 29;
+const FIXED_NAMES: [&str; 9] = ["x", "y", "z", "vx", "vy", "vz", "body", "id", "material"];
+/// Bytes per particle of the fixed properties (six f32, two u32, one u8).
+const FIXED_BYTES: usize = 33;
 
 /// Encodes particles as a binary little-endian PLY file image.
 ///
@@ -73,6 +77,12 @@ pub fn encode_ply(p: &PlyParticles) -> std::result::Result<Vec<u8>, String> {
         return Err(format!(
             "body_id has {} entries but positions has {n}",
             p.body_id.len()
+        ));
+    }
+    if p.id.len() != n {
+        return Err(format!(
+            "id has {} entries but positions has {n}",
+            p.id.len()
         ));
     }
     if p.material.len() != n {
@@ -128,7 +138,7 @@ pub fn encode_ply(p: &PlyParticles) -> std::result::Result<Vec<u8>, String> {
     for name in &FIXED_NAMES[..6] {
         let _ = writeln!(header, "property float {name}");
     }
-    header.push_str("property uint body\nproperty uchar material\n");
+    header.push_str("property uint body\nproperty uint id\nproperty uchar material\n");
     for col in p.scalars {
         let _ = writeln!(header, "property float {}", col.name);
     }
@@ -149,8 +159,9 @@ pub fn encode_ply(p: &PlyParticles) -> std::result::Result<Vec<u8>, String> {
         .iter()
         .zip(p.velocities)
         .zip(p.body_id)
+        .zip(p.id)
         .zip(p.material);
-    for (rec, (((x, v), &b), &m)) in records.zip(fixed) {
+    for (rec, ((((x, v), &b), &id), &m)) in records.zip(fixed) {
         rec[FIXED_BYTES - 1] = m;
         let mut words = rec[..FIXED_BYTES].chunks_exact_mut(4);
         for value in [x[0], x[1], x[2], v[0], v[1], v[2]] {
@@ -158,8 +169,10 @@ pub fn encode_ply(p: &PlyParticles) -> std::result::Result<Vec<u8>, String> {
                 w.copy_from_slice(&value.to_le_bytes());
             }
         }
-        if let Some(w) = words.next() {
-            w.copy_from_slice(&b.to_le_bytes());
+        for value in [b, id] {
+            if let Some(w) = words.next() {
+                w.copy_from_slice(&value.to_le_bytes());
+            }
         }
     }
     // Scalar columns: one pass per column keeps each inner loop a simple strided store.
@@ -444,6 +457,11 @@ mod tests {
         (0..n).map(|i| (i % 2) as u8).collect()
     }
 
+    /// Particle ids, descending from near `u32::MAX` (exercises the full width).
+    fn ids(n: usize) -> Vec<u32> {
+        (0..n as u32).map(|i| u32::MAX - 3 * i).collect()
+    }
+
     /// Positions, velocities, body ids, J and damage columns.
     type Sample = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>, Vec<f32>, Vec<f32>);
 
@@ -477,6 +495,7 @@ mod tests {
             positions: &x,
             velocities: &v,
             body_id: &b,
+            id: &ids(x.len()),
             material: &mat(x.len()),
             materials: &MATS,
             scalars: &scalars,
@@ -495,19 +514,22 @@ mod tests {
             property float vy\n\
             property float vz\n\
             property uint body\n\
+            property uint id\n\
             property uchar material\n\
             property float J\n\
             property float damage\n\
             end_header\n";
         assert_eq!(&bytes[..expected.len()], expected.as_bytes());
-        assert_eq!(bytes.len(), expected.len() + 3 * (29 + 8));
-        // First record, byte-exact: x = (0, -0, 0), v = (1, 0, -2.5), body 0, J 1, damage 0.
-        let rec = &bytes[expected.len()..expected.len() + 37];
+        assert_eq!(bytes.len(), expected.len() + 3 * (33 + 8));
+        // First record, byte-exact: x = (0, -0, 0), v = (1, 0, -2.5), body 0, id u32::MAX,
+        // J 1, damage 0.
+        let rec = &bytes[expected.len()..expected.len() + 41];
         assert_eq!(&rec[12..16], &1.0f32.to_le_bytes());
         assert_eq!(&rec[20..24], &(-2.5f32).to_le_bytes());
-        assert_eq!(rec[28], 0, "material of particle 0");
-        assert_eq!(&rec[29..33], &1.0f32.to_le_bytes());
-        assert_eq!(bytes[expected.len() + 37 + 28], 1, "material of particle 1");
+        assert_eq!(&rec[28..32], &u32::MAX.to_le_bytes());
+        assert_eq!(rec[32], 0, "material of particle 0");
+        assert_eq!(&rec[33..37], &1.0f32.to_le_bytes());
+        assert_eq!(bytes[expected.len() + 41 + 32], 1, "material of particle 1");
     }
 
     #[test]
@@ -529,6 +551,7 @@ mod tests {
             positions: &x,
             velocities: &v,
             body_id: &b,
+            id: &ids(x.len()),
             material: &mat(x.len()),
             materials: &MATS,
             scalars: &scalars,
@@ -539,7 +562,7 @@ mod tests {
         assert_eq!(
             data.names,
             [
-                "x", "y", "z", "vx", "vy", "vz", "body", "material", "J", "damage"
+                "x", "y", "z", "vx", "vy", "vz", "body", "id", "material", "J", "damage"
             ]
         );
         assert_eq!(
@@ -552,6 +575,7 @@ mod tests {
                 assert_eq!(data.columns[3 + k][i], f64::from(v[i][k]));
             }
             assert_eq!(data.column("body").unwrap()[i], f64::from(b[i]));
+            assert_eq!(data.column("id").unwrap()[i], f64::from(ids(257)[i]));
             assert_eq!(data.column("material").unwrap()[i], (i % 2) as f64);
             assert_eq!(data.column("J").unwrap()[i], f64::from(j[i]));
             assert_eq!(data.column("damage").unwrap()[i], f64::from(d[i]));
@@ -566,13 +590,14 @@ mod tests {
             positions: &[],
             velocities: &[],
             body_id: &[],
+            id: &[],
             material: &mat(0),
             materials: &MATS,
             scalars: &[],
         };
         let data = decode_ply(&encode_ply(&p).unwrap()).unwrap();
         assert_eq!(data.count, 0);
-        assert_eq!(data.names.len(), 8);
+        assert_eq!(data.names.len(), 9);
         assert!(data.columns.iter().all(Vec::is_empty));
     }
 
@@ -588,6 +613,7 @@ mod tests {
             positions: &x,
             velocities: &v,
             body_id: &b,
+            id: &ids(x.len()),
             material: &mat(x.len()),
             materials: &MATS,
             scalars: &scalars,
@@ -602,6 +628,7 @@ mod tests {
             positions: &x,
             velocities: &v[..2],
             body_id: &b,
+            id: &ids(x.len()),
             material: &mat(x.len()),
             materials: &MATS,
             scalars: &[],
@@ -611,11 +638,18 @@ mod tests {
             positions: &x,
             velocities: &v,
             body_id: &b[..1],
+            id: &ids(x.len()),
             material: &mat(x.len()),
             materials: &MATS,
             scalars: &[],
         };
         assert!(encode_ply(&p).unwrap_err().contains("body_id"));
+        let p = PlyParticles {
+            body_id: &b,
+            id: &ids(3),
+            ..p
+        };
+        assert!(encode_ply(&p).unwrap_err().contains("id has 3"));
 
         let dir = TempDir::new("ply-mismatch");
         let path = dir.path().join("bad.ply");
@@ -632,6 +666,7 @@ mod tests {
             positions: &x,
             velocities: &v,
             body_id: &b,
+            id: &ids(x.len()),
             material: &[0, 2, 1],
             materials: &MATS,
             scalars: &[],
@@ -648,7 +683,7 @@ mod tests {
     #[test]
     fn bad_column_names_are_errors() {
         let (x, v, b, j, _) = sample(2);
-        for name in ["", "my J", "x", "body", "dup"] {
+        for name in ["", "my J", "x", "body", "id", "dup"] {
             let cols = [
                 ScalarColumn {
                     name: "dup",
@@ -660,6 +695,7 @@ mod tests {
                 positions: &x,
                 velocities: &v,
                 body_id: &b,
+                id: &ids(x.len()),
                 material: &mat(x.len()),
                 materials: &MATS,
                 scalars: &cols,

@@ -12,7 +12,7 @@ use firn_math::{Cubic, Kernel, KernelKind, Matrix, Quadratic, Real, Vector};
 use rayon::prelude::*;
 
 /// Particles of one material. Mass and volume are per body (uniform sampling), so a particle
-/// costs position, velocity, affine matrix and the material's own state, nothing else.
+/// costs position, velocity, affine matrix, the material's own state and a stable `u32` id.
 #[derive(Clone, Debug)]
 pub struct Body<const D: usize, M: Constitutive<D>> {
     name: String,
@@ -23,6 +23,8 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     v: Vec<Vector<D>>,
     c: Vec<Matrix<D>>,
     s: Vec<M::State>,
+    /// Stable particle ids: they move with the particles through every re-ordering.
+    id: Vec<u32>,
     code: Vec<u8>,
     binning: Binning<D>,
     /// Binned order: the `k`-th binned particle is array entry `order[k]`.
@@ -33,6 +35,7 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     out_v: Vec<Vector<D>>,
     out_c: Vec<Matrix<D>>,
     out_s: Vec<M::State>,
+    out_id: Vec<u32>,
 }
 
 /// A body of any material, as the simulation holds it.
@@ -53,6 +56,8 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     }
 
     /// As [`Body::new`], but particle `i` starts in `states[i]` (e.g. a per-particle hardness).
+    /// Particle `i` gets id `i`; [`crate::Simulation::new`] renumbers the bodies so that ids
+    /// are unique across the simulation.
     pub fn with_states(
         name: impl Into<String>,
         material: M,
@@ -75,6 +80,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             v: velocities,
             c: vec![Matrix::<D>::zeros(); n],
             s: states,
+            id: (0..n as u32).collect(),
             code: vec![0; n],
             binning: Binning::default(),
             order: (0..n as u32).collect(),
@@ -83,6 +89,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             out_v: vec![Vector::<D>::zeros(); n],
             out_c: vec![Matrix::<D>::zeros(); n],
             out_s: vec![rest; n],
+            out_id: vec![0; n],
         }
     }
 
@@ -102,7 +109,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.tiles.resize(nb * tile_len, 0.0);
         let starts = self.binning.starts();
         let coords = self.binning.coords();
-        let (order, x, v, c, s) = (&self.order, &self.x, &self.v, &self.c, &self.s);
+        let (order, id, x, v, c, s) = (&self.order, &self.id, &self.x, &self.v, &self.c, &self.s);
         let material = &self.material;
         let (mass, volume) = (self.mass, self.volume);
         self.tiles
@@ -112,6 +119,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
                 let r = starts[b] as usize..starts[b + 1] as usize;
                 let p = BlockParticles {
                     idx: &order[r],
+                    id,
                     x,
                     v,
                     c,
@@ -137,6 +145,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let material = &self.material;
         let src = BlockParticles {
             idx: &self.order,
+            id: &self.id,
             x: &self.x,
             v: &self.v,
             c: &self.c,
@@ -144,6 +153,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         };
         let p = BlockParticlesMut {
             idx: &self.order,
+            id: &mut self.out_id,
             x: &mut self.out_x,
             v: &mut self.out_v,
             c: &mut self.out_c,
@@ -162,6 +172,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         std::mem::swap(&mut self.v, &mut self.out_v);
         std::mem::swap(&mut self.c, &mut self.out_c);
         std::mem::swap(&mut self.s, &mut self.out_s);
+        std::mem::swap(&mut self.id, &mut self.out_id);
         out
     }
 }
@@ -225,6 +236,11 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn velocities_mut(&mut self) -> &mut [Vector<D>];
     /// Affine velocity matrices `C` (1/s).
     fn affine(&self) -> &[Matrix<D>];
+    /// Stable particle ids, in the same order as [`BodyDyn::positions`]: an id stays with its
+    /// particle from step to step, unique across the simulation.
+    fn ids(&self) -> &[u32];
+    /// Give the particles ids `first, first + 1, ...` in their stored order.
+    fn number_from(&mut self, first: u32);
     /// Volume ratio `J` of particle `i`.
     fn volume_ratio(&self, i: usize) -> Real;
     /// Cauchy stress of particle `i` (Pa).
@@ -253,15 +269,16 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     ) -> crate::transfer::G2pOutcome;
     /// Re-bin after G2P using the move codes it wrote.
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind);
-    /// Append undeformed particles (an emitter); the caller re-bins before the next P2G.
-    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>);
+    /// Append undeformed particles (an emitter) with ids `first_id, first_id + 1, ...`; the
+    /// caller re-bins before the next P2G.
+    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, first_id: u32);
     /// Scalars the body's model exports beyond `J` (see [`firn_material::Snapshot`]).
     fn columns(&self) -> &'static [Column];
     /// Append one value per particle of column `col`: the model's value, or `col.neutral`
     /// when the model lacks that state.
     fn column(&self, col: &Column, out: &mut Vec<f32>);
-    /// Append the particles (positions, velocities, affine matrices, material state words) in
-    /// their stored order.
+    /// Append the particles (positions, velocities, affine matrices, material state words,
+    /// ids) in their stored order.
     fn save(&self, w: &mut StateWriter);
     /// Replace the particles with ones [`BodyDyn::save`] wrote for a body of the same name and
     /// model; the caller re-bins before the next step.
@@ -322,6 +339,14 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     fn affine(&self) -> &[Matrix<D>] {
         &self.c
     }
+    fn ids(&self) -> &[u32] {
+        &self.id
+    }
+    fn number_from(&mut self, first: u32) {
+        for (k, id) in self.id.iter_mut().enumerate() {
+            *id = first + k as u32;
+        }
+    }
     fn volume_ratio(&self, i: usize) -> Real {
         self.material.volume_ratio(&self.s[i])
     }
@@ -342,6 +367,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             + self.code.capacity()
             + self.tiles.capacity() * 4
             + self.order.capacity() * 4
+            + (self.id.capacity() + self.out_id.capacity()) * 4
             + (self.out_x.capacity() + self.out_v.capacity()) * std::mem::size_of::<Vector<D>>()
             + self.out_c.capacity() * std::mem::size_of::<Matrix<D>>()
             + self.out_s.capacity() * std::mem::size_of::<M::State>()
@@ -387,9 +413,10 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             (KernelKind::Cubic, true) => self.g2p_impl::<Cubic, true>(ctx, grid, set),
         }
     }
-    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>) {
+    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, first_id: u32) {
         let rest = self.material.rest_state();
         let n = positions.len();
+        self.id.extend((0..n as u32).map(|k| first_id + k));
         self.x.extend_from_slice(positions);
         self.v.extend(std::iter::repeat_n(*velocity, n));
         self.c.extend(std::iter::repeat_n(Matrix::<D>::zeros(), n));
@@ -399,6 +426,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.out_v.resize(total, Vector::<D>::zeros());
         self.out_c.resize(total, Matrix::<D>::zeros());
         self.out_s.resize(total, rest);
+        self.out_id.resize(total, 0);
         self.code.resize(total, firn_grid::stay_code(D));
     }
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
@@ -447,6 +475,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             M::pack(s, &mut words);
         }
         w.f32s(&words);
+        w.u32s(&self.id);
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self
@@ -475,6 +504,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         let v = r.f32s(n * D, &what("velocities"))?;
         let c = r.f32s(n * D * D, &what("affine matrices"))?;
         let s = r.f32s(n * words, &what("material state"))?;
+        let id = r.u32s(n, &what("particle ids"))?;
         self.x = x
             .chunks_exact(D)
             .map(Vector::<D>::from_column_slice)
@@ -492,11 +522,13 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             .take(n)
             .map(M::unpack)
             .collect();
+        self.id = id;
         let rest = self.material.rest_state();
         self.out_x.resize(n, Vector::<D>::zeros());
         self.out_v.resize(n, Vector::<D>::zeros());
         self.out_c.resize(n, Matrix::<D>::zeros());
         self.out_s.resize(n, rest);
+        self.out_id.resize(n, 0);
         self.code.clear();
         self.code.resize(n, firn_grid::stay_code(D));
         self.order.clear();

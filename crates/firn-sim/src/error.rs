@@ -67,6 +67,20 @@ pub enum SimError {
         /// Where it went (m).
         position: Vec<f32>,
     },
+    /// The simulation has handed out every `u32` particle id (2^32 particles created).
+    #[error(
+        "particle ids exhausted at step {step} (t = {time:.6} s): {wanted} more particles would \
+         take ids past {max}; shorten the emission or lower its rate",
+        max = u32::MAX
+    )]
+    IdsExhausted {
+        /// Step index.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Particles that could not get an id.
+        wanted: u64,
+    },
     /// A saved state does not fit the simulation it is restored into.
     #[error("cannot restore the saved state: {reason}")]
     Restore {

@@ -37,6 +37,10 @@ pub struct Simulation<const D: usize> {
     failed: Option<SimError>,
     /// Fractional particles owed by each emitter.
     emit_debt: Vec<f64>,
+    /// The id the next created particle gets: the bodies' particles are numbered
+    /// consecutively in body order at construction, emitted ones continue from there, and an
+    /// id is never reused.
+    next_id: u32,
     binned: bool,
 }
 
@@ -45,11 +49,28 @@ impl<const D: usize> Simulation<D> {
     ///
     /// Checks the configuration (positive dx, at least `2 * wall thickness + 2` cells per axis,
     /// a fixed dt under the stable limit, every particle's stencil inside the domain).
+    /// Renumbers the particles so ids run `0..n` over all bodies in body order.
     pub fn new(
         config: SimConfig<D>,
-        bodies: Vec<AnyBody<D>>,
+        mut bodies: Vec<AnyBody<D>>,
         pool: Arc<rayon::ThreadPool>,
     ) -> Result<Self, SimError> {
+        let mut next_id = 0u32;
+        for b in &mut bodies {
+            let first = next_id;
+            next_id = u32::try_from(b.len())
+                .ok()
+                .and_then(|n| next_id.checked_add(n))
+                .ok_or_else(|| SimError::Config {
+                    field: "body",
+                    value: format!("`{}` ({} particles)", b.name(), b.len()),
+                    reason: format!(
+                        "the bodies hold more than {} particles, the most that get distinct ids",
+                        u32::MAX
+                    ),
+                })?;
+            b.number_from(first);
+        }
         if !(config.dx.is_finite() && config.dx > 0.0) {
             return Err(SimError::Config {
                 field: "dx",
@@ -124,6 +145,7 @@ impl<const D: usize> Simulation<D> {
             runaway: 0.0,
             failed: None,
             emit_debt: vec![0.0; n_emitters],
+            next_id,
             binned: false,
             config,
         };
@@ -431,14 +453,18 @@ impl<const D: usize> Simulation<D> {
         if let Some(e) = &self.failed {
             return Err(e.clone());
         }
-        self.run_emitters(dt);
+        if let Err(e) = self.run_emitters(dt) {
+            self.failed = Some(e.clone());
+            return Err(e);
+        }
         self.phase_p2g(dt);
         self.phase_grid_update(dt);
         self.phase_g2p(dt)
     }
 
-    /// Add this step's particles from every active emitter (fractional counts carry over).
-    fn run_emitters(&mut self, dt: f64) {
+    /// Add this step's particles from every active emitter (fractional counts carry over),
+    /// with the next ids.
+    fn run_emitters(&mut self, dt: f64) -> Result<(), SimError> {
         for (k, e) in self.config.emitters.iter().enumerate() {
             if self.time < e.start || self.time >= e.stop {
                 continue;
@@ -448,10 +474,20 @@ impl<const D: usize> Simulation<D> {
             self.emit_debt[k] -= n;
             if n >= 1.0 {
                 let x = e.positions(self.steps, n as usize);
-                self.bodies[e.body].emit(&x, &Vector::<D>::from(e.velocity));
+                let first = self.next_id;
+                self.next_id = u32::try_from(x.len())
+                    .ok()
+                    .and_then(|n| first.checked_add(n))
+                    .ok_or(SimError::IdsExhausted {
+                        step: self.steps,
+                        time: self.time,
+                        wanted: x.len() as u64,
+                    })?;
+                self.bodies[e.body].emit(&x, &Vector::<D>::from(e.velocity), first);
                 self.binned = false;
             }
         }
+        Ok(())
     }
 
     /// Body and index of the fastest particle (for error reports only).
@@ -519,6 +555,7 @@ impl<const D: usize> Simulation<D> {
         for d in &self.emit_debt {
             w.f64(*d);
         }
+        w.u32(self.next_id);
         w.u32(self.bodies.len() as u32);
         for b in &self.bodies {
             b.save(&mut w);
@@ -566,6 +603,7 @@ impl<const D: usize> Simulation<D> {
         for d in &mut self.emit_debt {
             *d = r.f64("emitter debt")?;
         }
+        self.next_id = r.u32("next particle id")?;
         let bodies = r.u32("body count")? as usize;
         if bodies != self.bodies.len() {
             return Err(format!(
@@ -575,6 +613,13 @@ impl<const D: usize> Simulation<D> {
         }
         for b in &mut self.bodies {
             b.restore(&mut r)?;
+            if let Some(id) = b.ids().iter().find(|&&id| id >= self.next_id) {
+                return Err(format!(
+                    "body `{}` holds particle id {id}, not below the next id {}",
+                    b.name(),
+                    self.next_id
+                ));
+            }
         }
         if !r.is_done() {
             return Err("trailing bytes after the last body".into());

@@ -2,9 +2,9 @@
 //!
 //! What is saved is everything the next step reads that the scene does not already give:
 //! time, step count, the speed and wave-speed maxima that set the next `dt`, the divergence
-//! guard's limit, the emitters' fractional particle debts, and per body its particles
-//! (position, velocity, affine matrix, material state words, see
-//! [`firn_material::Snapshot`]), in their stored order. The grid is scratch and is not saved;
+//! guard's limit, the emitters' fractional particle debts, the next particle id, and per body
+//! its particles (position, velocity, affine matrix, material state words, see
+//! [`firn_material::Snapshot`], and id), in their stored order. The grid is scratch and is not saved;
 //! the binning is rebuilt on restore by a full stable sort, which orders particles exactly as
 //! the incremental re-binning would have (`firn_grid` tests this).
 //!
@@ -42,6 +42,14 @@ impl StateWriter {
     }
     /// A length-prefixed run of `f32`s.
     pub fn f32s(&mut self, v: &[f32]) {
+        self.u64(v.len() as u64);
+        self.bytes.reserve(v.len() * 4);
+        for x in v {
+            self.bytes.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    /// A length-prefixed run of `u32`s.
+    pub fn u32s(&mut self, v: &[u32]) {
         self.u64(v.len() as u64);
         self.bytes.reserve(v.len() * 4);
         for x in v {
@@ -114,15 +122,29 @@ impl<'a> StateReader<'a> {
     }
     /// A length-prefixed run of `f32`s, which must hold `expect` values.
     pub fn f32s(&mut self, expect: usize, what: &str) -> Result<Vec<f32>, String> {
+        Ok(self
+            .words(expect, what)?
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect())
+    }
+    /// A length-prefixed run of `u32`s, which must hold `expect` values.
+    pub fn u32s(&mut self, expect: usize, what: &str) -> Result<Vec<u32>, String> {
+        Ok(self
+            .words(expect, what)?
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect())
+    }
+    /// The 4-byte words of a length-prefixed run that must hold `expect` values.
+    fn words(
+        &mut self,
+        expect: usize,
+        what: &str,
+    ) -> Result<std::slice::ChunksExact<'a, u8>, String> {
         let n = self.u64(what)? as usize;
         if n != expect {
             return Err(format!("{what}: {n} values stored, {expect} expected"));
         }
-        let bytes = self.take(n.saturating_mul(4), what)?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect())
+        Ok(self.take(n.saturating_mul(4), what)?.chunks_exact(4))
     }
 }
 
@@ -137,12 +159,14 @@ mod tests {
         w.f64(-0.1);
         w.str("jelly");
         w.f32s(&[1.5, f32::MIN_POSITIVE, -0.0]);
+        w.u32s(&[u32::MAX, 0]);
         let mut r = StateReader::new(&w.bytes);
         assert_eq!(r.u32("a").unwrap(), 7);
         assert_eq!(r.f64("b").unwrap().to_bits(), (-0.1f64).to_bits());
         assert_eq!(r.str("c").unwrap(), "jelly");
         let v = r.f32s(3, "d").unwrap();
         assert_eq!(v[2].to_bits(), (-0.0f32).to_bits());
+        assert_eq!(r.u32s(2, "e").unwrap(), [u32::MAX, 0]);
         assert!(r.is_done());
 
         let cut = &w.bytes[..w.bytes.len() - 1];
@@ -150,8 +174,9 @@ mod tests {
         r.u32("a").unwrap();
         r.f64("b").unwrap();
         r.str("c").unwrap();
-        let e = r.f32s(3, "positions").unwrap_err();
-        assert!(e.contains("positions"), "{e}");
+        r.f32s(3, "d").unwrap();
+        let e = r.u32s(2, "ids").unwrap_err();
+        assert!(e.contains("ids"), "{e}");
         let mut r = StateReader::new(&w.bytes);
         r.u32("a").unwrap();
         r.f64("b").unwrap();

@@ -76,6 +76,8 @@ impl G2pOutcome {
 /// separate pass permutes the arrays (G2P writes its output in binned order).
 pub(crate) struct BlockParticles<'a, const D: usize, S> {
     pub idx: &'a [u32],
+    /// Stable particle ids, permuted with the other arrays.
+    pub id: &'a [u32],
     pub x: &'a [Vector<D>],
     pub v: &'a [Vector<D>],
     pub c: &'a [Matrix<D>],
@@ -94,6 +96,8 @@ impl<const D: usize, S> Copy for BlockParticles<'_, D, S> {}
 /// range's slice of the binning order.
 pub(crate) struct BlockParticlesMut<'a, const D: usize, S> {
     pub idx: &'a [u32],
+    /// Stable particle ids, permuted with the other arrays.
+    pub id: &'a mut [u32],
     pub x: &'a mut [Vector<D>],
     pub v: &'a mut [Vector<D>],
     pub c: &'a mut [Matrix<D>],
@@ -105,6 +109,7 @@ impl<'a, const D: usize, S> BlockParticlesMut<'a, D, S> {
     /// Split at particle `mid`.
     pub fn split_at(self, mid: usize) -> (Self, Self) {
         let (i0, i1) = self.idx.split_at(mid);
+        let (n0, n1) = self.id.split_at_mut(mid);
         let (x0, x1) = self.x.split_at_mut(mid);
         let (v0, v1) = self.v.split_at_mut(mid);
         let (c0, c1) = self.c.split_at_mut(mid);
@@ -113,6 +118,7 @@ impl<'a, const D: usize, S> BlockParticlesMut<'a, D, S> {
         (
             BlockParticlesMut {
                 idx: i0,
+                id: n0,
                 x: x0,
                 v: v0,
                 c: c0,
@@ -121,6 +127,7 @@ impl<'a, const D: usize, S> BlockParticlesMut<'a, D, S> {
             },
             BlockParticlesMut {
                 idx: i1,
+                id: n1,
                 x: x1,
                 v: v1,
                 c: c1,
@@ -330,6 +337,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let from = p.idx[i] as usize;
         let (x_old, v_old) = (src.x[from], src.v[from]);
         p.s[i] = src.s[from];
+        p.id[i] = src.id[from];
         let xg = (x_old - ctx.origin) * ctx.inv_dx;
         let st = stencil::<K, D>(&xg, block);
         let mut vp = Vector::<D>::zeros();
