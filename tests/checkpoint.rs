@@ -5,16 +5,13 @@
 use firn::material::{FixedCorotated, Snapshot};
 use firn::scene::{BuiltScene, Scene};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::Arc;
 
+mod common;
+use common::{firn, run, tempdir};
+
 fn pool() -> Arc<rayon::ThreadPool> {
-    Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    )
+    firn::run::pool(2)
 }
 
 /// One small box of every material model, pressed against its neighbours, plus an emitter.
@@ -211,17 +208,6 @@ fn restoring_into_another_scene_or_from_bad_bytes_is_an_error() {
 
 // ---- the `firn` binary ----------------------------------------------------------------------
 
-fn firn() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_firn"))
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("firn-ckpt-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 /// A small 2D dam break with many short frames (each a few substeps).
 const DAM: &str = r#"
 dim = 2
@@ -249,25 +235,6 @@ centre = [0.7, 0.5]
 radius = 0.1
 "#;
 
-fn run(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut c = firn();
-    c.args([
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .args(["--quiet", "--threads", "2"])
-    .args(extra);
-    let o = c.output().unwrap();
-    assert!(
-        o.status.success(),
-        "firn run {extra:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
-
 fn ply(out: &Path, frame: u32) -> Vec<u8> {
     std::fs::read(out.join(format!("particles_{frame:04}.ply"))).unwrap()
 }
@@ -287,7 +254,7 @@ fn temp_files(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn kill_9_mid_run_then_resume_matches_an_uninterrupted_run() {
-    let dir = tempdir("kill");
+    let dir = tempdir("ckpt-kill");
     let scene = dir.join("dam.toml");
     std::fs::write(&scene, DAM).unwrap();
     let out = dir.join("killed");
@@ -357,7 +324,7 @@ fn kill_9_mid_run_then_resume_matches_an_uninterrupted_run() {
 
 #[test]
 fn a_corrupt_newest_checkpoint_is_named_and_the_previous_one_used() {
-    let dir = tempdir("corrupt");
+    let dir = tempdir("ckpt-corrupt");
     let scene = dir.join("dam.toml");
     std::fs::write(&scene, DAM).unwrap();
     let out = dir.join("run");
@@ -413,7 +380,7 @@ fn a_corrupt_newest_checkpoint_is_named_and_the_previous_one_used() {
 
 #[test]
 fn log_json_prints_one_line_per_frame_and_render_makes_a_contact_sheet() {
-    let dir = tempdir("json");
+    let dir = tempdir("ckpt-json");
     let scene = dir.join("dam.toml");
     std::fs::write(&scene, DAM).unwrap();
     let out = dir.join("run");

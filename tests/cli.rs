@@ -1,19 +1,8 @@
 //! The `firn` binary end to end: run writes frames, failures keep frames, info and bench print
 //! what scripts rely on.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn firn() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_firn"))
-}
-
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("firn-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{firn, run, tempdir};
 
 const SMALL: &str = r#"
 dim = 2
@@ -39,23 +28,11 @@ radius = 0.15
 
 #[test]
 fn run_writes_ply_and_png_per_frame() {
-    let dir = tempdir("run");
+    let dir = tempdir("test-run");
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, SMALL).unwrap();
     let out = dir.join("out");
-    let st = firn()
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--threads",
-            "2",
-        ])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    run(&scene, &out, &[]);
     for f in 0..=3 {
         let ply = firn::io::read_ply(&out.join(format!("particles_{f:04}.ply"))).unwrap();
         assert!(ply.count > 100);
@@ -81,7 +58,7 @@ fn run_writes_ply_and_png_per_frame() {
 
 #[test]
 fn a_diverging_run_fails_with_step_and_keeps_finished_frames() {
-    let dir = tempdir("diverge");
+    let dir = tempdir("test-diverge");
     let scene = dir.join("scene.toml");
     std::fs::write(
         &scene,
@@ -111,7 +88,7 @@ fn a_diverging_run_fails_with_step_and_keeps_finished_frames() {
 
 #[test]
 fn a_bad_scene_file_is_an_error_not_a_panic() {
-    let dir = tempdir("bad");
+    let dir = tempdir("test-bad");
     let scene = dir.join("bad.toml");
     std::fs::write(&scene, SMALL.replace("density = 1000.0", "density = -1.0")).unwrap();
     let o = firn()
@@ -133,7 +110,7 @@ fn a_bad_scene_file_is_an_error_not_a_panic() {
 
 #[test]
 fn info_summarises_a_scene_as_json() {
-    let dir = tempdir("info");
+    let dir = tempdir("test-info");
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, SMALL).unwrap();
     let o = firn()

@@ -5,12 +5,7 @@ use firn::prelude::*;
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
-    Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    )
+    firn::run::pool(2)
 }
 
 /// A stiff block sliding at 1 m/s on a floor plane with friction `mu`; returns its mean x

@@ -3,7 +3,6 @@
 
 use firn::scene::Scene;
 use std::path::Path;
-use std::sync::Arc;
 
 const POUR: &str = r#"
 dim = 2
@@ -29,12 +28,7 @@ stop = 0.15
 "#;
 
 fn run(threads: usize, t: f64) -> firn::sim::Simulation<2> {
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(threads);
     let scene = Scene::parse(POUR, Path::new("pour.toml")).unwrap();
     let mut b = scene
         .build::<2>(POUR, Path::new("pour.toml"), pool)
@@ -98,12 +92,7 @@ offset = [0.5, 0.5, 0.5]
 #[test]
 fn a_mesh_shaped_emitter_pours_only_inside_the_mesh() {
     let path = Path::new("scenes/mesh_pour_test.toml");
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(2);
     let scene = Scene::parse(MESH_POUR, path).unwrap();
     let mut b = scene.build::<3>(MESH_POUR, path, pool).unwrap();
     b.sim.advance_to(0.01).unwrap();
@@ -129,12 +118,7 @@ fn an_emitter_needs_exactly_one_source() {
         "flow_rate = 0.02",
         "flow_rate = 0.02\nmin = [0.4, 0.4, 0.4]\nmax = [0.6, 0.6, 0.6]",
     );
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(1);
     let e = Scene::parse(&both, path)
         .unwrap()
         .build::<3>(&both, path, pool.clone())

@@ -5,12 +5,7 @@ use firn::validate::fracture::{notched_bar, notched_plate, pane_impact};
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
-    Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    )
+    firn::run::pool(2)
 }
 
 #[test]

@@ -5,12 +5,7 @@ use firn::prelude::*;
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
-    Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    )
+    firn::run::pool(2)
 }
 
 fn falling_box(cfg: SimConfig<2>) -> Simulation<2> {

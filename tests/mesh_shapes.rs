@@ -6,12 +6,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
-    Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    )
+    firn::run::pool(2)
 }
 
 #[test]

@@ -6,6 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{run, tempdir};
+
 const SCENE: &str = r#"
 dim = 3
 [domain]
@@ -51,23 +54,11 @@ fn python(script: &str) -> serde_json::Value {
 }
 
 fn run_scene(name: &str) -> (PathBuf, firn::scene::BuiltScene<3>) {
-    let dir = std::env::temp_dir().join(format!("firn-output-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tempdir(&format!("output-{name}"));
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, SCENE).unwrap();
     let out = dir.join("out");
-    let st = Command::new(env!("CARGO_BIN_EXE_firn"))
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--quiet", "--threads", "2"])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    run(&scene, &out, &[]);
     let pool = firn::run::pool(1);
     let s = firn::scene::Scene::parse(SCENE, &scene).unwrap();
     (out, s.build::<3>(SCENE, &scene, pool).unwrap())

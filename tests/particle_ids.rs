@@ -3,7 +3,9 @@
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+use common::{run, tempdir};
 
 const SCENE: &str = r#"
 dim = 2
@@ -55,23 +57,11 @@ fn frame(out: &Path, k: u32) -> Frame {
 
 #[test]
 fn ids_are_unique_persist_and_follow_their_particles() {
-    let dir = std::env::temp_dir().join(format!("firn-ids-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tempdir("ids");
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, SCENE).unwrap();
     let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_firn"))
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--quiet", "--threads", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run(&scene, &out, &[]);
 
     let dt = 1.0 / 240.0;
     let mut moved_rows = 0;

@@ -2,7 +2,6 @@
 
 use firn::scene::{Scene, SceneError};
 use std::path::Path;
-use std::sync::Arc;
 
 const GOOD: &str = r#"
 dim = 2
@@ -28,12 +27,7 @@ max = [0.6, 0.6]
 fn build(src: &str) -> Result<(), SceneError> {
     let path = Path::new("scenes/test.toml");
     let scene = Scene::parse(src, path)?;
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(1);
     scene.build::<2>(src, path, pool).map(|_| ())
 }
 
@@ -122,12 +116,7 @@ fn shipped_scenes_parse_and_build() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let (scene, src) = Scene::load(&path).unwrap();
-            let pool = Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(1)
-                    .build()
-                    .unwrap(),
-            );
+            let pool = firn::run::pool(1);
             match scene.dimension(&src, &path).unwrap() {
                 2 => drop(scene.build::<2>(&src, &path, pool).unwrap()),
                 _ => drop(scene.build::<3>(&src, &path, pool).unwrap()),
@@ -136,12 +125,7 @@ fn shipped_scenes_parse_and_build() {
     }
     let src = firn::scene::DEFAULT_SCENE;
     let scene = Scene::parse(src, Path::new("default")).unwrap();
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(1);
     drop(scene.build::<3>(src, Path::new("default"), pool).unwrap());
 }
 

@@ -7,7 +7,6 @@
 use firn::prelude::*;
 use std::collections::HashMap;
 use std::path::Path;
-use std::sync::Arc;
 
 /// The scene: the paper's snow (`model = "snow"` alone), a disc of radius 0.1 m (12.8 cells)
 /// thrown down at a frictional wall, as in `scenes/snowball.toml`. `VELOCITY` is replaced.
@@ -88,12 +87,7 @@ fn throw(velocity: [f32; 2], t: f64) -> (Vec<usize>, usize) {
     let src = SCENE.replace("VELOCITY", &format!("{velocity:?}"));
     let path = Path::new("snowball_2d.toml");
     let scene = Scene::parse(&src, path).unwrap();
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(2);
     let mut built = scene.build::<2>(&src, path, pool).unwrap();
     built.sim.advance_to(t).unwrap();
     let x = built.sim.bodies()[0].positions();
@@ -149,12 +143,7 @@ fn the_default_scene_breaks_into_four_chunks_in_3d() {
     let src = firn::scene::DEFAULT_SCENE;
     let path = Path::new("default.toml");
     let scene = Scene::parse(src, path).unwrap();
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(2);
     let mut built = scene.build::<3>(src, path, pool).unwrap();
     built.sim.advance_to(0.25).unwrap();
     let x = built.sim.bodies()[0].positions();

@@ -3,15 +3,9 @@
 
 use firn::math::KernelKind;
 use firn::prelude::*;
-use std::sync::Arc;
 
 fn column_drop(transfer: Transfer, kernel: KernelKind) -> f32 {
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(2);
     let mut cfg = SimConfig::<2>::unit_box(1.0 / 64.0);
     cfg.transfer = transfer;
     cfg.kernel = kernel;
@@ -68,12 +62,7 @@ fn the_cubic_kernel_holds_a_water_column() {
 fn both_kernels_keep_a_translating_body_at_its_speed() {
     // The weights sum to one exactly in f32, so a uniform motion neither gains nor loses momentum.
     for kernel in [KernelKind::Quadratic, KernelKind::Cubic] {
-        let pool = Arc::new(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(2)
-                .build()
-                .unwrap(),
-        );
+        let pool = firn::run::pool(2);
         let mut cfg = SimConfig::<2>::unit_box(1.0 / 64.0);
         cfg.gravity = [0.0, 0.0];
         cfg.kernel = kernel;

@@ -1,14 +1,7 @@
 //! Physics verification: every `firn validate` case must pass (numbers in docs/validation.md).
 
-use std::sync::Arc;
-
 fn check(case: &str) {
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
+    let pool = firn::run::pool(2);
     let r = firn::validate::run_case(case, pool).unwrap_or_else(|e| panic!("{case}: {e}"));
     println!("{r}");
     assert!(r.pass, "{r}");

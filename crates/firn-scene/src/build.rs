@@ -77,6 +77,27 @@ impl Ctx<'_> {
         self.vector_at(v.get_ref(), v.span(), field)
     }
 
+    /// The corners of a box shape (`f("shape.min")`, `f("shape.max")`), refused unless `max`
+    /// exceeds `min` on every axis.
+    fn box_corners<const D: usize>(
+        &self,
+        (min, max): (&[f64], &[f64]),
+        span: Range<usize>,
+        f: &dyn Fn(&str) -> String,
+    ) -> Result<(Vector<D>, Vector<D>), SceneError> {
+        let lo = self.vector_at::<D>(min, span.clone(), &f("shape.min"))?;
+        let hi = self.vector_at::<D>(max, span.clone(), &f("shape.max"))?;
+        if (0..D).any(|a| hi[a] <= lo[a]) {
+            return Err(self.invalid(
+                span,
+                &f("shape.max"),
+                format!("{max:?}"),
+                "must exceed shape.min on every axis",
+            ));
+        }
+        Ok((lo, hi))
+    }
+
     fn vector_at<const D: usize>(
         &self,
         vals: &[f64],
@@ -403,16 +424,7 @@ impl Scene {
                     }
                 }
                 ColliderShapeSpec::Box { min, max } => {
-                    let lo = cx.vector_at::<D>(min, sp.clone(), &f("shape.min"))?;
-                    let hi = cx.vector_at::<D>(max, sp.clone(), &f("shape.max"))?;
-                    if (0..D).any(|a| hi[a] <= lo[a]) {
-                        return Err(cx.invalid(
-                            sp,
-                            &f("shape.max"),
-                            format!("{max:?}"),
-                            "must exceed shape.min on every axis",
-                        ));
-                    }
+                    let (lo, hi) = cx.box_corners::<D>((min, max), sp.clone(), &f)?;
                     ColliderShape::Box {
                         min: arr(lo),
                         max: arr(hi),
@@ -1011,16 +1023,7 @@ fn build_shape<const D: usize>(
 ) -> Result<Shape<D>, SceneError> {
     Ok(match spec {
         ShapeSpec::Box { min, max } => {
-            let lo = cx.vector_at::<D>(min, sp.clone(), &f("shape.min"))?;
-            let hi = cx.vector_at::<D>(max, sp.clone(), &f("shape.max"))?;
-            if (0..D).any(|a| hi[a] <= lo[a]) {
-                return Err(cx.invalid(
-                    sp,
-                    &f("shape.max"),
-                    format!("{max:?}"),
-                    "must exceed shape.min on every axis",
-                ));
-            }
+            let (lo, hi) = cx.box_corners::<D>((min, max), sp, f)?;
             Shape::Box { min: lo, max: hi }
         }
         ShapeSpec::Sphere { centre, radius } => Shape::Sphere {
