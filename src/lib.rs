@@ -20,6 +20,7 @@ pub use firn_grid as grid;
 pub use firn_io as io;
 pub use firn_material as material;
 pub use firn_math as math;
+pub use firn_mpi as mpi;
 pub use firn_scene as scene;
 pub use firn_sim as sim;
 pub use firn_validate as validate;

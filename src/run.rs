@@ -172,6 +172,8 @@ fn run_built<const D: usize>(
     if let Some(f) = resumed_from.filter(|&f| f >= frames) {
         eprintln!("note: the checkpoint is at frame {f}, at or past frame {frames}: nothing to do");
     }
+    // Files list particles in binned order: the order a distributed run reproduces.
+    b.sim.sort_particles();
     if resumed_from.is_none() {
         let files = write_frame(&b, out, 0, &layout)?;
         log_frame(opts, &b, 0, 0, 0.0, &files);
@@ -211,6 +213,7 @@ fn run_built<const D: usize>(
             "{:.2}M particle-steps/s, {steps} substeps",
             rate / 1e6
         ));
+        b.sim.sort_particles();
         let mut files = write_frame(&b, out, frame, &layout)?;
         if (every > 0 && frame % every == 0) || frame == frames {
             files.push(write_checkpoint(&b, out, frame, scene_crc)?);

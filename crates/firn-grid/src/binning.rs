@@ -220,6 +220,26 @@ impl<const D: usize> Binning<D> {
         Some(self.finish_sort(n))
     }
 
+    /// Take particles that are already in binned order: block `keys[b]` (strictly increasing)
+    /// holds the next `counts[b]` particles. Returns the number of particles.
+    pub fn set_sorted(&mut self, keys: &[BlockKey], counts: &[u32]) -> usize {
+        debug_assert!(keys.windows(2).all(|w| w[0] < w[1]), "keys must increase");
+        self.keys.clear();
+        self.keys.extend_from_slice(keys);
+        self.coords.clear();
+        self.coords.extend(keys.iter().map(|k| k.coord::<D>()));
+        self.map.clear();
+        self.starts.clear();
+        self.starts.push(0);
+        let mut n = 0u32;
+        for (b, (k, c)) in keys.iter().zip(counts).enumerate() {
+            self.map.insert(*k, b as u32);
+            n += c;
+            self.starts.push(n);
+        }
+        n as usize
+    }
+
     /// Stable counting sort of `bucket` (ranks into `keys`) into `order`, rebuilding ranges and map.
     fn finish_sort(&mut self, n: usize) -> &[u32] {
         let nb = self.keys.len();

@@ -251,39 +251,145 @@ impl<const D: usize> SparseGrid<D> {
                 *at += 1;
             }
         }
+        // Fold order: sources by (source block key, set). With one set the per-set order is
+        // already by key; with several, merge them so that a distributed run, whose ranks own
+        // contiguous key ranges, can reproduce the sum (see `gather_tiles`).
+        if particle_blocks.len() > 1 {
+            let srcs = &mut self.srcs;
+            let starts = &self.src_start;
+            for s in 0..self.keys.len() {
+                srcs[starts[s] as usize..starts[s + 1] as usize].sort_unstable_by_key(|src| {
+                    let c = particle_blocks[src.set as usize][src.tile as usize];
+                    (BlockKey::from_coord(c), src.set)
+                });
+            }
+        }
         self.data.resize(self.keys.len() * self.stride(), 0.0);
     }
 
+    /// Add blocks that no local particle block writes into (a distributed run's owned blocks
+    /// that only other ranks' particles reach), after the ones [`SparseGrid::rebuild`] made;
+    /// keys already active are skipped. Returns the slots of `keys`, in order. The added
+    /// blocks break the Morton order of [`SparseGrid::keys`] (they come last) until the next
+    /// rebuild.
+    pub fn extend_blocks(&mut self, keys: &[BlockKey]) -> Vec<u32> {
+        let mut slots = Vec::with_capacity(keys.len());
+        for &k in keys {
+            let s = match self.map.get(&k) {
+                Some(&s) => s,
+                None => {
+                    let s = self.keys.len() as u32;
+                    self.map.insert(k, s);
+                    self.keys.push(k);
+                    self.coords.push(k.coord::<D>());
+                    self.owned.push(self.ownership.owns(k));
+                    let end = self.src_start[self.src_start.len() - 1];
+                    self.src_start.push(end);
+                    s
+                }
+            };
+            slots.push(s);
+        }
+        self.data.resize(self.keys.len() * self.stride(), 0.0);
+        slots
+    }
+
+    /// The P2G sources of block `slot`, in fold order (source block key, then set).
+    pub fn sources(&self, slot: usize) -> &[TileSource] {
+        &self.srcs[self.src_start[slot] as usize..self.src_start[slot + 1] as usize]
+    }
+
+    /// Octant `src.octant` of a source tile in the node order of the block it writes into:
+    /// `tile_channels * 4^D` floats, channel-major (what [`SparseGrid::gather_tiles`] adds).
+    pub fn source_octant(
+        &self,
+        tiles: &[&[f32]],
+        tile_channels: usize,
+        src: TileSource,
+        out: &mut Vec<f32>,
+    ) {
+        let (np, nt) = (Self::NODES, Self::TILE_NODES);
+        let tile_len = tile_channels * nt;
+        let tile = &tiles[src.set as usize]
+            [src.tile as usize * tile_len..(src.tile as usize + 1) * tile_len];
+        let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
+        for c in 0..tile_channels {
+            let t = &tile[c * nt..(c + 1) * nt];
+            out.extend(map.iter().map(|&m| t[m as usize]));
+        }
+    }
+
     /// Sum particle-block tiles into the grid: channel `c < tile_channels` of every block becomes
-    /// the sum of its sources in a fixed order (set, tile, octant); other channels are zeroed.
+    /// the sum of its sources in a fixed order (source block key, set; see
+    /// [`SparseGrid::sources`]); other channels are zeroed.
     ///
     /// `tiles[set]` holds that set's tiles back to back, each `tile_channels * 8^D` floats.
     pub fn gather_tiles(&mut self, tiles: &[&[f32]], tile_channels: usize) {
         let stride = self.stride();
-        let np = Self::NODES;
-        let nt = Self::TILE_NODES;
-        let srcs = &self.srcs;
-        let src_start = &self.src_start;
-        let omap = &self.octant_map;
-        self.data
-            .par_chunks_mut(stride)
+        let mut data = std::mem::take(&mut self.data);
+        let this = &*self;
+        data.par_chunks_mut(stride)
             .enumerate()
             .for_each(|(s, block)| {
                 block.fill(0.0);
-                for src in &srcs[src_start[s] as usize..src_start[s + 1] as usize] {
-                    let tile_len = tile_channels * nt;
-                    let tile = &tiles[src.set as usize]
-                        [src.tile as usize * tile_len..(src.tile as usize + 1) * tile_len];
-                    let map = &omap[src.octant as usize * np..(src.octant as usize + 1) * np];
-                    for c in 0..tile_channels {
-                        let dst = &mut block[c * np..(c + 1) * np];
-                        let t = &tile[c * nt..(c + 1) * nt];
-                        for (d, &m) in dst.iter_mut().zip(map) {
-                            *d += t[m as usize];
-                        }
+                this.fold_sources(s, tiles, tile_channels, block);
+            });
+        self.data = data;
+    }
+
+    /// Re-sum the blocks in `slots` as contributions from other ranks followed by the local
+    /// sources: block `slots[k]` starts from `prefix[k]` (a partial sum, or zero), adds the
+    /// `raw[k]` octants in order (each `tile_channels * 4^D` floats in block node order), then
+    /// its own sources as [`SparseGrid::gather_tiles`] does. When the remote parts are the
+    /// sources of lower keys, this is the same floating-point fold as one process summing them.
+    pub fn refold(
+        &mut self,
+        slots: &[u32],
+        prefix: &[Option<&[f32]>],
+        raw: &[Vec<&[f32]>],
+        tiles: &[&[f32]],
+        tile_channels: usize,
+    ) {
+        let stride = self.stride();
+        let n = tile_channels * Self::NODES;
+        let sums: Vec<Vec<f32>> = slots
+            .par_iter()
+            .zip(prefix.par_iter().zip(raw.par_iter()))
+            .map(|(&s, (pre, raws))| {
+                let mut block = vec![0.0f32; stride];
+                if let Some(p) = pre {
+                    block[..n].copy_from_slice(&p[..n]);
+                }
+                for r in raws {
+                    for (d, &x) in block[..n].iter_mut().zip(r.iter()) {
+                        *d += x;
                     }
                 }
-            });
+                self.fold_sources(s as usize, tiles, tile_channels, &mut block);
+                block
+            })
+            .collect();
+        for (&s, sum) in slots.iter().zip(sums) {
+            self.data[s as usize * stride..(s as usize + 1) * stride].copy_from_slice(&sum);
+        }
+    }
+
+    /// Add the local sources of block `s` to `block`, in fold order.
+    fn fold_sources(&self, s: usize, tiles: &[&[f32]], tile_channels: usize, block: &mut [f32]) {
+        let (np, nt) = (Self::NODES, Self::TILE_NODES);
+        let tile_len = tile_channels * nt;
+        for src in self.sources(s) {
+            let tile = &tiles[src.set as usize]
+                [src.tile as usize * tile_len..(src.tile as usize + 1) * tile_len];
+            let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
+            for c in 0..tile_channels {
+                let dst = &mut block[c * np..(c + 1) * np];
+                let t = &tile[c * nt..(c + 1) * nt];
+                for (d, &m) in dst.iter_mut().zip(map) {
+                    *d += t[m as usize];
+                }
+            }
+        }
     }
 
     /// Copy channels `first .. first + count` of the `2^D` blocks around particle block `pblock`

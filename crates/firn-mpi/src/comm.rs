@@ -73,3 +73,34 @@ pub trait CommExt: Comm {
 }
 
 impl<C: Comm + ?Sized> CommExt for C {}
+
+impl<C: Comm + ?Sized> Comm for Box<C> {
+    fn rank(&self) -> usize {
+        (**self).rank()
+    }
+    fn size(&self) -> usize {
+        (**self).size()
+    }
+    fn exchange(&mut self, sends: Vec<(usize, Vec<u8>)>) -> Vec<(usize, Vec<u8>)> {
+        (**self).exchange(sends)
+    }
+    fn exchange_known(
+        &mut self,
+        sends: Vec<(usize, Vec<u8>)>,
+        from: &[usize],
+    ) -> Vec<(usize, Vec<u8>)> {
+        (**self).exchange_known(sends, from)
+    }
+    fn all_gather(&mut self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+        (**self).all_gather(bytes)
+    }
+    fn max_f64(&mut self, v: &mut [f64]) {
+        (**self).max_f64(v)
+    }
+    fn traffic(&self) -> Traffic {
+        (**self).traffic()
+    }
+    fn abort(&self, code: i32) -> ! {
+        (**self).abort(code)
+    }
+}

@@ -11,9 +11,15 @@
 //! cargo feature `mpi`, [`mpi_comm`] over rsmpi.
 
 mod comm;
+pub mod gather;
+mod halo;
 pub mod local;
+pub mod partition;
+mod wire;
 
 pub use comm::{Comm, CommExt, Traffic};
+pub use halo::{DistributedHalo, HaloStats, Rebalance};
 pub use local::LocalComm;
+pub use partition::{Partition, PartitionError};
 #[cfg(feature = "mpi")]
 pub mod mpi_comm;

@@ -187,10 +187,7 @@ impl Comm for LocalComm {
 /// Run `f` on `size` ranks, one thread each, and return each rank's result in rank order.
 /// A panic on any rank aborts the others (their next receive panics) and is returned as `Err`
 /// with its message for that rank.
-pub fn run<T: Send>(
-    size: usize,
-    f: impl Fn(LocalComm) -> T + Sync,
-) -> Vec<Result<T, String>> {
+pub fn run<T: Send>(size: usize, f: impl Fn(LocalComm) -> T + Sync) -> Vec<Result<T, String>> {
     let comms = LocalComm::group(size);
     let hub = Arc::clone(&comms[0].hub);
     std::thread::scope(|s| {

@@ -103,6 +103,58 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         &self.s
     }
 
+    /// Particle arrays in stored order: positions, velocities, affine matrices, states, ids.
+    #[allow(clippy::type_complexity)] // five parallel arrays, named in the doc
+    pub(crate) fn arrays(
+        &self,
+    ) -> (
+        &[Vector<D>],
+        &[Vector<D>],
+        &[Matrix<D>],
+        &[M::State],
+        &[u32],
+    ) {
+        (&self.x, &self.v, &self.c, &self.s, &self.id)
+    }
+
+    /// Binned order: the `k`-th binned particle is stored entry `order[k]`.
+    pub(crate) fn binned_order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Take new arrays that are in binned order, with their blocks (`keys` increasing, block
+    /// `b` holding the next `counts[b]` particles).
+    #[allow(clippy::too_many_arguments)] // the five particle arrays and the block runs
+    pub(crate) fn install_sorted(
+        &mut self,
+        x: Vec<Vector<D>>,
+        v: Vec<Vector<D>>,
+        c: Vec<Matrix<D>>,
+        s: Vec<M::State>,
+        id: Vec<u32>,
+        keys: &[firn_grid::BlockKey],
+        counts: &[u32],
+    ) {
+        let n = x.len();
+        self.x = x;
+        self.v = v;
+        self.c = c;
+        self.s = s;
+        self.id = id;
+        let binned = self.binning.set_sorted(keys, counts);
+        debug_assert_eq!(binned, n);
+        self.order.clear();
+        self.order.extend(0..n as u32);
+        self.code.clear();
+        self.code.resize(n, firn_grid::stay_code(D));
+        let rest = self.material.rest_state();
+        self.out_x.resize(n, Vector::<D>::zeros());
+        self.out_v.resize(n, Vector::<D>::zeros());
+        self.out_c.resize(n, Matrix::<D>::zeros());
+        self.out_s.resize(n, rest);
+        self.out_id.resize(n, 0);
+    }
+
     fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>) {
         let tile_len = ctx.transfer.p2g_channels(D) * nodes_per_tile(D);
         let nb = self.binning.num_blocks();
@@ -269,9 +321,9 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     ) -> crate::transfer::G2pOutcome;
     /// Re-bin after G2P using the move codes it wrote.
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind);
-    /// Append undeformed particles (an emitter) with ids `first_id, first_id + 1, ...`; the
-    /// caller re-bins before the next P2G.
-    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, first_id: u32);
+    /// Append undeformed particles (an emitter) with the given ids; the caller re-bins before
+    /// the next P2G.
+    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, ids: &[u32]);
     /// Scalars the body's model exports beyond `J` (see [`firn_material::Snapshot`]).
     fn columns(&self) -> &'static [Column];
     /// Append one value per particle of column `col`: the model's value, or `col.neutral`
@@ -283,6 +335,21 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     /// Replace the particles with ones [`BodyDyn::save`] wrote for a body of the same name and
     /// model; the caller re-bins before the next step.
     fn restore(&mut self, r: &mut StateReader<'_>) -> Result<(), String>;
+    /// Keys of the particle blocks, in Morton order.
+    fn block_keys(&self) -> &[firn_grid::BlockKey];
+    /// Binned positions of the particle blocks: block `b` holds `starts[b] .. starts[b + 1]`.
+    fn block_starts(&self) -> &[u32];
+    /// Bytes of one packed particle record (see [`crate::migrate`]).
+    fn record_bytes(&self) -> usize;
+    /// Append the records of the particles at binned positions `lo .. hi`.
+    fn pack(&self, lo: usize, hi: usize, out: &mut Vec<u8>);
+    /// Replace the particles with `parts`, in order (block keys must not decrease): runs of
+    /// this body's binned particles and received records. The body is binned afterwards and
+    /// its arrays are in binned order.
+    fn assemble(&mut self, parts: &[crate::migrate::Part<'_>]) -> Result<(), String>;
+    /// Store the particles in binned order (the order then reads straight through), so that
+    /// [`BodyDyn::positions`] and the other arrays list them in binned order.
+    fn apply_order(&mut self);
     /// The concrete [`Body`], for callers that know its material and need its states (e.g.
     /// the damage of a fracture body): `as_any().downcast_ref::<Body<D, M>>()`.
     fn as_any(&self) -> &dyn std::any::Any;
@@ -295,7 +362,7 @@ fn flat<const R: usize, const C: usize>(v: &[nalgebra::SMatrix<f32, R, C>]) -> V
         .collect()
 }
 
-fn block_of<const D: usize>(
+pub(crate) fn block_of<const D: usize>(
     x: &Vector<D>,
     origin: &Vector<D>,
     inv_dx: Real,
@@ -413,10 +480,10 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             (KernelKind::Cubic, true) => self.g2p_impl::<Cubic, true>(ctx, grid, set),
         }
     }
-    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, first_id: u32) {
+    fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, ids: &[u32]) {
         let rest = self.material.rest_state();
         let n = positions.len();
-        self.id.extend((0..n as u32).map(|k| first_id + k));
+        self.id.extend_from_slice(ids);
         self.x.extend_from_slice(positions);
         self.v.extend(std::iter::repeat_n(*velocity, n));
         self.c.extend(std::iter::repeat_n(Matrix::<D>::zeros(), n));
@@ -479,6 +546,43 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self
+    }
+    fn block_keys(&self) -> &[firn_grid::BlockKey] {
+        self.binning.keys()
+    }
+    fn block_starts(&self) -> &[u32] {
+        self.binning.starts()
+    }
+    fn record_bytes(&self) -> usize {
+        crate::migrate::record_bytes::<D, M>()
+    }
+    fn pack(&self, lo: usize, hi: usize, out: &mut Vec<u8>) {
+        self.pack_binned(lo, hi, out);
+    }
+    fn assemble(&mut self, parts: &[crate::migrate::Part<'_>]) -> Result<(), String> {
+        self.assemble_parts(parts)
+    }
+    fn apply_order(&mut self) {
+        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return;
+        }
+        let order = &self.order;
+        for (k, &i) in order.iter().enumerate() {
+            let i = i as usize;
+            self.out_x[k] = self.x[i];
+            self.out_v[k] = self.v[i];
+            self.out_c[k] = self.c[i];
+            self.out_s[k] = self.s[i];
+            self.out_id[k] = self.id[i];
+        }
+        std::mem::swap(&mut self.x, &mut self.out_x);
+        std::mem::swap(&mut self.v, &mut self.out_v);
+        std::mem::swap(&mut self.c, &mut self.out_c);
+        std::mem::swap(&mut self.s, &mut self.out_s);
+        std::mem::swap(&mut self.id, &mut self.out_id);
+        let n = self.x.len() as u32;
+        self.order.clear();
+        self.order.extend(0..n);
     }
     fn restore(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
         let name = r.str("body name")?;

@@ -3,9 +3,8 @@
 use crate::body::AnyBody;
 use crate::config::{SimConfig, Transfer};
 use crate::error::SimError;
-use crate::grid_update::{GridCtx, update_grid};
 use crate::snapshot::{StateReader, StateWriter};
-use crate::transfer::{Fault, StepCtx};
+use crate::transfer::StepCtx;
 use firn_grid::SparseGrid;
 use firn_math::{Real, Vector};
 use std::sync::Arc;
@@ -23,25 +22,25 @@ pub struct StepStats {
 
 /// A running MPM simulation in dimension `D`.
 pub struct Simulation<const D: usize> {
-    config: SimConfig<D>,
-    bodies: Vec<AnyBody<D>>,
-    grid: SparseGrid<D>,
-    pool: Arc<rayon::ThreadPool>,
-    time: f64,
-    steps: u64,
-    max_speed: Real,
+    pub(crate) config: SimConfig<D>,
+    pub(crate) bodies: Vec<AnyBody<D>>,
+    pub(crate) grid: SparseGrid<D>,
+    pub(crate) pool: Arc<rayon::ThreadPool>,
+    pub(crate) time: f64,
+    pub(crate) steps: u64,
+    pub(crate) max_speed: Real,
     /// Fastest wave speed seen on the particles in the last G2P (hardening materials).
-    max_wave: Real,
-    runaway: Real,
+    pub(crate) max_wave: Real,
+    pub(crate) runaway: Real,
     /// The error that stopped the run; later steps return it again.
-    failed: Option<SimError>,
+    pub(crate) failed: Option<SimError>,
     /// Fractional particles owed by each emitter.
-    emit_debt: Vec<f64>,
+    pub(crate) emit_debt: Vec<f64>,
     /// The id the next created particle gets: the bodies' particles are numbered
     /// consecutively in body order at construction, emitted ones continue from there, and an
     /// id is never reused.
-    next_id: u32,
-    binned: bool,
+    pub(crate) next_id: u32,
+    pub(crate) binned: bool,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -280,7 +279,7 @@ impl<const D: usize> Simulation<D> {
         self.grid.heap_bytes() + self.bodies.iter().map(|b| b.heap_bytes()).sum::<usize>()
     }
 
-    fn step_ctx(&self, dt: f64) -> StepCtx<D> {
+    pub(crate) fn step_ctx(&self, dt: f64) -> StepCtx<D> {
         let cells = self.config.cells();
         // A particle is inside while its whole stencil lies on domain nodes 0 ..= cells.
         let reach = (self.config.kernel.width() as Real - 1.0) * 0.5;
@@ -300,244 +299,19 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Bin the particles (on first use) and build the grid's active set as the next step will
-    /// see it; returns the number of active blocks.
-    pub fn bin(&mut self) -> usize {
-        let ctx = self.step_ctx(0.0);
-        let kernel = self.config.kernel;
-        let pool = Arc::clone(&self.pool);
-        pool.install(|| {
-            if !self.binned {
-                for b in &mut self.bodies {
-                    b.full_bin(&ctx.origin, ctx.inv_dx, kernel);
-                }
-                self.binned = true;
-            }
-            let blocks: Vec<&[[i32; D]]> =
-                self.bodies.iter().map(|b| b.particle_blocks()).collect();
-            self.grid.rebuild(&blocks);
-        });
-        self.grid.num_blocks()
-    }
-
-    /// Phase 1 of a step: bin if needed, scatter every body into its tiles, rebuild the active
-    /// set and sum the tiles into the grid (mass and momentum). A distributed stepper adds the
-    /// ghost contributions of other ranks after this.
-    pub fn phase_p2g(&mut self, dt: f64) {
-        self.bin();
-        let ctx = self.step_ctx(dt);
-        let kernel = self.config.kernel;
-        let pool = Arc::clone(&self.pool);
-        pool.install(|| {
-            for b in &mut self.bodies {
-                b.p2g(&ctx, kernel);
-            }
-            let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
-            self.grid.gather_tiles(&tiles, ctx.transfer.p2g_channels(D));
-        });
-    }
-
-    /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks.
-    pub fn phase_grid_update(&mut self, dt: f64) {
-        let gctx = GridCtx {
-            origin: Vector::<D>::from(self.config.domain_min),
-            dx: self.config.dx,
-            dt: dt as Real,
-            time: self.time as Real,
-            gravity: Vector::<D>::from(self.config.gravity),
-            cells: self.config.cells(),
-            walls: self.config.walls,
-            colliders: &self.config.colliders,
-            keep_old: matches!(self.config.transfer, Transfer::Flip { .. }),
-        };
-        let grid = &mut self.grid;
-        self.pool.install(|| update_grid(grid, &gctx));
-    }
-
-    /// Phase 3: gather velocities, update particle state, advect, check every particle, re-bin.
-    /// Time advances by `dt` when it succeeds.
-    pub fn phase_g2p(&mut self, dt: f64) -> Result<StepStats, SimError> {
-        let ctx = self.step_ctx(dt);
-        let kernel = self.config.kernel;
-        let pool = Arc::clone(&self.pool);
-        if let Some(e) = &self.failed {
-            return Err(e.clone());
-        }
-        // Every body is advanced and re-binned even when one faults, so the state stays
-        // consistent (and inspectable); the simulation then refuses further steps.
-        let result = pool.install(|| {
-            let (mut max_speed, mut max_wave): (Real, Real) = (0.0, 0.0);
-            let mut first_fault = None;
-            for (set, b) in self.bodies.iter_mut().enumerate() {
-                let out = b.g2p(&ctx, kernel, &self.grid, set);
-                if let (None, Some((i, fault))) = (first_fault, out.fault) {
-                    first_fault = Some((set, i, fault));
-                }
-                max_speed = max_speed.max(out.max_speed);
-                max_wave = max_wave.max(out.max_wave);
-                b.rebin(&ctx.origin, ctx.inv_dx, kernel);
-            }
-            match first_fault {
-                Some(f) => Err(f),
-                None => Ok((max_speed, max_wave)),
-            }
-        });
-        let outcome = self.report(result, dt);
-        if let Err(e) = &outcome {
-            self.failed = Some(e.clone());
-        }
-        outcome
-    }
-
-    /// Turn G2P's outcome into stats or the error that names step, body, particle and cause.
-    fn report(
-        &mut self,
-        result: Result<(Real, Real), (usize, usize, Fault)>,
-        dt: f64,
-    ) -> Result<StepStats, SimError> {
-        match result {
-            Ok((max_speed, max_wave)) => {
-                self.max_speed = max_speed;
-                self.max_wave = max_wave;
-                if self.config.fixed_dt.is_some() && (max_speed as f64) * dt > self.config.dx as f64
-                {
-                    let (set, i) = self.fastest_particle();
-                    return Err(self.diverged(
-                        set,
-                        i,
-                        format!(
-                            "CFL violated: the fastest particle moves {:.2} cells per step at the \
-                             fixed dt; lower dt",
-                            max_speed as f64 * dt / self.config.dx as f64
-                        ),
-                    ));
-                }
-                self.time += dt;
-                self.steps += 1;
-                Ok(StepStats {
-                    dt,
-                    active_blocks: self.grid.num_blocks(),
-                    max_speed,
-                })
-            }
-            Err((set, i, fault)) => Err(match fault {
-                Fault::LeftDomain => SimError::LeftDomain {
-                    step: self.steps,
-                    time: self.time,
-                    body: self.bodies[set].name().to_string(),
-                    particle: i,
-                    position: self.bodies[set].positions()[i].iter().copied().collect(),
-                },
-                Fault::Material(f) => self.diverged(set, i, f.to_string()),
-                Fault::NonFiniteVelocity => self.diverged(
-                    set,
-                    i,
-                    "velocity became NaN or infinite (unstable step: lower cfl or dt)".into(),
-                ),
-                Fault::Runaway(s) => self.diverged(
-                    set,
-                    i,
-                    format!(
-                        "runaway speed {s:.3e} m/s exceeds the guard limit {:.3e} m/s \
-                         (unstable step: lower cfl or dt, or raise max_speed)",
-                        self.runaway
-                    ),
-                ),
-            }),
-        }
-    }
-
-    /// Advance by one step of `dt` seconds: P2G, grid update, G2P (no CFL check: see
-    /// [`Simulation::advance_to`]).
-    pub fn step(&mut self, dt: f64) -> Result<StepStats, SimError> {
-        if let Some(e) = &self.failed {
-            return Err(e.clone());
-        }
-        if let Err(e) = self.run_emitters(dt) {
-            self.failed = Some(e.clone());
-            return Err(e);
-        }
-        self.phase_p2g(dt);
-        self.phase_grid_update(dt);
-        self.phase_g2p(dt)
-    }
-
-    /// Add this step's particles from every active emitter (fractional counts carry over),
-    /// with the next ids.
-    fn run_emitters(&mut self, dt: f64) -> Result<(), SimError> {
-        for (k, e) in self.config.emitters.iter().enumerate() {
-            if self.time < e.start || self.time >= e.stop {
-                continue;
-            }
-            self.emit_debt[k] += e.rate * dt;
-            let n = self.emit_debt[k].floor();
-            self.emit_debt[k] -= n;
-            if n >= 1.0 {
-                let x = e.positions(self.steps, n as usize);
-                let first = self.next_id;
-                self.next_id = u32::try_from(x.len())
-                    .ok()
-                    .and_then(|n| first.checked_add(n))
-                    .ok_or(SimError::IdsExhausted {
-                        step: self.steps,
-                        time: self.time,
-                        wanted: x.len() as u64,
-                    })?;
-                self.bodies[e.body].emit(&x, &Vector::<D>::from(e.velocity), first);
-                self.binned = false;
-            }
-        }
-        Ok(())
-    }
-
-    /// Body and index of the fastest particle (for error reports only).
-    fn fastest_particle(&self) -> (usize, usize) {
-        let mut best = (0, 0, -1.0);
-        for (set, b) in self.bodies.iter().enumerate() {
-            for (i, v) in b.velocities().iter().enumerate() {
-                let s = v.norm_squared();
-                if s > best.2 {
-                    best = (set, i, s);
-                }
-            }
-        }
-        (best.0, best.1)
-    }
-
-    fn diverged(&self, set: usize, i: usize, cause: String) -> SimError {
-        SimError::Diverged {
-            step: self.steps,
-            time: self.time,
-            body: self
-                .bodies
-                .get(set)
-                .map(|b| b.name().to_string())
-                .unwrap_or_default(),
-            particle: i,
-            cause,
-        }
-    }
-
-    /// Step until simulated time `t_end` (s), landing on it exactly: the adaptive step (or the
-    /// fixed one) is shortened evenly over the last steps. Returns the number of steps taken.
-    pub fn advance_to(&mut self, t_end: f64) -> Result<u64, SimError> {
-        let mut n = 0;
-        while self.time < t_end {
-            let remaining = t_end - self.time;
-            let dt_max = match self.config.fixed_dt {
-                Some(dt) => dt,
-                None => self.stable_dt(),
-            };
-            // Split the remainder into equal steps no longer than dt_max.
-            let k = (remaining / dt_max).ceil().max(1.0);
-            let dt = if k <= 1.0 { remaining } else { remaining / k };
-            self.step(dt)?;
-            if k <= 1.0 {
-                self.time = t_end;
-            }
-            n += 1;
-        }
-        Ok(n)
+    /// Take every value of `other`'s state but its particles (time, step count, the maxima
+    /// that set the next dt, guard limit, emitter debts, next id): a distributed run's rank 0
+    /// puts the gathered particles of all ranks into a simulation of the whole scene and its
+    /// own clock into it, to write the files one process would.
+    pub fn copy_clock_from(&mut self, other: &Simulation<D>) {
+        self.time = other.time;
+        self.steps = other.steps;
+        self.max_speed = other.max_speed;
+        self.max_wave = other.max_wave;
+        self.runaway = other.runaway;
+        self.emit_debt.clone_from(&other.emit_debt);
+        self.next_id = other.next_id;
+        self.failed.clone_from(&other.failed);
     }
 
     /// The whole simulation state as bytes (see [`crate::snapshot`]). Restoring it with

@@ -1,0 +1,381 @@
+//! One step as a pipeline of named passes: emit, P2G, grid update, G2P, report, migrate. A
+//! [`Halo`] adds the communication of a distributed run between the passes; the one-process
+//! run uses [`Serial`], whose hooks do nothing, so both runs execute the same code.
+
+use crate::body::block_of;
+use crate::config::Transfer;
+use crate::error::SimError;
+use crate::grid_update::{GridCtx, update_grid};
+use crate::halo::{Candidate, Halo, Serial};
+use crate::migrate::{Part, PartSrc};
+use crate::simulation::{Simulation, StepStats};
+use crate::transfer::Fault;
+use firn_grid::{BlockKey, Ownership};
+use firn_math::{Real, Vector};
+use std::sync::Arc;
+
+/// What this rank's G2P found: maxima and the first faulty particle (body, binned index).
+struct LocalOutcome {
+    max_speed: Real,
+    max_wave: Real,
+    fault: Option<(usize, usize, Fault)>,
+}
+
+impl<const D: usize> Simulation<D> {
+    /// Bin the particles (on first use) and build the grid's active set as the next step will
+    /// see it; returns the number of active blocks.
+    pub fn bin(&mut self) -> usize {
+        let ctx = self.step_ctx(0.0);
+        let kernel = self.config.kernel;
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| {
+            if !self.binned {
+                for b in &mut self.bodies {
+                    b.full_bin(&ctx.origin, ctx.inv_dx, kernel);
+                }
+                self.binned = true;
+            }
+            let blocks: Vec<&[[i32; D]]> =
+                self.bodies.iter().map(|b| b.particle_blocks()).collect();
+            self.grid.rebuild(&blocks);
+        });
+        self.grid.num_blocks()
+    }
+
+    /// Store every body's particles in binned order, so that the arrays (and so output files
+    /// and saved states) list them in the order a distributed run reproduces rank by rank.
+    /// Changes no value: the next step reads the same particles in the same order.
+    pub fn sort_particles(&mut self) {
+        self.bin();
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| {
+            for b in &mut self.bodies {
+                b.apply_order();
+            }
+        });
+    }
+
+    /// Keep only the particles whose particle block `own` owns (a rank of a distributed run
+    /// after building or restoring the whole scene); the grid owns the same blocks from the
+    /// next step on.
+    pub fn retain_owned(&mut self, own: Ownership) -> Result<(), SimError> {
+        self.sort_particles();
+        self.grid.set_ownership(own);
+        for b in &mut self.bodies {
+            let parts: Vec<Part<'_>> = b
+                .block_keys()
+                .iter()
+                .zip(b.block_starts().windows(2))
+                .filter(|(k, _)| own.owns(**k))
+                .map(|(&key, w)| Part {
+                    key,
+                    count: w[1] - w[0],
+                    src: PartSrc::Local(w[0]),
+                })
+                .collect();
+            b.assemble(&parts)
+                .map_err(|reason| SimError::Restore { reason })?;
+        }
+        Ok(())
+    }
+
+    /// Phase 1 of a step: bin if needed, scatter every body into its tiles, rebuild the active
+    /// set and sum the tiles into the grid (mass and momentum).
+    pub fn phase_p2g(&mut self, dt: f64) {
+        self.bin();
+        let ctx = self.step_ctx(dt);
+        let kernel = self.config.kernel;
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| {
+            for b in &mut self.bodies {
+                b.p2g(&ctx, kernel);
+            }
+            let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
+            self.grid.gather_tiles(&tiles, ctx.transfer.p2g_channels(D));
+        });
+    }
+
+    /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks.
+    pub fn phase_grid_update(&mut self, dt: f64) {
+        let gctx = GridCtx {
+            origin: Vector::<D>::from(self.config.domain_min),
+            dx: self.config.dx,
+            dt: dt as Real,
+            time: self.time as Real,
+            gravity: Vector::<D>::from(self.config.gravity),
+            cells: self.config.cells(),
+            walls: self.config.walls,
+            colliders: &self.config.colliders,
+            keep_old: matches!(self.config.transfer, Transfer::Flip { .. }),
+        };
+        let grid = &mut self.grid;
+        self.pool.install(|| update_grid(grid, &gctx));
+    }
+
+    /// Phase 3: gather velocities, update particle state, advect, check every particle, re-bin.
+    /// Time advances by `dt` when it succeeds.
+    pub fn phase_g2p(&mut self, dt: f64) -> Result<StepStats, SimError> {
+        self.finish_step(dt, &mut Serial)
+    }
+
+    /// G2P and re-binning of this rank's particles; every body is advanced and re-binned even
+    /// when one faults, so the state stays consistent (and inspectable).
+    fn g2p_local(&mut self, dt: f64) -> LocalOutcome {
+        let ctx = self.step_ctx(dt);
+        let kernel = self.config.kernel;
+        let pool = Arc::clone(&self.pool);
+        pool.install(|| {
+            let mut out = LocalOutcome {
+                max_speed: 0.0,
+                max_wave: 0.0,
+                fault: None,
+            };
+            for (set, b) in self.bodies.iter_mut().enumerate() {
+                let o = b.g2p(&ctx, kernel, &self.grid, set);
+                if let (None, Some((i, fault))) = (out.fault, o.fault) {
+                    out.fault = Some((set, i, fault));
+                }
+                out.max_speed = out.max_speed.max(o.max_speed);
+                out.max_wave = out.max_wave.max(o.max_wave);
+                b.rebin(&ctx.origin, ctx.inv_dx, kernel);
+            }
+            out
+        })
+    }
+
+    /// G2P, the agreement of all ranks on the maxima and faults (one max reduction), the report
+    /// and, when the step succeeded, migration.
+    fn finish_step(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        let local = self.g2p_local(dt);
+        let mut m = [
+            f64::from(local.max_speed),
+            f64::from(local.max_wave),
+            f64::from(u8::from(local.fault.is_some())),
+        ];
+        halo.max_all(&mut m);
+        let outcome = if m[2] > 0.0 {
+            let cand = local.fault.map(|(set, i, fault)| Candidate {
+                set,
+                index: i,
+                priority: 0.0,
+                fault: Some(fault),
+                position: self.bodies[set].positions()[i].iter().copied().collect(),
+            });
+            let first = halo.first_of(cand, &self.counts());
+            Err(self.fault_error(first))
+        } else {
+            self.accept(m[0] as Real, m[1] as Real, dt, halo)
+        };
+        match &outcome {
+            Ok(_) => halo.migrate(&mut self.bodies),
+            Err(e) => self.failed = Some(e.clone()),
+        }
+        outcome
+    }
+
+    /// Particles per body on this rank.
+    fn counts(&self) -> Vec<usize> {
+        self.bodies.iter().map(|b| b.len()).collect()
+    }
+
+    /// Take a step that every rank found sound: new maxima, the fixed-dt CFL check, time.
+    fn accept(
+        &mut self,
+        max_speed: Real,
+        max_wave: Real,
+        dt: f64,
+        halo: &mut dyn Halo<D>,
+    ) -> Result<StepStats, SimError> {
+        self.max_speed = max_speed;
+        self.max_wave = max_wave;
+        if self.config.fixed_dt.is_some() && (max_speed as f64) * dt > self.config.dx as f64 {
+            let fastest = halo.first_of(self.fastest_particle(), &self.counts());
+            let (set, i) = fastest.map_or((0, 0), |c| (c.set, c.index));
+            return Err(self.diverged(
+                set,
+                i,
+                format!(
+                    "CFL violated: the fastest particle moves {:.2} cells per step at the \
+                     fixed dt; lower dt",
+                    max_speed as f64 * dt / self.config.dx as f64
+                ),
+            ));
+        }
+        self.time += dt;
+        self.steps += 1;
+        Ok(StepStats {
+            dt,
+            active_blocks: self.grid.num_blocks(),
+            max_speed,
+        })
+    }
+
+    /// The error that names step, body, particle and cause of the first fault of all ranks.
+    fn fault_error(&self, first: Option<Candidate>) -> SimError {
+        let Some(c) = first else {
+            return self.diverged(0, 0, "a rank reported a fault it could not name".into());
+        };
+        match c.fault {
+            Some(Fault::LeftDomain) => SimError::LeftDomain {
+                step: self.steps,
+                time: self.time,
+                body: self.bodies[c.set].name().to_string(),
+                particle: c.index,
+                position: c.position,
+            },
+            Some(Fault::Material(f)) => self.diverged(c.set, c.index, f.to_string()),
+            Some(Fault::NonFiniteVelocity) | None => self.diverged(
+                c.set,
+                c.index,
+                "velocity became NaN or infinite (unstable step: lower cfl or dt)".into(),
+            ),
+            Some(Fault::Runaway(s)) => self.diverged(
+                c.set,
+                c.index,
+                format!(
+                    "runaway speed {s:.3e} m/s exceeds the guard limit {:.3e} m/s \
+                     (unstable step: lower cfl or dt, or raise max_speed)",
+                    self.runaway
+                ),
+            ),
+        }
+    }
+
+    /// Advance by one step of `dt` seconds: P2G, grid update, G2P (no CFL check: see
+    /// [`Simulation::advance_to`]).
+    pub fn step(&mut self, dt: f64) -> Result<StepStats, SimError> {
+        self.step_with(dt, &mut Serial)
+    }
+
+    /// One step with a [`Halo`]'s communication between the passes: emit, P2G,
+    /// `exchange_p2g`, grid update, `exchange_velocities`, G2P, one max reduction of
+    /// (max speed, max wave speed, fault flag), report, `migrate`. With [`Serial`] this is
+    /// [`Simulation::step`].
+    pub fn step_with(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        let own = halo.ownership();
+        self.grid.set_ownership(own);
+        if let Err(e) = self.run_emitters(dt, own) {
+            self.failed = Some(e.clone());
+            return Err(e);
+        }
+        self.phase_p2g(dt);
+        {
+            let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
+            halo.exchange_p2g(&mut self.grid, &tiles, self.config.transfer.p2g_channels(D));
+        }
+        self.phase_grid_update(dt);
+        halo.exchange_velocities(&mut self.grid);
+        self.finish_step(dt, halo)
+    }
+
+    /// Add this step's particles from every active emitter (fractional counts carry over),
+    /// with the next ids; only those in blocks of `own` are kept (every rank draws the same
+    /// positions and ids, so the ranks together hold what one process would).
+    fn run_emitters(&mut self, dt: f64, own: Ownership) -> Result<(), SimError> {
+        let (origin, inv_dx) = (
+            Vector::<D>::from(self.config.domain_min),
+            1.0 / self.config.dx,
+        );
+        let kernel = self.config.kernel;
+        for (k, e) in self.config.emitters.iter().enumerate() {
+            if self.time < e.start || self.time >= e.stop {
+                continue;
+            }
+            self.emit_debt[k] += e.rate * dt;
+            let n = self.emit_debt[k].floor();
+            self.emit_debt[k] -= n;
+            if n >= 1.0 {
+                let x = e.positions(self.steps, n as usize);
+                let first = self.next_id;
+                self.next_id = u32::try_from(x.len())
+                    .ok()
+                    .and_then(|n| first.checked_add(n))
+                    .ok_or(SimError::IdsExhausted {
+                        step: self.steps,
+                        time: self.time,
+                        wanted: x.len() as u64,
+                    })?;
+                let (mut kept, mut ids) = (Vec::with_capacity(x.len()), Vec::new());
+                for (j, p) in x.iter().enumerate() {
+                    let key = BlockKey::from_coord(block_of(p, &origin, inv_dx, kernel));
+                    if own.owns(key) {
+                        kept.push(*p);
+                        ids.push(first + j as u32);
+                    }
+                }
+                self.bodies[e.body].emit(&kept, &Vector::<D>::from(e.velocity), &ids);
+                self.binned = false;
+            }
+        }
+        Ok(())
+    }
+
+    /// The fastest particle of this rank (for error reports only): body, binned index and its
+    /// squared speed as the priority.
+    fn fastest_particle(&self) -> Option<Candidate> {
+        let mut best: Option<Candidate> = None;
+        for (set, b) in self.bodies.iter().enumerate() {
+            for (i, v) in b.velocities().iter().enumerate() {
+                let s = v.norm_squared();
+                if best.as_ref().is_none_or(|c| s > c.priority) {
+                    best = Some(Candidate {
+                        set,
+                        index: i,
+                        priority: s,
+                        fault: None,
+                        position: b.positions()[i].iter().copied().collect(),
+                    });
+                }
+            }
+        }
+        best
+    }
+
+    fn diverged(&self, set: usize, i: usize, cause: String) -> SimError {
+        SimError::Diverged {
+            step: self.steps,
+            time: self.time,
+            body: self
+                .bodies
+                .get(set)
+                .map(|b| b.name().to_string())
+                .unwrap_or_default(),
+            particle: i,
+            cause,
+        }
+    }
+
+    /// Step until simulated time `t_end` (s), landing on it exactly: the adaptive step (or the
+    /// fixed one) is shortened evenly over the last steps. Returns the number of steps taken.
+    pub fn advance_to(&mut self, t_end: f64) -> Result<u64, SimError> {
+        self.advance_to_with(t_end, &mut Serial)
+    }
+
+    /// [`Simulation::advance_to`] with a [`Halo`] (see [`Simulation::step_with`]); every rank
+    /// takes the same steps, since the step length depends only on reduced maxima.
+    pub fn advance_to_with(&mut self, t_end: f64, halo: &mut dyn Halo<D>) -> Result<u64, SimError> {
+        let mut n = 0;
+        while self.time < t_end {
+            let remaining = t_end - self.time;
+            let dt_max = match self.config.fixed_dt {
+                Some(dt) => dt,
+                None => self.stable_dt(),
+            };
+            // Split the remainder into equal steps no longer than dt_max.
+            let k = (remaining / dt_max).ceil().max(1.0);
+            let dt = if k <= 1.0 { remaining } else { remaining / k };
+            self.step_with(dt, halo)?;
+            if k <= 1.0 {
+                self.time = t_end;
+            }
+            n += 1;
+        }
+        Ok(n)
+    }
+}
