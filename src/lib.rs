@@ -14,7 +14,9 @@
 
 pub mod bench;
 pub mod checkpoint;
+pub mod launch;
 pub mod run;
+pub mod stepper;
 
 pub use firn_grid as grid;
 pub use firn_io as io;

@@ -25,7 +25,7 @@ struct RunArgs {
     /// Number of frames (overrides the scene); with --resume, the frame to continue to.
     #[arg(long)]
     frames: Option<u32>,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores; under mpirun, the cores per local rank).
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// No progress bar.
@@ -116,20 +116,29 @@ fn main() -> ExitCode {
     }));
     match command {
         Command::Run(a) => {
+            // Under mpirun: one rank of a distributed run (rank 0 writes and reports).
+            let comm = match firn::launch::world() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let rank = comm.as_ref().map_or(0, |c| c.rank());
             let opts = firn::run::RunOptions {
                 scene: a.scene,
                 out: a.out.clone(),
                 frames: a.frames,
-                threads: a.threads,
+                threads: firn::mpi::launcher::threads_per_rank(a.threads),
                 quiet: a.quiet,
                 resume: a.resume,
                 checkpoint_every: a.checkpoint_every,
                 log_json: a.log_json,
                 started: std::time::Instant::now(),
             };
-            match firn::run::run(&opts) {
+            match firn::run::run_with(&opts, comm) {
                 Ok(s) => {
-                    if !(a.quiet || a.log_json) {
+                    if !(a.quiet || a.log_json) && rank == 0 {
                         eprintln!(
                             "wrote {} frames of {} particles to {} ({} steps, {:.2}M particle-steps/s)",
                             s.frames_written,
@@ -142,7 +151,9 @@ fn main() -> ExitCode {
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    if rank == 0 {
+                        eprintln!("error: {e}");
+                    }
                     ExitCode::FAILURE
                 }
             }

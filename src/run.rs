@@ -1,8 +1,10 @@
 //! `firn run`: simulate a scene frame by frame and write particles and previews atomically.
 
 use crate::checkpoint;
+use crate::stepper::Stepper;
 use firn_io::{PlyParticles, PreviewSettings, ScalarColumn, render_preview, write_ply, write_png};
 use firn_math::{Real, Vector};
+use firn_mpi::Comm;
 use firn_scene::{BuiltScene, Scene, SceneError};
 use firn_sim::{ColliderShape, SimError, Simulation};
 use std::path::{Path, PathBuf};
@@ -42,6 +44,12 @@ pub enum RunError {
     NoPreviews {
         /// The directory searched.
         dir: PathBuf,
+    },
+    /// Another rank of a distributed run failed (rank 0 names the cause).
+    #[error("stopped after frame {frame}: another rank failed (rank 0 printed why)")]
+    Peer {
+        /// The frame being written when it happened.
+        frame: u32,
     },
     /// The output directory could not be created.
     #[error("cannot create output directory {path}: {source}")]
@@ -120,12 +128,27 @@ pub fn pool(threads: usize) -> Arc<rayon::ThreadPool> {
 
 /// Run a scene to completion, writing `particles_NNNN.ply` and `preview_NNNN.png` per frame.
 pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
+    run_with(opts, None)
+}
+
+/// [`run`] as one rank of a distributed run over `comm` (`None`: one process). Every rank
+/// simulates its part of the scene; rank 0 gathers and writes the same files, checkpoints
+/// included, as a one-process run, byte for byte; every rank returns the same outcome.
+pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
     let (scene, src, path) = load_scene(opts.scene.as_deref())?;
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
     match scene.dimension(&src, &path)? {
-        2 => run_built(scene.build::<2>(&src, &path, pool)?, opts, crc),
-        _ => run_built(scene.build::<3>(&src, &path, pool)?, opts, crc),
+        2 => {
+            let b = scene.build::<2>(&src, &path, Arc::clone(&pool))?;
+            let whole = || scene.build::<2>(&src, &path, Arc::clone(&pool)).ok();
+            run_built(b, opts, crc, comm, whole)
+        }
+        _ => {
+            let b = scene.build::<3>(&src, &path, Arc::clone(&pool))?;
+            let whole = || scene.build::<3>(&src, &path, Arc::clone(&pool)).ok();
+            run_built(b, opts, crc, comm, whole)
+        }
     }
 }
 
@@ -145,40 +168,67 @@ fn body_colour(model: &str, index: usize) -> [u8; 3] {
     }
 }
 
+fn sim_error(source: SimError, frame: u32, out: &Path) -> RunError {
+    RunError::Sim {
+        source,
+        last_good_frame: frame,
+        out: out.to_path_buf(),
+    }
+}
+
 fn run_built<const D: usize>(
     mut b: BuiltScene<D>,
     opts: &RunOptions,
     scene_crc: u32,
+    comm: Option<Box<dyn Comm>>,
+    whole: impl FnOnce() -> Option<BuiltScene<D>>,
 ) -> Result<RunSummary, RunError> {
     let out = &opts.out;
-    std::fs::create_dir_all(checkpoint::checkpoint_dir(out)).map_err(|source| {
-        RunError::OutDir {
-            path: out.clone(),
-            source,
-        }
-    })?;
-    // Temporary files of a run that was killed mid-write are never outputs: remove them.
-    firn_io::remove_stale_temps(out)?;
-    firn_io::remove_stale_temps(&checkpoint::checkpoint_dir(out))?;
+    let writes = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    if writes {
+        std::fs::create_dir_all(checkpoint::checkpoint_dir(out)).map_err(|source| {
+            RunError::OutDir {
+                path: out.clone(),
+                source,
+            }
+        })?;
+        // Temporary files of a run that was killed mid-write are never outputs: remove them.
+        firn_io::remove_stale_temps(out)?;
+        firn_io::remove_stale_temps(&checkpoint::checkpoint_dir(out))?;
+    }
     let frames = opts.frames.unwrap_or(b.frames);
     let every = opts.checkpoint_every.unwrap_or(b.checkpoint_every);
     let layout = FrameLayout::of(&b);
     let resumed_from = if opts.resume {
-        resume(&mut b, out, scene_crc)?
+        resume(&mut b, out, scene_crc, writes)?
     } else {
         None
     };
     let first = resumed_from.map_or(1, |f| f + 1);
-    if let Some(f) = resumed_from.filter(|&f| f >= frames) {
+    if let Some(f) = resumed_from.filter(|&f| f >= frames && writes) {
         eprintln!("note: the checkpoint is at frame {f}, at or past frame {frames}: nothing to do");
     }
-    // Files list particles in binned order: the order a distributed run reproduces.
+    // Files list particles in binned order: the order a distributed run reproduces. Frame 0
+    // is written before the scene is split: every rank holds all of it then.
     b.sim.sort_particles();
-    if resumed_from.is_none() {
+    if resumed_from.is_none() && writes {
         let files = write_frame(&b, out, 0, &layout)?;
-        log_frame(opts, &b, 0, 0, 0.0, &files);
+        log_frame(
+            opts,
+            (b.sim.time(), b.sim.num_particles()),
+            0,
+            0,
+            0.0,
+            &files,
+        );
     }
-    let bar = if opts.quiet || opts.log_json {
+    let mut stepper = match comm {
+        None => Stepper::Serial,
+        Some(c) => {
+            Stepper::distributed(c, &mut b.sim, whole).map_err(|e| sim_error(e, first - 1, out))?
+        }
+    };
+    let bar = if opts.quiet || opts.log_json || !writes {
         indicatif::ProgressBar::hidden()
     } else {
         let bar = indicatif::ProgressBar::new(frames as u64);
@@ -195,34 +245,44 @@ fn run_built<const D: usize>(
     for frame in first..=frames {
         let t0 = Instant::now();
         let before = b.sim.steps();
-        if let Err(source) = b.sim.advance_to(frame as f64 / b.fps) {
+        if let Err(source) = stepper.advance_to(&mut b.sim, frame as f64 / b.fps) {
             bar.abandon();
-            return Err(RunError::Sim {
-                source,
-                last_good_frame: frame - 1,
-                out: out.clone(),
-            });
+            return Err(sim_error(source, frame - 1, out));
         }
         let dt = t0.elapsed().as_secs_f64();
         sim_seconds += dt;
         let steps = b.sim.steps() - before;
-        let work = steps as f64 * b.sim.num_particles() as f64;
+        let total = stepper.total_particles(&b.sim);
+        let work = steps as f64 * total as f64;
         particle_steps += work;
         let rate = work / dt.max(1e-9);
         bar.set_message(format!(
             "{:.2}M particle-steps/s, {steps} substeps",
             rate / 1e6
         ));
-        b.sim.sort_particles();
-        let mut files = write_frame(&b, out, frame, &layout)?;
-        if (every > 0 && frame % every == 0) || frame == frames {
-            files.push(write_checkpoint(&b, out, frame, scene_crc)?);
+        let checkpoint = (every > 0 && frame % every == 0) || frame == frames;
+        let written = write_gathered(
+            &mut stepper,
+            &mut b,
+            out,
+            frame,
+            &layout,
+            checkpoint,
+            scene_crc,
+        )
+        .map_err(|e| sim_error(e, frame - 1, out))?;
+        let failed = stepper.any_failed(written.as_ref().is_some_and(|w| w.is_err()));
+        match written {
+            Some(Err(e)) => return Err(e),
+            _ if failed => return Err(RunError::Peer { frame }),
+            Some(Ok(files)) => log_frame(opts, (b.sim.time(), total), frame, steps, rate, &files),
+            None => {}
         }
-        log_frame(opts, &b, frame, steps, rate, &files);
+        stepper.rebalance(&mut b.sim);
         bar.inc(1);
     }
-    if frames == 0 && resumed_from.is_none() {
-        write_checkpoint(&b, out, 0, scene_crc)?;
+    if frames == 0 && resumed_from.is_none() && writes {
+        write_checkpoint(&b.sim, out, 0, scene_crc)?;
     }
     bar.finish();
     Ok(RunSummary {
@@ -230,9 +290,34 @@ fn run_built<const D: usize>(
         last_frame: frames.max(resumed_from.unwrap_or(0)),
         resumed_from,
         steps: b.sim.steps() - steps_before,
-        particles: b.sim.num_particles(),
+        particles: stepper.total_particles(&b.sim),
         particle_steps_per_s: particle_steps / sim_seconds.max(1e-9),
     })
+}
+
+/// Gather the ranks onto the writer and write frame `frame` (and a checkpoint): the files
+/// written, or the write error, on the writer; `None` on the other ranks.
+#[allow(clippy::type_complexity)] // a writer-only result inside the collective's result
+fn write_gathered<const D: usize>(
+    stepper: &mut Stepper<D>,
+    b: &mut BuiltScene<D>,
+    out: &Path,
+    frame: u32,
+    layout: &FrameLayout,
+    checkpoint: bool,
+    scene_crc: u32,
+) -> Result<Option<Result<Vec<PathBuf>, RunError>>, SimError> {
+    let Some(whole) = stepper.gathered(b)? else {
+        return Ok(None);
+    };
+    let write = || -> Result<Vec<PathBuf>, RunError> {
+        let mut files = write_frame(whole, out, frame, layout)?;
+        if checkpoint {
+            files.push(write_checkpoint(&whole.sim, out, frame, scene_crc)?);
+        }
+        Ok(files)
+    };
+    Ok(Some(write()))
 }
 
 /// Restore the newest valid checkpoint of `out`; returns its frame, or `None` when there is
@@ -241,16 +326,19 @@ fn resume<const D: usize>(
     b: &mut BuiltScene<D>,
     out: &Path,
     scene_crc: u32,
+    say: bool,
 ) -> Result<Option<u32>, RunError> {
     let checkpoint::Search { found, rejected } = checkpoint::newest_valid(out);
-    for (path, reason) in &rejected {
+    for (path, reason) in rejected.iter().filter(|_| say) {
         eprintln!("warning: skipping checkpoint {}: {reason}", path.display());
     }
     let Some((path, ck)) = found else {
-        eprintln!(
-            "note: no valid checkpoint in {}; starting from frame 0",
-            checkpoint::checkpoint_dir(out).display()
-        );
+        say.then(|| {
+            eprintln!(
+                "note: no valid checkpoint in {}; starting from frame 0",
+                checkpoint::checkpoint_dir(out).display()
+            )
+        });
         return Ok(None);
     };
     if ck.scene_crc != scene_crc {
@@ -267,17 +355,19 @@ fn resume<const D: usize>(
             path: path.clone(),
             reason: e.to_string(),
         })?;
-    eprintln!(
-        "resuming from {} (frame {}, t = {:.6} s)",
-        path.display(),
-        ck.frame,
-        b.sim.time()
-    );
+    if say {
+        eprintln!(
+            "resuming from {} (frame {}, t = {:.6} s)",
+            path.display(),
+            ck.frame,
+            b.sim.time()
+        );
+    }
     Ok(Some(ck.frame))
 }
 
 fn write_checkpoint<const D: usize>(
-    b: &BuiltScene<D>,
+    sim: &Simulation<D>,
     out: &Path,
     frame: u32,
     scene_crc: u32,
@@ -285,15 +375,15 @@ fn write_checkpoint<const D: usize>(
     let ck = checkpoint::Checkpoint {
         frame,
         scene_crc,
-        state: b.sim.save_state(),
+        state: sim.save_state(),
     };
     Ok(checkpoint::write(out, &ck)?)
 }
 
 /// `--log-json`: one line per frame on stdout for render-farm wrappers.
-fn log_frame<const D: usize>(
+fn log_frame(
     opts: &RunOptions,
-    b: &BuiltScene<D>,
+    (time, particles): (f64, usize),
     frame: u32,
     substeps: u64,
     particle_steps_per_s: f64,
@@ -304,9 +394,9 @@ fn log_frame<const D: usize>(
     }
     let line = serde_json::json!({
         "frame": frame,
-        "time": b.sim.time(),
+        "time": time,
         "substeps": substeps,
-        "particles": b.sim.num_particles(),
+        "particles": particles,
         "particle_steps_per_s": particle_steps_per_s,
         "wall_s": opts.started.elapsed().as_secs_f64(),
         "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),

@@ -160,3 +160,261 @@ fn water_and_jelly_2d_match_one_process_at_every_rank_count() {
         Rebalance::Never,
     );
 }
+
+/// FLIP (extra grid channels) with the cubic kernel (a wider stencil in the same blocks).
+#[test]
+fn flip_with_the_cubic_kernel_matches_one_process() {
+    let src = WATER_JELLY_2D.replace(
+        "walls = \"slip\"\n",
+        "walls = \"slip\"\n[sim]\ntransfer = \"flip\"\nkernel = \"cubic\"\n",
+    );
+    assert_same::<2>(&src, 40, &[2, 3, 4, 7], Split::Balanced, Rebalance::Never);
+}
+
+const WATER_JELLY_3D: &str = r#"
+dim = 3
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [1.0, 1.0, 1.0]
+dx = 0.04
+walls = "separate"
+[[body]]
+name = "water"
+preset = "water"
+[body.shape]
+type = "box"
+min = [0.1, 0.1, 0.1]
+max = [0.9, 0.35, 0.9]
+[[body]]
+name = "jelly"
+preset = "jelly"
+velocity = [0.5, -2.0, 0.3]
+[body.shape]
+type = "sphere"
+centre = [0.45, 0.6, 0.5]
+radius = 0.15
+"#;
+
+#[test]
+fn water_and_jelly_3d_match_one_process() {
+    assert_same::<3>(
+        WATER_JELLY_3D,
+        30,
+        &[2, 3, 4],
+        Split::Balanced,
+        Rebalance::Never,
+    );
+}
+
+/// Sand poured by an emitter onto a water pool, across the cut of the partition, past a moving
+/// sphere collider.
+const POUR_2D: &str = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.015625
+walls = "sticky"
+[[body]]
+name = "water"
+preset = "water"
+[body.shape]
+type = "box"
+min = [0.1, 0.05]
+max = [0.9, 0.3]
+[[body]]
+name = "sand"
+preset = "sand"
+[[emitter]]
+body = "sand"
+min = [0.3, 0.6]
+max = [0.7, 0.65]
+flow_rate = 0.05
+velocity = [0.0, -2.0]
+[[collider]]
+velocity = [0.5, 0.0]
+[collider.shape]
+type = "sphere"
+centre = [0.3, 0.45]
+radius = 0.06
+"#;
+
+#[test]
+fn an_emitter_and_a_moving_collider_across_rank_boundaries_match_one_process() {
+    assert_same::<2>(
+        POUR_2D,
+        50,
+        &[2, 3, 4, 7],
+        Split::Balanced,
+        Rebalance::Never,
+    );
+    assert_same::<2>(POUR_2D, 50, &[3, 4], Split::Skewed, Rebalance::Never);
+}
+
+#[test]
+fn skewed_partitions_and_repartitioning_every_step_match_one_process() {
+    assert_same::<2>(
+        WATER_JELLY_2D,
+        40,
+        &[2, 3, 4, 7],
+        Split::Skewed,
+        Rebalance::Never,
+    );
+    assert_same::<2>(
+        WATER_JELLY_2D,
+        40,
+        &[2, 3, 4],
+        Split::Skewed,
+        Rebalance::EveryStep,
+    );
+}
+
+/// The state of a one-process run after `steps` steps from `state`.
+fn one_process_from(src: &str, state: &[u8], steps: usize) -> Vec<u8> {
+    let mut b = build::<2>(src);
+    b.sim.restore_state(state).unwrap();
+    for _ in 0..steps {
+        let dt = b.sim.stable_dt();
+        b.sim.step(dt).unwrap();
+    }
+    b.sim.sort_particles();
+    b.sim.save_state()
+}
+
+#[test]
+fn restarts_across_rank_counts_continue_with_the_same_bits() {
+    let src = POUR_2D;
+    let reference = one_process::<2>(src, 40).unwrap();
+    let half = one_process::<2>(src, 20).unwrap();
+    let state = |v: &[Result<Option<Vec<u8>>, SimError>]| v[0].clone().unwrap().unwrap();
+    // 1 -> 4: a one-process checkpoint continued on four ranks.
+    let b = distributed::<2>(src, 20, 4, Split::Balanced, Rebalance::Never, Some(&half));
+    assert!(state(&b) == reference, "1 -> 4 ranks differs");
+    // 4 -> 1: four ranks' gathered state continued in one process.
+    let a = distributed::<2>(src, 20, 4, Split::Balanced, Rebalance::Never, None);
+    assert!(
+        state(&a) == half,
+        "the gathered 4-rank state differs at step 20"
+    );
+    assert!(
+        one_process_from(src, &state(&a), 20) == reference,
+        "4 -> 1 ranks differs"
+    );
+    // 2 -> 3.
+    let a = distributed::<2>(src, 20, 2, Split::Balanced, Rebalance::Never, None);
+    let b = distributed::<2>(
+        src,
+        20,
+        3,
+        Split::Skewed,
+        Rebalance::Never,
+        Some(&state(&a)),
+    );
+    assert!(state(&b) == reference, "2 -> 3 ranks differs");
+}
+
+#[test]
+fn a_diverging_scene_gives_the_one_process_error_on_every_rank() {
+    // A guard limit below the speed the jelly reaches: a runaway on some particle.
+    let src = WATER_JELLY_2D.replace(
+        "walls = \"slip\"\n",
+        "walls = \"slip\"\n[sim]\nmax_speed = 2.5\n",
+    );
+    let expected = one_process::<2>(&src, 200).expect_err("the scene must diverge");
+    assert!(expected.to_string().contains("runaway"), "{expected}");
+    for n in [2, 3, 4] {
+        for (rank, r) in distributed::<2>(&src, 200, n, Split::Balanced, Rebalance::Never, None)
+            .into_iter()
+            .enumerate()
+        {
+            assert_eq!(
+                r.unwrap_err().to_string(),
+                expected.to_string(),
+                "rank {rank} of {n}"
+            );
+        }
+    }
+}
+
+mod common;
+
+fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::RunOptions {
+    firn::run::RunOptions {
+        scene: Some(scene.to_path_buf()),
+        out: out.to_path_buf(),
+        frames: Some(frames),
+        threads: 1,
+        quiet: true,
+        resume,
+        checkpoint_every: Some(1),
+        log_json: false,
+        started: std::time::Instant::now(),
+    }
+}
+
+/// `firn run` on `ranks` in-process ranks; every rank must succeed.
+fn run_ranks(ranks: usize, scene: &Path, out: &Path, frames: u32, resume: bool) {
+    let opts = options(scene, out, frames, resume);
+    for (rank, r) in local::run(ranks, |c| firn::run::run_with(&opts, Some(Box::new(c))))
+        .into_iter()
+        .enumerate()
+    {
+        r.unwrap()
+            .unwrap_or_else(|e| panic!("rank {rank} of {ranks}: {e}"));
+    }
+}
+
+/// Every file under `a` equals the one of the same name under `b`, and both hold the same names.
+fn assert_same_files(a: &Path, b: &Path) {
+    let list = |d: &Path| {
+        let mut v: Vec<String> = walk(d)
+            .into_iter()
+            .map(|p| p.strip_prefix(d).unwrap().display().to_string())
+            .collect();
+        v.sort();
+        v
+    };
+    let (la, lb) = (list(a), list(b));
+    assert_eq!(la, lb, "different file names");
+    assert!(la.iter().any(|n| n.ends_with(".vdb")) && la.iter().any(|n| n.ends_with(".ply")));
+    for n in &la {
+        let (x, y) = (
+            std::fs::read(a.join(n)).unwrap(),
+            std::fs::read(b.join(n)).unwrap(),
+        );
+        assert!(x == y, "{n} differs ({} vs {} bytes)", x.len(), y.len());
+    }
+}
+
+fn walk(d: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn firn_run_on_several_ranks_writes_the_one_process_files_byte_for_byte() {
+    let dir = common::tempdir("distributed-run");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
+    let one = dir.join("one");
+    firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    for n in [2, 3] {
+        let out = dir.join(format!("ranks{n}"));
+        run_ranks(n, &scene, &out, 3, false);
+        assert_same_files(&one, &out);
+    }
+    // Restart across rank counts: 2 frames on 2 ranks, resumed to 3 frames on 4 ranks.
+    let out = dir.join("restart");
+    run_ranks(2, &scene, &out, 2, false);
+    run_ranks(4, &scene, &out, 3, true);
+    assert_same_files(&one, &out);
+    let _ = std::fs::remove_dir_all(&dir);
+}

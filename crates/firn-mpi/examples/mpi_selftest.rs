@@ -35,7 +35,7 @@ fn selftest(mut c: MpiComm) {
     let (r, n) = (c.rank(), c.size());
     assert_eq!(
         Some(n),
-        mpi_comm::launched_size(),
+        firn_mpi::launcher::launched_size(),
         "world size != launcher size"
     );
     assert!(r < n);

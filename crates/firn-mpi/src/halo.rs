@@ -103,6 +103,11 @@ impl<C: Comm> DistributedHalo<C> {
         &mut self.comm
     }
 
+    /// This rank.
+    pub fn partition_rank(&self) -> usize {
+        self.comm.rank()
+    }
+
     /// The current partition.
     pub fn partition(&self) -> &Partition {
         &self.part
@@ -461,5 +466,66 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         }
         self.move_particles(bodies);
         self.stats.migrate += t0.elapsed();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::local;
+
+    fn halo(comm: local::LocalComm) -> DistributedHalo<local::LocalComm> {
+        let n = comm.size();
+        let cuts = (1..n as u64).map(|r| BlockKey(r * 100)).collect();
+        DistributedHalo {
+            comm,
+            part: Partition::from_cuts(cuts).unwrap(),
+            policy: Rebalance::Never,
+            ghosts: Vec::new(),
+            replies: Vec::new(),
+            stats: HaloStats::default(),
+        }
+    }
+
+    fn cand(set: usize, index: usize, priority: f32) -> Candidate {
+        Candidate {
+            set,
+            index,
+            priority,
+            fault: None,
+            position: vec![index as f32],
+        }
+    }
+
+    #[test]
+    fn the_first_candidate_gets_its_global_index_on_every_rank() {
+        let out = local::run(3, |c| {
+            let r = c.rank();
+            let mut h = halo(c);
+            let counts = [10 * (r + 1), 5];
+            // Faults: rank 1 in body 1, rank 2 in body 0; body 0 comes first.
+            let local = match r {
+                1 => Some(cand(1, 3, 0.0)),
+                2 => Some(cand(0, 0, 0.0)),
+                _ => None,
+            };
+            let first = Halo::<2>::first_of(&mut h, local, &counts);
+            // Fastest: the highest priority wins whatever its body.
+            let local = Some(cand(1, r, if r == 0 { 1.0 } else { 0.5 }));
+            let fastest = Halo::<2>::first_of(&mut h, local, &counts);
+            (first, fastest)
+        });
+        for r in out {
+            let (first, fastest) = r.unwrap();
+            // Body 0 on ranks 0 and 1 holds 10 + 20 particles before rank 2's.
+            assert_eq!(
+                first,
+                Some(cand(0, 30, 0.0)).map(|c| Candidate {
+                    position: vec![0.0],
+                    ..c
+                })
+            );
+            assert_eq!(fastest.map(|c| (c.set, c.index)), Some((1, 0)));
+        }
     }
 }

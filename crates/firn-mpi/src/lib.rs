@@ -13,6 +13,7 @@
 mod comm;
 pub mod gather;
 mod halo;
+pub mod launcher;
 pub mod local;
 pub mod partition;
 mod wire;

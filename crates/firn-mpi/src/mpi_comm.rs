@@ -10,6 +10,7 @@
 //! `int`s).
 
 use crate::comm::{Comm, Traffic};
+use crate::launcher::{LAUNCHER_SIZE_VARS, launched_size, launcher_env};
 use mpi::Threading;
 use mpi::collective::SystemOperation;
 use mpi::datatype::PartitionMut;
@@ -18,15 +19,6 @@ use mpi::point_to_point::MatchedReceiveVec;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::{Count, Tag};
-
-/// Environment variables in which launchers announce the number of ranks they started, most
-/// specific first: Open MPI, MPICH/Intel MPI (Hydra, PMI-1/2), PMIx (Slurm, PRRTE), MVAPICH2.
-pub const LAUNCHER_SIZE_VARS: [&str; 4] = [
-    "OMPI_COMM_WORLD_SIZE",
-    "PMI_SIZE",
-    "PMIX_SIZE",
-    "MV2_COMM_WORLD_SIZE",
-];
 
 /// Tag of the payload messages of [`Comm::exchange`].
 const TAG_EXCHANGE: Tag = 11;
@@ -68,20 +60,6 @@ pub enum LaunchError {
         /// The level the library granted.
         granted: Threading,
     },
-}
-
-/// The launcher's announced size and the variable that announced it, if any.
-fn launcher_env() -> Option<(&'static str, usize)> {
-    LAUNCHER_SIZE_VARS.iter().find_map(|&var| {
-        let n = std::env::var(var).ok()?.trim().parse::<usize>().ok()?;
-        (n > 0).then_some((var, n))
-    })
-}
-
-/// The number of ranks a launcher announced in this process's environment (the first of
-/// [`LAUNCHER_SIZE_VARS`] that holds a positive integer), `None` when no launcher started it.
-pub fn launched_size() -> Option<usize> {
-    launcher_env().map(|(_, n)| n)
 }
 
 /// Start the MPI transport if a launcher started this process.
