@@ -16,7 +16,7 @@ fn threads() -> usize {
 }
 
 fn sim3(case: &str) -> firn::sim::Simulation<3> {
-    match build_case(case, firn::run::pool(threads())) {
+    match build_case(case, firn::run::pool(threads()), 1) {
         Ok(CaseSim::D3(mut s)) => {
             // Warm up: binning and arena growth happen in the first steps.
             for _ in 0..3 {

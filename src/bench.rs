@@ -8,6 +8,7 @@
 
 use firn_material::{FixedCorotated, Fluid, Sand, Snow};
 use firn_math::{KernelKind, Real, Vector};
+use firn_mpi::{Comm, DistributedHalo, Rebalance};
 use firn_scene::{Sampling, Shape, sample};
 use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation, Transfer};
 use serde::Serialize;
@@ -24,6 +25,7 @@ pub const CASES: &[&str] = &[
     "sand-1m",
     "fluid-131k-sparse",
     "fluid-2d-262k",
+    "fluid-weak-131k",
 ];
 
 /// One bench result, printed as a JSON line.
@@ -51,8 +53,42 @@ pub struct BenchReport {
     pub particle_steps_per_s: f64,
     /// Peak resident memory of the process (bytes; 0 where unknown).
     pub peak_rss_bytes: u64,
-    /// Bytes held by particle and grid storage.
+    /// Bytes held by particle and grid storage (this rank's, in a distributed run).
     pub sim_heap_bytes: usize,
+    /// Ranks (1 for a one-process run).
+    pub ranks: usize,
+    /// Per-rank figures of a distributed run (rank order); absent in one process.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub per_rank: Option<Vec<RankReport>>,
+    /// Max over mean particle load of the ranks (cost-weighted), 1 in one process.
+    pub imbalance: f64,
+}
+
+/// One rank's share of a distributed bench, per timed step (means, but the median).
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
+pub struct RankReport {
+    /// Particles on the rank after the last step.
+    pub particles: usize,
+    /// Median wall time of a step (ms).
+    pub median_step_ms: f64,
+    /// Mean wall time of a step (ms).
+    pub step_ms: f64,
+    /// Of which: the P2G ghost exchange and fold (ms).
+    pub halo_p2g_ms: f64,
+    /// The velocity exchange (ms).
+    pub halo_velocity_ms: f64,
+    /// The max reduction of the time step and faults (ms).
+    pub reduce_ms: f64,
+    /// Particle migration (ms).
+    pub migrate_ms: f64,
+    /// The rest: P2G, grid update, G2P on this rank (ms).
+    pub compute_ms: f64,
+    /// Bytes sent to other ranks.
+    pub bytes_sent: f64,
+    /// Ghost blocks sent.
+    pub ghost_blocks: f64,
+    /// Particles sent to other ranks.
+    pub migrated: f64,
 }
 
 /// Why a bench could not run.
@@ -102,8 +138,13 @@ fn cube<const D: usize>(n_grid: u32, domain_cells: u32) -> (SimConfig<D>, Vec<Ve
     (cfg, x, pvol)
 }
 
-/// Build the simulation of a named case on `pool`.
-pub fn build_case(name: &str, pool: Arc<rayon::ThreadPool>) -> Result<CaseSim, BenchError> {
+/// Build the simulation of a named case on `pool` for a run on `ranks` ranks (only the
+/// weak-scaling case depends on it: 131k particles per rank in a row of cubes along x).
+pub fn build_case(
+    name: &str,
+    pool: Arc<rayon::ThreadPool>,
+    ranks: usize,
+) -> Result<CaseSim, BenchError> {
     let fluid = Fluid::new(400.0, 1.0, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let corot =
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
@@ -126,6 +167,21 @@ pub fn build_case(name: &str, pool: Arc<rayon::ThreadPool>) -> Result<CaseSim, B
         "snow-1m" => make3(128, 128, "snow"),
         "sand-1m" => make3(128, 128, "sand"),
         "fluid-131k-sparse" => make3(64, 4096, "fluid"),
+        "fluid-weak-131k" => {
+            let (mut cfg, x, pvol) = cube::<3>(64, 64);
+            // One cube per rank, 0.5 m apart along x.
+            cfg.domain_max[0] = 0.5 * ranks as Real + 0.2;
+            let mut xs = Vec::with_capacity(x.len() * ranks);
+            for r in 0..ranks {
+                xs.extend(
+                    x.iter()
+                        .map(|p| p + Vector::<3>::new(0.5 * r as Real, 0.0, 0.0)),
+                );
+            }
+            let v = vec![Vector::<3>::zeros(); xs.len()];
+            let body: AnyBody<3> = Box::new(Body::new("cubes", fluid, xs, v, pvol));
+            Ok(CaseSim::D3(Simulation::new(cfg, vec![body], pool.clone())?))
+        }
         "fluid-2d-262k" => {
             let (cfg, x, pvol) = cube::<2>(724, 724);
             let v = vec![Vector::<2>::zeros(); x.len()];
@@ -144,70 +200,132 @@ pub enum CaseSim {
     D3(Simulation<3>),
 }
 
+/// Median step time, blocks, and (distributed) this rank's report, over `steps` timed steps
+/// after two warm-up steps (first binning and arena growth happen there).
 fn time_steps<const D: usize>(
     sim: &mut Simulation<D>,
     steps: u32,
-) -> Result<(Vec<f64>, usize), SimError> {
-    // Two warm-up steps: first binning and arena growth happen there.
-    for _ in 0..2 {
+    mut halo: Option<&mut DistributedHalo<Box<dyn Comm>>>,
+) -> Result<(f64, usize, Option<RankReport>), SimError> {
+    let step = |sim: &mut Simulation<D>, halo: &mut Option<&mut DistributedHalo<Box<dyn Comm>>>| {
         let dt = sim.stable_dt();
-        sim.step(dt)?;
+        match halo {
+            Some(h) => sim.step_with(dt, &mut **h),
+            None => sim.step(dt),
+        }
+    };
+    for _ in 0..2 {
+        step(sim, &mut halo)?;
     }
+    let before = halo.as_mut().map(|h| (h.stats(), h.comm().traffic()));
     let mut times = Vec::with_capacity(steps as usize);
     let mut blocks = 0;
     for _ in 0..steps {
-        let dt = sim.stable_dt();
         let t0 = Instant::now();
-        let s = sim.step(dt)?;
+        let s = step(sim, &mut halo)?;
         times.push(t0.elapsed().as_secs_f64());
         blocks = s.active_blocks;
     }
-    Ok((times, blocks))
+    let total: f64 = times.iter().sum();
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    let report = halo.zip(before).map(|(h, (s0, t0))| {
+        let (s1, t1) = (h.stats(), h.comm().traffic());
+        let per = |d: std::time::Duration| 1e3 * d.as_secs_f64() / steps.max(1) as f64;
+        let p2g = per(s1.p2g - s0.p2g);
+        let vel = per(s1.velocities - s0.velocities);
+        let reduce = per(s1.reduce - s0.reduce);
+        let migrate = per(s1.migrate - s0.migrate);
+        let step_ms = 1e3 * total / steps.max(1) as f64;
+        let n = steps.max(1) as f64;
+        RankReport {
+            particles: sim.num_particles(),
+            median_step_ms: median * 1e3,
+            step_ms,
+            halo_p2g_ms: p2g,
+            halo_velocity_ms: vel,
+            reduce_ms: reduce,
+            migrate_ms: migrate,
+            compute_ms: step_ms - p2g - vel - reduce - migrate,
+            bytes_sent: (t1.bytes_sent - t0.bytes_sent) as f64 / n,
+            ghost_blocks: (s1.ghost_blocks - s0.ghost_blocks) as f64 / n,
+            migrated: (s1.migrated - s0.migrated) as f64 / n,
+        }
+    });
+    Ok((median, blocks, report))
 }
 
 /// Run a case for `steps` timed steps on `threads` workers.
 pub fn run_case(name: &str, steps: u32, threads: usize) -> Result<BenchReport, BenchError> {
+    run_case_with(name, steps, threads, None)
+}
+
+/// [`run_case`] as one rank of a distributed run over `comm`: every rank builds the case,
+/// keeps its part of the balanced partition and times the same steps; rank 0's report holds
+/// every rank's figures, the others' only their own.
+pub fn run_case_with(
+    name: &str,
+    steps: u32,
+    threads: usize,
+    comm: Option<Box<dyn Comm>>,
+) -> Result<BenchReport, BenchError> {
     let pool = crate::run::pool(threads);
     let threads = pool.current_num_threads();
-    let case = build_case(name, pool)?;
-    let (dim, material, particles, dx, (mut times, blocks), heap) = match case {
-        CaseSim::D2(mut s) => {
-            let r = time_steps(&mut s, steps)?;
-            (
-                2,
-                s.bodies()[0].model_name(),
-                s.num_particles(),
-                s.config().dx,
-                r,
-                s.heap_bytes(),
-            )
-        }
-        CaseSim::D3(mut s) => {
-            let r = time_steps(&mut s, steps)?;
-            (
-                3,
-                s.bodies()[0].model_name(),
-                s.num_particles(),
-                s.config().dx,
-                r,
-                s.heap_bytes(),
-            )
-        }
+    let ranks = comm.as_ref().map_or(1, |c| c.size());
+    match build_case(name, pool, ranks)? {
+        CaseSim::D2(s) => bench_sim(name, s, steps, threads, comm),
+        CaseSim::D3(s) => bench_sim(name, s, steps, threads, comm),
+    }
+}
+
+fn bench_sim<const D: usize>(
+    name: &str,
+    mut sim: Simulation<D>,
+    steps: u32,
+    threads: usize,
+    comm: Option<Box<dyn Comm>>,
+) -> Result<BenchReport, BenchError> {
+    let total_particles = sim.num_particles();
+    let material = sim.bodies()[0].model_name();
+    let mut halo = match comm {
+        Some(c) => Some(DistributedHalo::balanced(c, Rebalance::Never, &mut sim)?),
+        None => None,
     };
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    let (median, blocks, mine) = time_steps(&mut sim, steps, halo.as_mut())?;
+    let (ranks, per_rank, imbalance, median) = match (halo.as_mut(), mine) {
+        (Some(h), Some(mine)) => {
+            let imbalance = h.imbalance(sim.bodies());
+            let all = h
+                .comm()
+                .all_gather(serde_json::to_vec(&mine).unwrap_or_default());
+            let reports: Vec<RankReport> = all
+                .iter()
+                .filter_map(|b| serde_json::from_slice::<RankReport>(b).ok())
+                .collect();
+            // The job's step time is the slowest rank's (they meet at every exchange).
+            let median = [median]
+                .into_iter()
+                .chain(reports.iter().map(|r| r.median_step_ms / 1e3))
+                .fold(0.0, f64::max);
+            (h.comm().size(), Some(reports), imbalance, median)
+        }
+        _ => (1, None, 1.0, median),
+    };
     Ok(BenchReport {
         case: name.to_string(),
-        dim,
+        dim: D,
         material: material.to_string(),
-        particles,
-        dx,
+        particles: total_particles,
+        dx: sim.config().dx,
         active_blocks: blocks,
         threads,
         steps,
         ms_per_step: median * 1e3,
-        particle_steps_per_s: particles as f64 / median,
+        particle_steps_per_s: total_particles as f64 / median,
         peak_rss_bytes: peak_rss_bytes(),
-        sim_heap_bytes: heap,
+        sim_heap_bytes: sim.heap_bytes(),
+        ranks,
+        per_rank,
+        imbalance,
     })
 }

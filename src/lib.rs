@@ -15,6 +15,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod launch;
+pub mod plan;
 pub mod run;
 pub mod stepper;
 

@@ -71,6 +71,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Plan a distributed run without simulating: the partition of a scene for N ranks, its
+    /// load balance, ghost blocks, peers and halo bytes per step, and the time they cost.
+    Partition {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Ranks.
+        #[arg(long)]
+        ranks: usize,
+        /// Worker threads per rank assumed for the compute time.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Print JSON (every rank's figures).
+        #[arg(long)]
+        json: bool,
+    },
     /// Time a named case and print one JSON line.
     Bench {
         /// Case name (fluid-131k, fluid-1m, corotated-131k, corotated-1m, ...).
@@ -191,14 +206,18 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        Command::Bench {
-            case,
-            steps,
+        Command::Partition {
+            scene,
+            ranks,
             threads,
-            json: _,
-        } => match firn::bench::run_case(&case, steps, threads) {
-            Ok(r) => {
-                println!("{}", serde_json::to_string(&r).unwrap_or_default());
+            json,
+        } => match firn::run::partition(&scene, ranks, threads) {
+            Ok(p) => {
+                if json {
+                    println!("{}", serde_json::to_string(&p).unwrap_or_default());
+                } else {
+                    print!("{p}");
+                }
                 ExitCode::SUCCESS
             }
             Err(e) => {
@@ -206,6 +225,35 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Command::Bench {
+            case,
+            steps,
+            threads,
+            json: _,
+        } => {
+            // Under mpirun: every rank times its part; rank 0 prints the whole job's line.
+            let comm = match firn::launch::world() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let rank = comm.as_ref().map_or(0, |c| c.rank());
+            let threads = firn::mpi::launcher::threads_per_rank(threads);
+            match firn::bench::run_case_with(&case, steps, threads, comm) {
+                Ok(r) => {
+                    if rank == 0 {
+                        println!("{}", serde_json::to_string(&r).unwrap_or_default());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Validate {
             case,
             all,

@@ -51,6 +51,9 @@ pub enum RunError {
         /// The frame being written when it happened.
         frame: u32,
     },
+    /// `firn partition` could not cut the scene.
+    #[error("cannot partition the scene: {0}")]
+    Plan(String),
     /// The output directory could not be created.
     #[error("cannot create output directory {path}: {source}")]
     OutDir {
@@ -764,6 +767,32 @@ fn info_built<const D: usize>(mut b: BuiltScene<D>, path: &Path) -> SceneInfo {
         frames: b.frames,
         fps: b.fps,
     }
+}
+
+/// `firn partition`: plan `scene` on `ranks` ranks (see [`crate::plan`]).
+pub fn partition(
+    path: &Path,
+    ranks: usize,
+    threads: usize,
+) -> Result<crate::plan::PlanReport, RunError> {
+    let (scene, src, path) = load_scene(Some(path))?;
+    let pool = pool(0);
+    let name = path.display().to_string();
+    let planned = match scene.dimension(&src, &path)? {
+        2 => crate::plan::plan(
+            &name,
+            &mut scene.build::<2>(&src, &path, pool)?.sim,
+            ranks,
+            threads,
+        ),
+        _ => crate::plan::plan(
+            &name,
+            &mut scene.build::<3>(&src, &path, pool)?.sim,
+            ranks,
+            threads,
+        ),
+    };
+    planned.map_err(|e| RunError::Plan(e.to_string()))
 }
 
 /// `firn render`: a contact sheet of up to `count` previews of the run in `dir`, evenly spaced
