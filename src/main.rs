@@ -82,6 +82,10 @@ enum Command {
         /// Worker threads per rank assumed for the compute time.
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// Sample every body with K particles per cell and scale the counts back (plans a
+        /// huge scene in a fraction of its memory).
+        #[arg(long, value_name = "K")]
+        sample_ppc: Option<u32>,
         /// Print JSON (every rank's figures).
         #[arg(long)]
         json: bool,
@@ -210,8 +214,9 @@ fn main() -> ExitCode {
             scene,
             ranks,
             threads,
+            sample_ppc,
             json,
-        } => match firn::run::partition(&scene, ranks, threads) {
+        } => match firn::run::partition(&scene, ranks, threads, sample_ppc) {
             Ok(p) => {
                 if json {
                     println!("{}", serde_json::to_string(&p).unwrap_or_default());

@@ -5,7 +5,7 @@
 
 use firn_grid::{BlockKey, SparseGrid};
 use firn_mpi::Partition;
-use firn_mpi::partition::{block_weights, cost_per_particle, imbalance};
+use firn_mpi::partition::{cost_per_particle, imbalance};
 use firn_sim::Simulation;
 use serde::Serialize;
 
@@ -110,15 +110,33 @@ pub struct NetworkTime {
     pub share: f64,
 }
 
-/// Plan `sim` (the whole scene, binned) on `ranks` ranks of `threads` threads each.
+/// Plan `sim` (the whole scene, binned) on `ranks` ranks of `threads` threads each; body `i`'s
+/// particles count `scale[i]` times (1 unless the scene was sampled more sparsely than it
+/// will run).
 pub fn plan<const D: usize>(
     scene: &str,
     sim: &mut Simulation<D>,
     ranks: usize,
     threads: usize,
+    scale: &[f64],
 ) -> Result<PlanReport, firn_mpi::PartitionError> {
     sim.bin();
-    let weights = block_weights(sim.bodies());
+    let factor = |i: usize| scale.get(i).copied().unwrap_or(1.0);
+    let mut weights: Vec<(BlockKey, u64)> = Vec::new();
+    for (i, b) in sim.bodies().iter().enumerate() {
+        let cost = cost_per_particle(b.model_name()) as f64 * factor(i);
+        for (k, w) in b.block_keys().iter().zip(b.block_starts().windows(2)) {
+            weights.push((*k, ((w[1] - w[0]) as f64 * cost).round() as u64));
+        }
+    }
+    weights.sort_unstable_by_key(|w| w.0);
+    weights.dedup_by(|b, a| {
+        let same = a.0 == b.0;
+        if same {
+            a.1 += b.1;
+        }
+        same
+    });
     let part = Partition::balanced(&weights, ranks)?;
     let channels = sim.config().transfer.p2g_channels(D);
     let np = SparseGrid::<D>::NODES;
@@ -126,12 +144,13 @@ pub fn plan<const D: usize>(
     let vel_bytes = ((sim.grid().channels() - 1) * np * 4) as u64;
     // Per rank: particles and load.
     let mut per: Vec<RankPlan> = vec![RankPlan::default(); ranks];
-    for b in sim.bodies() {
-        let cost = cost_per_particle(b.model_name());
+    for (i, b) in sim.bodies().iter().enumerate() {
+        let cost = cost_per_particle(b.model_name()) as f64;
         for (k, w) in b.block_keys().iter().zip(b.block_starts().windows(2)) {
             let r = &mut per[part.owner(*k)];
-            r.particles += (w[1] - w[0]) as u64;
-            r.load += (w[1] - w[0]) as u64 * cost;
+            let n = (w[1] - w[0]) as f64 * factor(i);
+            r.particles += n.round() as u64;
+            r.load += (n * cost).round() as u64;
         }
     }
     // Grid blocks and their sources: the active set is every particle block dilated by

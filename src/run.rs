@@ -769,28 +769,44 @@ fn info_built<const D: usize>(mut b: BuiltScene<D>, path: &Path) -> SceneInfo {
     }
 }
 
-/// `firn partition`: plan `scene` on `ranks` ranks (see [`crate::plan`]).
+/// `firn partition`: plan `scene` on `ranks` ranks (see [`crate::plan`]). With
+/// `sample_ppc = Some(k)` every body is sampled with `k` particles per cell instead of its
+/// own count and each block's particles are scaled back up: the same blocks at a fraction of
+/// the memory, so a 100M-particle scene can be planned on a laptop.
 pub fn partition(
     path: &Path,
     ranks: usize,
     threads: usize,
+    sample_ppc: Option<u32>,
 ) -> Result<crate::plan::PlanReport, RunError> {
-    let (scene, src, path) = load_scene(Some(path))?;
+    let (mut scene, src, path) = load_scene(Some(path))?;
+    let dim = scene.dimension(&src, &path)?;
+    let mut scale = Vec::with_capacity(scene.bodies.len());
+    for b in &mut scene.bodies {
+        let own = b
+            .particles_per_cell
+            .as_ref()
+            .map_or(1i64 << dim, |p| *p.get_ref());
+        match sample_ppc {
+            Some(k) => {
+                let span = b.particles_per_cell.as_ref().map_or(0..0, |p| p.span());
+                b.particles_per_cell = Some(toml::Spanned::new(span, i64::from(k)));
+                scale.push(own as f64 / f64::from(k.max(1)));
+            }
+            None => scale.push(1.0),
+        }
+    }
     let pool = pool(0);
     let name = path.display().to_string();
-    let planned = match scene.dimension(&src, &path)? {
-        2 => crate::plan::plan(
-            &name,
-            &mut scene.build::<2>(&src, &path, pool)?.sim,
-            ranks,
-            threads,
-        ),
-        _ => crate::plan::plan(
-            &name,
-            &mut scene.build::<3>(&src, &path, pool)?.sim,
-            ranks,
-            threads,
-        ),
+    let planned = match dim {
+        2 => {
+            let mut b = scene.build::<2>(&src, &path, pool)?;
+            crate::plan::plan(&name, &mut b.sim, ranks, threads, &scale)
+        }
+        _ => {
+            let mut b = scene.build::<3>(&src, &path, pool)?;
+            crate::plan::plan(&name, &mut b.sim, ranks, threads, &scale)
+        }
     };
     planned.map_err(|e| RunError::Plan(e.to_string()))
 }

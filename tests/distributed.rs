@@ -418,3 +418,30 @@ fn firn_run_on_several_ranks_writes_the_one_process_files_byte_for_byte() {
     assert_same_files(&one, &out);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn firn_partition_predicts_the_ghost_blocks_a_step_sends() {
+    let n = 3;
+    // The pour scene without its emitter (the plan sees the scene's particles only).
+    let src = POUR_2D.split("[[emitter]]").next().unwrap().to_string();
+    let mut b = build::<2>(&src);
+    let plan = firn::plan::plan("pour", &mut b.sim, n, 1, &[]).unwrap();
+    assert_eq!(plan.particles as usize, b.sim.num_particles());
+    assert!(plan.ghost_blocks > 0 && plan.imbalance < 1.1, "{plan}");
+    let ghosts = local::run(n, |comm| {
+        let mut b = build::<2>(&src);
+        let mut halo = DistributedHalo::balanced(comm, Rebalance::Never, &mut b.sim).unwrap();
+        let dt = b.sim.stable_dt();
+        b.sim.step_with(dt, &mut halo).unwrap();
+        halo.stats().ghost_blocks as usize
+    });
+    let measured: Vec<usize> = ghosts.into_iter().map(|g| g.unwrap()).collect();
+    let planned: Vec<usize> = plan.per_rank.iter().map(|r| r.ghost_blocks).collect();
+    assert_eq!(measured, planned);
+    // One rank: nothing to exchange.
+    let one = firn::plan::plan("pour", &mut b.sim, 1, 1, &[]).unwrap();
+    assert_eq!(
+        (one.ghost_blocks, one.max_peers, one.max_bytes_per_step),
+        (0, 0, 0)
+    );
+}
