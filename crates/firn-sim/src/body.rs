@@ -19,16 +19,16 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     material: M,
     volume: Real,
     mass: Real,
-    x: Vec<Vector<D>>,
-    v: Vec<Vector<D>>,
-    c: Vec<Matrix<D>>,
-    s: Vec<M::State>,
+    pub(crate) x: Vec<Vector<D>>,
+    pub(crate) v: Vec<Vector<D>>,
+    pub(crate) c: Vec<Matrix<D>>,
+    pub(crate) s: Vec<M::State>,
     /// Stable particle ids: they move with the particles through every re-ordering.
-    id: Vec<u32>,
+    pub(crate) id: Vec<u32>,
     code: Vec<u8>,
-    binning: Binning<D>,
+    pub(crate) binning: Binning<D>,
     /// Binned order: the `k`-th binned particle is array entry `order[k]`.
-    order: Vec<u32>,
+    pub(crate) order: Vec<u32>,
     tiles: Vec<f32>,
     // G2P output buffers, swapped with the arrays above after each step.
     out_x: Vec<Vector<D>>,
@@ -122,29 +122,19 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         &self.order
     }
 
-    /// Take new arrays that are in binned order, with their blocks (`keys` increasing, block
-    /// `b` holding the next `counts[b]` particles).
-    #[allow(clippy::too_many_arguments)] // the five particle arrays and the block runs
-    pub(crate) fn install_sorted(
+    /// Take a new binned order of the arrays (a permutation of all of them), with its blocks
+    /// (`keys` increasing, block `b` holding the next `counts[b]` particles).
+    pub(crate) fn install_order(
         &mut self,
-        x: Vec<Vector<D>>,
-        v: Vec<Vector<D>>,
-        c: Vec<Matrix<D>>,
-        s: Vec<M::State>,
-        id: Vec<u32>,
+        order: Vec<u32>,
         keys: &[firn_grid::BlockKey],
         counts: &[u32],
     ) {
-        let n = x.len();
-        self.x = x;
-        self.v = v;
-        self.c = c;
-        self.s = s;
-        self.id = id;
+        let n = self.x.len();
+        debug_assert_eq!(order.len(), n);
         let binned = self.binning.set_sorted(keys, counts);
         debug_assert_eq!(binned, n);
-        self.order.clear();
-        self.order.extend(0..n as u32);
+        self.order = order;
         self.code.clear();
         self.code.resize(n, firn_grid::stay_code(D));
         let rest = self.material.rest_state();
@@ -440,15 +430,20 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             + self.out_s.capacity() * std::mem::size_of::<M::State>()
     }
     fn full_bin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
-        let blocks: Vec<[i32; D]> = self
-            .x
+        // Stable over the current binned order, then the particles appended since (emitted):
+        // the arrays need not be in binned order (after a migration they are not).
+        let n = self.x.len();
+        let mut seq = std::mem::take(&mut self.order);
+        seq.truncate(n);
+        let m = seq.len() as u32;
+        seq.extend(m..n as u32);
+        let blocks: Vec<[i32; D]> = seq
             .par_iter()
-            .map(|x| block_of(x, origin, inv_dx, kernel))
+            .map(|&i| block_of(&self.x[i as usize], origin, inv_dx, kernel))
             .collect();
-        let order = self.binning.full_sort(&blocks);
-        self.order.clear();
-        self.order.extend_from_slice(order);
-        self.code.resize(self.x.len(), firn_grid::stay_code(D));
+        let sorted = self.binning.full_sort(&blocks);
+        self.order = sorted.iter().map(|&k| seq[k as usize]).collect();
+        self.code.resize(n, firn_grid::stay_code(D));
     }
     fn particle_blocks(&self) -> &[[i32; D]] {
         self.binning.coords()

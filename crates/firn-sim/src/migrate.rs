@@ -66,28 +66,56 @@ impl<const D: usize, M: Snapshot<D>> Body<D, M> {
         }
     }
 
-    /// Replace the particles with `parts` in order (block keys must not decrease); the body
-    /// is then binned with its arrays in binned order.
+    /// Replace the particles with `parts` in order (block keys must not decrease; a local
+    /// part is one whole particle block). Works in place: received particles take the array
+    /// slots of the ones that left, the rest are appended or the tail is moved into the
+    /// remaining holes, and only the binned order is rebuilt, so a step that moves a few
+    /// particles costs a few record copies and one pass over the `u32` order. The array order
+    /// is then not the binned one; everything that reads the arrays in order goes through
+    /// [`crate::BodyDyn::apply_order`] or the order.
     pub(crate) fn assemble_parts(&mut self, parts: &[Part<'_>]) -> Result<(), String> {
         let rec = record_bytes::<D, M>();
-        let total: usize = parts.iter().map(|p| p.count as usize).sum();
-        let mut keys: Vec<BlockKey> = Vec::new();
-        let mut counts: Vec<u32> = Vec::new();
+        let name = self.name().to_string();
+        let n = self.x.len();
+        if self.order.len() != n {
+            return Err(format!("body `{name}` is not binned"));
+        }
+        // A body never binned has no blocks: every particle is a hole.
+        let starts = match self.binning.starts() {
+            [] => vec![0, n as u32],
+            s => s.to_vec(),
+        };
+        let nb = starts.len() - 1;
+        let mut kept = vec![false; nb];
+        let (mut keys, mut counts): (Vec<BlockKey>, Vec<u32>) = (Vec::new(), Vec::new());
         for p in parts {
-            if let PartSrc::Packed(b) = p.src
-                && b.len() != p.count as usize * rec
-            {
-                return Err(format!(
-                    "body `{}`: {} bytes for {} particles of {rec} bytes",
-                    self.name(),
-                    b.len(),
-                    p.count
-                ));
+            match p.src {
+                PartSrc::Packed(b) if b.len() != p.count as usize * rec => {
+                    return Err(format!(
+                        "body `{name}`: {} bytes for {} particles of {rec} bytes",
+                        b.len(),
+                        p.count
+                    ));
+                }
+                PartSrc::Local(first) => {
+                    let b = starts.partition_point(|&s| s < first);
+                    if b >= nb || starts[b] != first || starts[b + 1] - first != p.count {
+                        return Err(format!("body `{name}`: a local part is not one block"));
+                    }
+                    if std::mem::replace(&mut kept[b], true) {
+                        return Err(format!("body `{name}`: block {b} used twice"));
+                    }
+                }
+                PartSrc::Packed(_) => {}
             }
             match keys.last() {
-                Some(&k) if k == p.key => *counts.last_mut().unwrap_or(&mut 0) += p.count,
+                Some(&k) if k == p.key => {
+                    if let Some(c) = counts.last_mut() {
+                        *c += p.count;
+                    }
+                }
                 Some(&k) if k > p.key => {
-                    return Err(format!("body `{}`: parts out of block order", self.name()));
+                    return Err(format!("body `{name}`: parts out of block order"));
                 }
                 _ => {
                     keys.push(p.key);
@@ -95,44 +123,91 @@ impl<const D: usize, M: Snapshot<D>> Body<D, M> {
                 }
             }
         }
-        let mut nx = Vec::with_capacity(total);
-        let mut nv = Vec::with_capacity(total);
-        let mut nc = Vec::with_capacity(total);
-        let mut ns = Vec::with_capacity(total);
-        let mut nid = Vec::with_capacity(total);
-        {
-            let (x, v, c, s, id) = self.arrays();
-            let order = self.binned_order();
-            for p in parts {
-                match p.src {
-                    PartSrc::Local(first) => {
-                        for &i in &order[first as usize..(first + p.count) as usize] {
-                            let i = i as usize;
-                            nx.push(x[i]);
-                            nv.push(v[i]);
-                            nc.push(c[i]);
-                            ns.push(s[i]);
-                            nid.push(id[i]);
-                        }
+        // Slots of the particles that are not kept, ascending.
+        let mut holes: Vec<u32> = (0..nb)
+            .filter(|&b| !kept[b])
+            .flat_map(|b| {
+                self.order[starts[b] as usize..starts[b + 1] as usize]
+                    .iter()
+                    .copied()
+            })
+            .collect();
+        holes.sort_unstable();
+        // Received particles fill the lowest holes, then go to the end.
+        let mut placed: Vec<u32> = Vec::new();
+        let mut next_hole = 0;
+        for p in parts {
+            let PartSrc::Packed(bytes) = p.src else {
+                continue;
+            };
+            for r in bytes.chunks_exact(rec) {
+                let f: Vec<f32> = words(&r[..rec - 4]).collect();
+                let x = Vector::<D>::from_column_slice(&f[..D]);
+                let v = Vector::<D>::from_column_slice(&f[D..2 * D]);
+                let c = Matrix::<D>::from_column_slice(&f[2 * D..2 * D + D * D]);
+                let s = M::unpack(&f[2 * D + D * D..]);
+                let t = &r[rec - 4..];
+                let id = u32::from_le_bytes([t[0], t[1], t[2], t[3]]);
+                let at = match holes.get(next_hole) {
+                    Some(&h) => {
+                        next_hole += 1;
+                        let h = h as usize;
+                        (self.x[h], self.v[h], self.c[h], self.s[h], self.id[h]) = (x, v, c, s, id);
+                        h
                     }
-                    PartSrc::Packed(bytes) => {
-                        for r in bytes.chunks_exact(rec) {
-                            let f: Vec<f32> = words(&r[..rec - 4]).collect();
-                            nx.push(Vector::<D>::from_column_slice(&f[..D]));
-                            nv.push(Vector::<D>::from_column_slice(&f[D..2 * D]));
-                            nc.push(Matrix::<D>::from_column_slice(&f[2 * D..2 * D + D * D]));
-                            ns.push(M::unpack(&f[2 * D + D * D..]));
-                            let t = &r[rec - 4..];
-                            nid.push(u32::from_le_bytes([t[0], t[1], t[2], t[3]]));
-                        }
+                    None => {
+                        self.x.push(x);
+                        self.v.push(v);
+                        self.c.push(c);
+                        self.s.push(s);
+                        self.id.push(id);
+                        self.x.len() - 1
                     }
+                };
+                placed.push(at as u32);
+            }
+        }
+        // Close the remaining holes with the live particles of the tail.
+        let rest = &holes[next_hole..];
+        let len = self.x.len() - rest.len();
+        let mut remap: std::collections::HashMap<u32, u32> = std::collections::HashMap::new();
+        let low_holes = rest.iter().copied().filter(|&h| (h as usize) < len);
+        let tail_live = (len..self.x.len())
+            .map(|i| i as u32)
+            .filter(|i| rest.binary_search(i).is_err());
+        for (h, i) in low_holes.zip(tail_live) {
+            let (hu, iu) = (h as usize, i as usize);
+            self.x[hu] = self.x[iu];
+            self.v[hu] = self.v[iu];
+            self.c[hu] = self.c[iu];
+            self.s[hu] = self.s[iu];
+            self.id[hu] = self.id[iu];
+            remap.insert(i, h);
+        }
+        self.x.truncate(len);
+        self.v.truncate(len);
+        self.c.truncate(len);
+        self.s.truncate(len);
+        self.id.truncate(len);
+        // The new binned order.
+        let at = |i: u32| remap.get(&i).copied().unwrap_or(i);
+        let mut order = Vec::with_capacity(len);
+        let mut received = placed.into_iter();
+        for p in parts {
+            match p.src {
+                PartSrc::Local(first) => order.extend(
+                    self.order[first as usize..(first + p.count) as usize]
+                        .iter()
+                        .map(|&i| at(i)),
+                ),
+                PartSrc::Packed(_) => {
+                    order.extend(received.by_ref().take(p.count as usize).map(at));
                 }
             }
         }
-        // Keep the keys of non-empty blocks only.
         let (keys, counts): (Vec<BlockKey>, Vec<u32>) =
             keys.into_iter().zip(counts).filter(|(_, c)| *c > 0).unzip();
-        self.install_sorted(nx, nv, nc, ns, nid, &keys, &counts);
+        self.install_order(order, &keys, &counts);
         Ok(())
     }
 }
