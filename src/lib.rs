@@ -14,7 +14,9 @@
 
 pub mod bench;
 pub mod checkpoint;
+mod frame;
 pub mod launch;
+pub mod parts;
 pub mod plan;
 pub mod run;
 pub mod stepper;

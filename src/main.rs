@@ -40,12 +40,25 @@ struct RunArgs {
     /// Print one JSON line per frame on stdout (frame, time, substeps, rate, wall time, files).
     #[arg(long)]
     log_json: bool,
+    /// Under mpirun: write each frame as one PLY part per rank plus a manifest, without
+    /// gathering the particles (no volumes or previews; `firn merge DIR` joins the parts).
+    #[arg(long)]
+    parts: bool,
 }
 
 #[derive(Subcommand)]
 enum Command {
     /// Simulate a scene (the built-in default scene when none is given) and write frames.
     Run(RunArgs),
+    /// Join the per-rank PLY parts of a `--parts` run into `particles_NNNN.ply` files,
+    /// identical to a one-process run's.
+    Merge {
+        /// Output directory of the run.
+        dir: PathBuf,
+        /// Keep the parts and manifests.
+        #[arg(long)]
+        keep_parts: bool,
+    },
     /// Turn a finished run's previews into one contact sheet PNG.
     Render {
         /// Output directory of a run (holds preview_NNNN.png).
@@ -121,6 +134,15 @@ enum Command {
     },
 }
 
+/// The communicator of a distributed run (`None` in one process), or the exit status of a
+/// launch that must not go on (the error is printed).
+fn world() -> Result<Option<Box<dyn firn::mpi::Comm>>, ExitCode> {
+    firn::launch::world().map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::Run(RunArgs {
@@ -132,16 +154,14 @@ fn main() -> ExitCode {
         resume: false,
         checkpoint_every: None,
         log_json: false,
+        parts: false,
     }));
     match command {
         Command::Run(a) => {
             // Under mpirun: one rank of a distributed run (rank 0 writes and reports).
-            let comm = match firn::launch::world() {
+            let comm = match world() {
                 Ok(c) => c,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
+                Err(code) => return code,
             };
             let rank = comm.as_ref().map_or(0, |c| c.rank());
             let opts = firn::run::RunOptions {
@@ -153,6 +173,7 @@ fn main() -> ExitCode {
                 resume: a.resume,
                 checkpoint_every: a.checkpoint_every,
                 log_json: a.log_json,
+                parts: a.parts,
                 started: std::time::Instant::now(),
             };
             match firn::run::run_with(&opts, comm) {
@@ -177,6 +198,16 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Merge { dir, keep_parts } => match firn::parts::merge(&dir, keep_parts) {
+            Ok(s) => {
+                eprintln!("merged {} frames into {}", s.frames.len(), dir.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Render {
             dir,
             count,
@@ -237,12 +268,9 @@ fn main() -> ExitCode {
             json: _,
         } => {
             // Under mpirun: every rank times its part; rank 0 prints the whole job's line.
-            let comm = match firn::launch::world() {
+            let comm = match world() {
                 Ok(c) => c,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
+                Err(code) => return code,
             };
             let rank = comm.as_ref().map_or(0, |c| c.rank());
             let threads = firn::mpi::launcher::threads_per_rank(threads);

@@ -138,10 +138,10 @@ pub fn plan<const D: usize>(
         same
     });
     let part = Partition::balanced(&weights, ranks)?;
-    let channels = sim.config().transfer.p2g_channels(D);
+    let channels = sim.config().transfer.channels(D);
     let np = SparseGrid::<D>::NODES;
-    let block_bytes = (channels * np * 4) as u64;
-    let vel_bytes = ((sim.grid().channels() - 1) * np * 4) as u64;
+    let block_bytes = (channels.count() * np * 4) as u64;
+    let vel_bytes = (channels.gathered() * np * 4) as u64;
     // Per rank: particles and load.
     let mut per: Vec<RankPlan> = vec![RankPlan::default(); ranks];
     for (i, b) in sim.bodies().iter().enumerate() {

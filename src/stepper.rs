@@ -108,6 +108,20 @@ impl<const D: usize> Stepper<D> {
         }
     }
 
+    /// Whether this is one rank of several.
+    pub fn is_distributed(&self) -> bool {
+        matches!(self, Stepper::Distributed { .. })
+    }
+
+    /// Particles per body on every rank (`[rank][body]`). Collective.
+    pub fn all_counts(&mut self, sim: &Simulation<D>) -> Vec<Vec<u64>> {
+        let mine: Vec<u64> = sim.bodies().iter().map(|b| b.len() as u64).collect();
+        match self {
+            Stepper::Serial => vec![mine],
+            Stepper::Distributed { halo, .. } => halo.comm().all_gather_u64(&mine),
+        }
+    }
+
     /// Whether any rank failed (`failed` here): the ranks agree after rank 0 writes a frame.
     /// Collective in a distributed run.
     pub fn any_failed(&mut self, failed: bool) -> bool {

@@ -348,13 +348,17 @@ fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::Ru
         resume,
         checkpoint_every: Some(1),
         log_json: false,
+        parts: false,
         started: std::time::Instant::now(),
     }
 }
 
 /// `firn run` on `ranks` in-process ranks; every rank must succeed.
 fn run_ranks(ranks: usize, scene: &Path, out: &Path, frames: u32, resume: bool) {
-    let opts = options(scene, out, frames, resume);
+    run_ranks_with(ranks, options(scene, out, frames, resume));
+}
+
+fn run_ranks_with(ranks: usize, opts: firn::run::RunOptions) {
     for (rank, r) in local::run(ranks, |c| firn::run::run_with(&opts, Some(Box::new(c))))
         .into_iter()
         .enumerate()
@@ -444,4 +448,57 @@ fn firn_partition_predicts_the_ghost_blocks_a_step_sends() {
         (one.ghost_blocks, one.max_peers, one.max_bytes_per_step),
         (0, 0, 0)
     );
+}
+
+#[test]
+fn per_rank_parts_merge_into_the_one_process_files() {
+    let dir = common::tempdir("distributed-parts");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
+    let one = dir.join("one");
+    firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    let out = dir.join("parts");
+    run_ranks_with(
+        3,
+        firn::run::RunOptions {
+            parts: true,
+            ..options(&scene, &out, 3, false)
+        },
+    );
+    // Frames 1.. are parts (no volume or preview), frame 0 whole; checkpoints gathered.
+    assert!(out.join("particles_0002.part_0001.ply").exists());
+    assert!(!out.join("particles_0002.ply").exists() && !out.join("volume_0002.vdb").exists());
+    let merged = firn::parts::merge(&out, false).unwrap();
+    assert_eq!(merged.frames, vec![1, 2, 3]);
+    assert!(
+        !out.join("particles_0002.part_0001.ply").exists(),
+        "parts are removed"
+    );
+    for f in 0..=3 {
+        let name = format!("particles_{f:04}.ply");
+        let (a, b) = (
+            std::fs::read(one.join(&name)).unwrap(),
+            std::fs::read(out.join(&name)).unwrap(),
+        );
+        assert!(a == b, "{name} differs after merging");
+    }
+    for ck in walk(&one.join("checkpoint")) {
+        let name = ck.file_name().unwrap();
+        let other = std::fs::read(out.join("checkpoint").join(name)).unwrap();
+        assert!(std::fs::read(&ck).unwrap() == other, "{name:?} differs");
+    }
+    // A damaged part is refused with its name.
+    run_ranks_with(
+        2,
+        firn::run::RunOptions {
+            parts: true,
+            ..options(&scene, &out, 1, false)
+        },
+    );
+    let part = out.join("particles_0001.part_0001.ply");
+    let bytes = std::fs::read(&part).unwrap();
+    std::fs::write(&part, &bytes[..bytes.len() - 3]).unwrap();
+    let e = firn::parts::merge(&out, false).unwrap_err().to_string();
+    assert!(e.contains("part_0001"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

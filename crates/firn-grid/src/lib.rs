@@ -12,9 +12,11 @@
 //! atomics or `unsafe`.
 
 mod binning;
+mod channels;
 mod grid;
 mod key;
 
 pub use binning::{Binning, FAR, delta_code, stay_code};
+pub use channels::Channels;
 pub use grid::{Ownership, SparseGrid, TileSource};
 pub use key::{BLOCK_BITS, BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};

@@ -11,7 +11,7 @@
 use crate::comm::{Comm, CommExt};
 use crate::partition::{Partition, block_weights, cost_per_particle, imbalance};
 use crate::wire::{Reader, Writer};
-use firn_grid::{BlockKey, Ownership, SparseGrid};
+use firn_grid::{BlockKey, Channels, Ownership, SparseGrid};
 use firn_sim::{AnyBody, Candidate, Halo, Part, PartSrc, SimError, Simulation};
 use std::time::{Duration, Instant};
 
@@ -396,14 +396,15 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
     fn exchange_velocities(&mut self, grid: &mut SparseGrid<D>) {
         let t0 = Instant::now();
         let np = SparseGrid::<D>::NODES;
-        let vel = (grid.channels() - 1) * np;
+        let vel = (grid.channels() - Channels::VELOCITY) * np;
+        let at = Channels::VELOCITY * np;
         let sends: Vec<(usize, Vec<u8>)> = self
             .replies
             .iter()
             .map(|(dst, slots)| {
                 let mut w = Writer::default();
                 for &s in slots {
-                    w.f32s(&grid.block(s as usize)[np..np + vel]);
+                    w.f32s(&grid.block(s as usize)[at..at + vel]);
                 }
                 (*dst, w.0)
             })
@@ -416,7 +417,7 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
             for &s in slots {
                 v.clear();
                 r.f32s_into(vel, &mut v);
-                grid.block_mut(s as usize)[np..np + vel].copy_from_slice(&v);
+                grid.block_mut(s as usize)[at..at + vel].copy_from_slice(&v);
             }
             assert!(r.is_done(), "velocity message of the wrong length");
         }

@@ -135,18 +135,24 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let binned = self.binning.set_sorted(keys, counts);
         debug_assert_eq!(binned, n);
         self.order = order;
-        self.code.clear();
-        self.code.resize(n, firn_grid::stay_code(D));
+        self.fit_buffers();
+    }
+
+    /// Size the G2P output arrays and the move codes to the particle count (codes say "stayed").
+    fn fit_buffers(&mut self) {
+        let n = self.x.len();
         let rest = self.material.rest_state();
         self.out_x.resize(n, Vector::<D>::zeros());
         self.out_v.resize(n, Vector::<D>::zeros());
         self.out_c.resize(n, Matrix::<D>::zeros());
         self.out_s.resize(n, rest);
         self.out_id.resize(n, 0);
+        self.code.clear();
+        self.code.resize(n, firn_grid::stay_code(D));
     }
 
     fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>) {
-        let tile_len = ctx.transfer.p2g_channels(D) * nodes_per_tile(D);
+        let tile_len = ctx.transfer.channels(D).count() * nodes_per_tile(D);
         let nb = self.binning.num_blocks();
         self.tiles.resize(nb * tile_len, 0.0);
         let starts = self.binning.starts();
@@ -177,11 +183,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         grid: &SparseGrid<D>,
         set: usize,
     ) -> G2pOutcome {
-        let channels = if matches!(ctx.transfer, Transfer::Flip { .. }) {
-            2 * D
-        } else {
-            D
-        };
+        let channels = ctx.transfer.channels(D).gathered();
         let starts = self.binning.starts();
         let coords = self.binning.coords();
         let material = &self.material;
@@ -205,7 +207,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let run = |b: usize, p: BlockParticlesMut<'_, D, M::State>| {
             let mut tile = [0.0f32; 6 * 512];
             let tile = &mut tile[..channels * nodes_per_tile(D)];
-            grid.fill_tile(set, b, 1, channels, tile);
+            grid.fill_tile(set, b, firn_grid::Channels::VELOCITY, channels, tile);
             g2p_block::<K, M, D, GRAD>(ctx, material, &coords[b], src, p, tile)
         };
         let out = split_blocks(0, coords.len(), starts, p, &run);
@@ -483,13 +485,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.v.extend(std::iter::repeat_n(*velocity, n));
         self.c.extend(std::iter::repeat_n(Matrix::<D>::zeros(), n));
         self.s.extend(std::iter::repeat_n(rest, n));
-        let total = self.x.len();
-        self.out_x.resize(total, Vector::<D>::zeros());
-        self.out_v.resize(total, Vector::<D>::zeros());
-        self.out_c.resize(total, Matrix::<D>::zeros());
-        self.out_s.resize(total, rest);
-        self.out_id.resize(total, 0);
-        self.code.resize(total, firn_grid::stay_code(D));
+        self.fit_buffers();
     }
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
         // G2P wrote the arrays in binned order; the new order is applied lazily by the next
@@ -622,14 +618,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             .map(M::unpack)
             .collect();
         self.id = id;
-        let rest = self.material.rest_state();
-        self.out_x.resize(n, Vector::<D>::zeros());
-        self.out_v.resize(n, Vector::<D>::zeros());
-        self.out_c.resize(n, Matrix::<D>::zeros());
-        self.out_s.resize(n, rest);
-        self.out_id.resize(n, 0);
-        self.code.clear();
-        self.code.resize(n, firn_grid::stay_code(D));
+        self.fit_buffers();
         self.order.clear();
         self.order.extend(0..n as u32);
         Ok(())

@@ -21,14 +21,10 @@ pub enum Transfer {
 }
 
 impl Transfer {
-    /// P2G channels per node: mass and momentum, plus (FLIP) the stress force kept apart so the
-    /// grid can form the velocity before forces.
-    pub fn p2g_channels(self, d: usize) -> usize {
-        if matches!(self, Transfer::Flip { .. }) {
-            1 + 2 * d
-        } else {
-            1 + d
-        }
+    /// The grid's channels in dimension `d`: mass and momentum, plus (FLIP) the stress force
+    /// kept apart so the grid can form the velocity before forces.
+    pub fn channels(self, d: usize) -> firn_grid::Channels {
+        firn_grid::Channels::new(d, matches!(self, Transfer::Flip { .. }))
     }
 
     /// Whether particles carry the affine velocity matrix `C`.

@@ -2,7 +2,7 @@
 
 use crate::collider::Collider;
 use crate::config::{WallKind, Walls};
-use firn_grid::{BLOCK_SIDE, SparseGrid};
+use firn_grid::{BLOCK_SIDE, Channels, SparseGrid};
 use firn_math::{Real, Vector};
 use rayon::prelude::*;
 
@@ -16,8 +16,8 @@ pub(crate) struct GridCtx<'a, const D: usize> {
     pub cells: [i32; D],
     pub walls: Walls,
     pub colliders: &'a [Collider<D>],
-    /// FLIP: channels `1 + D ..` hold the stress force on entry and the velocity before forces
-    /// and gravity on exit.
+    /// FLIP: the [`Channels::flip`] channels hold the stress force on entry and the velocity
+    /// before forces and gravity on exit.
     pub keep_old: bool,
 }
 
@@ -26,6 +26,7 @@ pub(crate) struct GridCtx<'a, const D: usize> {
 /// stress force arrives separately: `v_old = p / m`, `v = (p + f) / m + dt g`.
 pub(crate) fn update_grid<const D: usize>(grid: &mut SparseGrid<D>, ctx: &GridCtx<'_, D>) {
     let np = SparseGrid::<D>::NODES;
+    let ch = Channels::new(D, ctx.keep_old);
     let stride = grid.stride();
     let (data, coords, owned) = grid.data_mut();
     data.par_chunks_mut(stride)
@@ -36,17 +37,17 @@ pub(crate) fn update_grid<const D: usize>(grid: &mut SparseGrid<D>, ctx: &GridCt
                 return;
             }
             for l in 0..np {
-                let m = block[l];
+                let m = block[Channels::MASS * np + l];
                 let mut v = Vector::<D>::zeros();
                 if m > 0.0 {
                     for a in 0..D {
-                        v[a] = block[(1 + a) * np + l] / m;
+                        v[a] = block[ch.velocity(a) * np + l] / m;
                     }
                 }
                 if ctx.keep_old {
                     for a in 0..D {
-                        let f = block[(1 + D + a) * np + l];
-                        block[(1 + D + a) * np + l] = v[a];
+                        let f = block[ch.flip(a) * np + l];
+                        block[ch.flip(a) * np + l] = v[a];
                         if m > 0.0 {
                             v[a] += f / m;
                         }
@@ -75,7 +76,7 @@ pub(crate) fn update_grid<const D: usize>(grid: &mut SparseGrid<D>, ctx: &GridCt
                     }
                 }
                 for a in 0..D {
-                    block[(1 + a) * np + l] = v[a];
+                    block[ch.velocity(a) * np + l] = v[a];
                 }
             }
         });

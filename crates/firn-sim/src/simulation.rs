@@ -125,13 +125,7 @@ impl<const D: usize> Simulation<D> {
                 ),
             });
         }
-        let channels = 1
-            + D
-            + if matches!(config.transfer, Transfer::Flip { .. }) {
-                D
-            } else {
-                0
-            };
+        let channels = config.transfer.channels(D).count();
         let n_emitters = config.emitters.len();
         let mut sim = Simulation {
             grid: SparseGrid::new(channels),

@@ -91,7 +91,8 @@ impl<const D: usize> Simulation<D> {
                 b.p2g(&ctx, kernel);
             }
             let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
-            self.grid.gather_tiles(&tiles, ctx.transfer.p2g_channels(D));
+            self.grid
+                .gather_tiles(&tiles, ctx.transfer.channels(D).count());
         });
     }
 
@@ -267,7 +268,11 @@ impl<const D: usize> Simulation<D> {
         self.phase_p2g(dt);
         {
             let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
-            halo.exchange_p2g(&mut self.grid, &tiles, self.config.transfer.p2g_channels(D));
+            halo.exchange_p2g(
+                &mut self.grid,
+                &tiles,
+                self.config.transfer.channels(D).count(),
+            );
         }
         self.phase_grid_update(dt);
         halo.exchange_velocities(&mut self.grid);

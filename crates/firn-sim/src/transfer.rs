@@ -7,7 +7,7 @@
 use crate::config::Transfer;
 use crate::fast::{self, T2, T3};
 use crate::stencil::{Stencil, node_offset, node_tile_offset, particle_block, stencil};
-use firn_grid::{delta_code, nodes_per_tile};
+use firn_grid::{Channels, delta_code, nodes_per_tile};
 use firn_material::{Constitutive, Failure};
 use firn_math::{Kernel, Matrix, Real, Vector};
 
@@ -206,7 +206,8 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let b = p.v[i] * mass - abar * st.fx;
         (st, b, abar, force)
     };
-    let (mass_ch, mom_ch) = tile.split_at_mut(nt);
+    // Mass is channel 0, then the velocity (momentum) channels: see `Channels`.
+    let (mass_ch, mom_ch) = tile.split_at_mut(Channels::VELOCITY * nt);
     if !GRAD && D == 3 {
         if let Some((m3, x3, y3, z3)) = tile_arrays3(mass_ch, mom_ch) {
             for i in 0..p.idx.len() {
@@ -243,9 +244,11 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         return;
     }
     let nodes = K::WIDTH.pow(D as u32);
-    // FLIP keeps the force in its own channels (after momentum); the others add it in.
-    let force_at = if matches!(ctx.transfer, Transfer::Flip { .. }) {
-        D * nt
+    // FLIP keeps the force in its own channels; the others add it to the momentum. `mom_ch`
+    // starts at the first velocity channel.
+    let ch = ctx.transfer.channels(D);
+    let force_at = if ch.has_flip() {
+        (ch.flip(0) - Channels::VELOCITY) * nt
     } else {
         0
     };

@@ -1,0 +1,399 @@
+//! The files of one frame: PLY particles, the OpenVDB volume and the PNG preview, written
+//! from a simulation that holds the whole scene (one process, or rank 0 of a distributed run
+//! after gathering), plus one rank's PLY part (`--parts`).
+
+use crate::run::RunError;
+use firn_io::{PlyParticles, PreviewSettings, ScalarColumn, render_preview, write_ply, write_png};
+use firn_math::{Real, Vector};
+use firn_scene::BuiltScene;
+use firn_sim::{ColliderShape, Simulation};
+use std::path::{Path, PathBuf};
+
+/// Colour of a body in previews, by material (water blue, solids warm, others by index).
+fn body_colour(model: &str, index: usize) -> [u8; 3] {
+    match model {
+        "fluid" => [60, 130, 220],
+        "snow" => [240, 244, 250],
+        "sand" => [214, 180, 122],
+        "von-mises" => [170, 175, 185],
+        "fracture" => [150, 210, 225],
+        "fixed-corotated" | "neo-hookean" => {
+            const SOLIDS: [[u8; 3]; 3] = [[230, 90, 120], [120, 200, 90], [240, 180, 60]];
+            SOLIDS[index % SOLIDS.len()]
+        }
+        _ => [200, 200, 200],
+    }
+}
+
+/// What every frame's files hold, fixed for the run: body colours, material names and the
+/// per-particle columns of the scene's models.
+pub(crate) struct FrameLayout {
+    colours: Vec<[u8; 3]>,
+    materials: Vec<&'static str>,
+    /// Material index of each body.
+    body_material: Vec<u8>,
+    columns: Vec<firn_material::Column>,
+}
+
+impl FrameLayout {
+    pub(crate) fn of<const D: usize>(b: &BuiltScene<D>) -> Self {
+        let bodies = b.sim.bodies();
+        let mut materials: Vec<&'static str> = Vec::new();
+        let mut body_material = Vec::with_capacity(bodies.len());
+        for body in bodies {
+            let m = body.model_name();
+            let k = match materials.iter().position(|&n| n == m) {
+                Some(k) => k,
+                None => {
+                    materials.push(m);
+                    materials.len() - 1
+                }
+            };
+            body_material.push(k as u8);
+        }
+        FrameLayout {
+            colours: bodies
+                .iter()
+                .enumerate()
+                .map(|(i, body)| body_colour(body.model_name(), i))
+                .collect(),
+            materials,
+            body_material,
+            columns: b.sim.output_columns(),
+        }
+    }
+}
+
+/// Positions, velocities and body ids of all particles as 3D arrays (z = 0 in 2D).
+pub(crate) fn flatten<const D: usize>(
+    sim: &Simulation<D>,
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u32>) {
+    let n = sim.num_particles();
+    let mut x = Vec::with_capacity(n);
+    let mut v = Vec::with_capacity(n);
+    let mut id = Vec::with_capacity(n);
+    for (bi, body) in sim.bodies().iter().enumerate() {
+        for (p, q) in body.positions().iter().zip(body.velocities()) {
+            let mut a = [0.0; 3];
+            let mut c = [0.0; 3];
+            a[..D].copy_from_slice(p.as_slice());
+            c[..D].copy_from_slice(q.as_slice());
+            x.push(a);
+            v.push(c);
+            id.push(bi as u32);
+        }
+    }
+    (x, v, id)
+}
+
+/// Per-particle columns of all bodies: `J` first, then the scene's model columns.
+fn particle_columns<const D: usize>(
+    sim: &Simulation<D>,
+    cols: &[firn_material::Column],
+) -> Vec<(&'static str, Vec<f32>)> {
+    let n = sim.num_particles();
+    let mut j = Vec::with_capacity(n);
+    for body in sim.bodies() {
+        j.extend((0..body.len()).map(|i| body.volume_ratio(i)));
+    }
+    let mut out = vec![("J", j)];
+    for c in cols {
+        let mut v = Vec::with_capacity(n);
+        for body in sim.bodies() {
+            body.column(c, &mut v);
+        }
+        out.push((c.name, v));
+    }
+    out
+}
+
+/// Write the outputs of `frame`; returns the files written.
+pub(crate) fn write_frame<const D: usize>(
+    b: &BuiltScene<D>,
+    out: &Path,
+    frame: u32,
+    layout: &FrameLayout,
+) -> Result<Vec<PathBuf>, RunError> {
+    let mut files = Vec::new();
+    if !(b.ply || b.preview || b.vdb) {
+        return Ok(files);
+    }
+    let (x, v, id) = flatten(&b.sim);
+    let cols = if b.ply || !b.vdb_extras.is_empty() {
+        particle_columns(&b.sim, &layout.columns)
+    } else {
+        Vec::new()
+    };
+    if b.ply {
+        let path = out.join(format!("particles_{frame:04}.ply"));
+        write_particles(&b.sim, layout, &path, (&x, &v, &id), &cols)?;
+        files.push(path);
+    }
+    if b.vdb {
+        let path = out.join(format!("volume_{frame:04}.vdb"));
+        write_volume(b, &path, &x, &v, &id, &cols)?;
+        files.push(path);
+    }
+    if b.preview {
+        let cfg = b.sim.config();
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        lo[..D].copy_from_slice(&cfg.domain_min);
+        hi[..D].copy_from_slice(&cfg.domain_max);
+        let settings = PreviewSettings {
+            width: b.preview_size[0],
+            height: b.preview_size[1],
+            bounds_min: lo,
+            bounds_max: hi,
+            dim: D,
+        };
+        // Colliders are drawn as grey shells of points just inside their surfaces.
+        let (cx, cid) = collider_points(&b.sim, layout.colours.len() as u32);
+        let mut colours = layout.colours.clone();
+        colours.extend(std::iter::repeat_n(COLLIDER_COLOUR, cfg.colliders.len()));
+        let (px, pid) = if cx.is_empty() {
+            (x, id)
+        } else {
+            ([x, cx].concat(), [id, cid].concat())
+        };
+        let img = render_preview(&settings, &px, &pid, &colours, 0.5 * cfg.dx);
+        let path = out.join(format!("preview_{frame:04}.png"));
+        write_png(&path, &img)?;
+        files.push(path);
+    }
+    Ok(files)
+}
+
+/// Write the PLY of `sim`'s particles (`x`, `v`, body ids and the columns as from
+/// [`flatten`] and [`particle_columns`]) to `path`.
+fn write_particles<const D: usize>(
+    sim: &Simulation<D>,
+    layout: &FrameLayout,
+    path: &Path,
+    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
+    cols: &[(&'static str, Vec<f32>)],
+) -> Result<(), RunError> {
+    let material: Vec<u8> = id
+        .iter()
+        .map(|&i| layout.body_material[i as usize])
+        .collect();
+    let scalars: Vec<ScalarColumn> = cols
+        .iter()
+        .map(|(name, values)| ScalarColumn { name, values })
+        .collect();
+    let particle_id: Vec<u32> = sim
+        .bodies()
+        .iter()
+        .flat_map(|body| body.ids())
+        .copied()
+        .collect();
+    let ply = PlyParticles {
+        positions: x,
+        velocities: v,
+        body_id: id,
+        id: &particle_id,
+        material: &material,
+        materials: &layout.materials,
+        scalars: &scalars,
+    };
+    write_ply(path, &ply)?;
+    Ok(())
+}
+
+/// One rank's PLY part of `frame`, `particles_NNNN.part_RRRR.ply`: its particles in binned
+/// order, body by body, with the header of the whole run's file (see [`crate::parts`]).
+pub(crate) fn write_part<const D: usize>(
+    sim: &mut Simulation<D>,
+    layout: &FrameLayout,
+    out: &Path,
+    frame: u32,
+    rank: usize,
+) -> Result<PathBuf, RunError> {
+    sim.sort_particles();
+    let (x, v, id) = flatten(sim);
+    let cols = particle_columns(sim, &layout.columns);
+    let path = out.join(crate::parts::part_name(frame, rank));
+    write_particles(sim, layout, &path, (&x, &v, &id), &cols)?;
+    Ok(path)
+}
+
+/// Colour of colliders in previews.
+const COLLIDER_COLOUR: [u8; 3] = [120, 124, 132];
+/// Most lattice points examined per collider when drawing it.
+const COLLIDER_LATTICE_MAX: f64 = 4e6;
+
+/// Points on a lattice of spacing about dx/2 lying in a one-spacing shell just inside each
+/// collider's surface (at the current time), clipped to the domain, with id `first + k` for
+/// collider `k`: what a preview draws for the walls and spheres material hits.
+fn collider_points<const D: usize>(sim: &Simulation<D>, first: u32) -> (Vec<[f32; 3]>, Vec<u32>) {
+    let cfg = sim.config();
+    let t = sim.time() as Real;
+    let (mut pts, mut ids) = (Vec::new(), Vec::new());
+    for (k, c) in cfg.colliders.iter().enumerate() {
+        // Lattice over the collider's bounds (planes: the whole domain), clipped to the domain.
+        let shift = Vector::<D>::from(c.velocity) * t;
+        let (mut lo, mut hi) = (
+            Vector::<D>::from(cfg.domain_min),
+            Vector::<D>::from(cfg.domain_max),
+        );
+        let bounds = match &c.shape {
+            ColliderShape::Plane { .. } => None,
+            ColliderShape::Box { min, max } => Some((Vector::from(*min), Vector::from(*max))),
+            ColliderShape::Sphere { centre, radius } => {
+                let cen = Vector::<D>::from(*centre);
+                Some((cen.add_scalar(-radius), cen.add_scalar(*radius)))
+            }
+        };
+        if let Some((a, b)) = bounds {
+            for ax in 0..D {
+                lo[ax] = lo[ax].max(a[ax] + shift[ax]);
+                hi[ax] = hi[ax].min(b[ax] + shift[ax]);
+            }
+        }
+        if (0..D).any(|ax| hi[ax] <= lo[ax]) {
+            continue;
+        }
+        let mut h = 0.5 * cfg.dx;
+        let count = |h: Real| {
+            (0..D)
+                .map(|ax| ((hi[ax] - lo[ax]) / h) as f64 + 1.0)
+                .product::<f64>()
+        };
+        while count(h) > COLLIDER_LATTICE_MAX {
+            h *= 1.5;
+        }
+        let n: Vec<usize> = (0..D)
+            .map(|ax| ((hi[ax] - lo[ax]) / h) as usize + 1)
+            .collect();
+        let total: usize = n.iter().product();
+        for flat in 0..total {
+            let mut x = Vector::<D>::zeros();
+            let mut rem = flat;
+            for ax in 0..D {
+                x[ax] = lo[ax] + (rem % n[ax]) as Real * h;
+                rem /= n[ax];
+            }
+            let (d, _) = c.sdf(&x, t);
+            if d <= 0.0 && d > -h {
+                let mut p = [0.0; 3];
+                p[..D].copy_from_slice(x.as_slice());
+                pts.push(p);
+                ids.push(first + k as u32);
+            }
+        }
+    }
+    (pts, ids)
+}
+
+/// `volume_NNNN.vdb`: density, velocity, the surface level set and the scene's extra grids,
+/// on voxels of `b.voxel_size` whose (0, 0, 0) centre is the domain's lower corner, so the
+/// volume lines up with the PLY particles in world space.
+fn write_volume<const D: usize>(
+    b: &BuiltScene<D>,
+    path: &Path,
+    x: &[[f32; 3]],
+    v: &[[f32; 3]],
+    id: &[u32],
+    cols: &[(&'static str, Vec<f32>)],
+) -> Result<(), RunError> {
+    let bodies = b.sim.bodies();
+    let masses: Vec<f32> = id
+        .iter()
+        .map(|&i| bodies[i as usize].particle_mass())
+        .collect();
+    // Spheres as wide as the coarsest particle spacing, and at least 1.5 voxels (OpenVDB's
+    // ParticlesToLevelSet drops narrower ones as unresolvable), so neighbours overlap.
+    let spacing = bodies
+        .iter()
+        .map(|body| body.particle_volume().powf(1.0 / D as f32))
+        .fold(0.0, f32::max);
+    let extras: Vec<ScalarColumn> = b
+        .vdb_extras
+        .iter()
+        .filter_map(|name| cols.iter().find(|(n, _)| n == name))
+        .map(|(name, values)| ScalarColumn { name, values })
+        .collect();
+    let mut origin = [0.0f64; 3];
+    for a in 0..D {
+        origin[a] = f64::from(b.sim.config().domain_min[a]);
+    }
+    let settings = firn_io::VolumeSettings {
+        voxel_size: b.voxel_size,
+        origin,
+        dimension: D,
+        surface_radius: Some(spacing.max(1.5 * b.voxel_size)),
+        half_band_voxels: 3.0,
+    };
+    let particles = firn_io::ParticleVolume {
+        positions: x,
+        masses: &masses,
+        velocities: v,
+        extras: &extras,
+    };
+    let volumes = firn_io::rasterise(&particles, &settings)?;
+    firn_io::write_vdb(path, &volumes.grids(), firn_io::VdbCompression::Zip)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::pool;
+    use firn_scene::Scene;
+
+    #[test]
+    fn colliders_are_drawn_as_a_shell_inside_their_surface() {
+        let src = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.03125
+[[body]]
+name = "drop"
+preset = "water"
+[body.shape]
+type = "sphere"
+centre = [0.5, 0.7]
+radius = 0.1
+[[collider]]
+[collider.shape]
+type = "box"
+min = [0.2, 0.2]
+max = [0.6, 0.4]
+[[collider]]
+velocity = [1.0, 0.0]
+[collider.shape]
+type = "sphere"
+centre = [0.2, 0.7]
+radius = 0.05
+"#;
+        let path = Path::new("colliders.toml");
+        let scene = Scene::parse(src, path).unwrap();
+        let mut b = scene.build::<2>(src, path, pool(1)).unwrap();
+        b.sim.advance_to(0.1).unwrap();
+        let (pts, ids) = collider_points(&b.sim, 1);
+        let h = 0.5 * 0.03125;
+        let (mut boxed, mut round) = (0, 0);
+        for (p, &id) in pts.iter().zip(&ids) {
+            let x = Vector::<2>::new(p[0], p[1]);
+            let c = &b.sim.config().colliders[id as usize - 1];
+            let (d, _) = c.sdf(&x, 0.1);
+            assert!(d <= 0.0 && d > -h, "point {p:?} at distance {d}");
+            if id == 1 {
+                boxed += 1;
+            } else {
+                round += 1;
+                // The sphere moved 0.1 m along x.
+                assert!((x - Vector::<2>::new(0.3, 0.7)).norm() <= 0.05 + 1e-6);
+            }
+        }
+        // About one point per spacing along each outline.
+        let perimeter = 2.0 * (0.4 + 0.2) / h;
+        assert!(
+            (boxed as f32) > 0.8 * perimeter && (boxed as f32) < 1.3 * perimeter,
+            "{boxed}"
+        );
+        assert!(round > 10, "{round}");
+    }
+}
