@@ -502,3 +502,89 @@ fn per_rank_parts_merge_into_the_one_process_files() {
     assert!(e.contains("part_0001"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A small box of every preset (every material model and state layout: fluid, viscous,
+/// elastic, snow, sand, von Mises, fracture), plus sand with the volume correction and snow
+/// of varied hardness (one more state word each), thrown at each other.
+fn every_model_2d() -> String {
+    let presets = [
+        "water", "honey", "jelly", "rubber", "metal", "glass", "concrete", "snow", "sand", "soil",
+    ];
+    let mut s = String::from(
+        "dim = 2\n[domain]\nmin = [0.0, 0.0]\nmax = [1.0, 1.0]\ndx = 0.015625\n\
+         walls = \"sticky\"\n",
+    );
+    for (k, p) in presets.iter().enumerate() {
+        let x0 = 0.05 + 0.09 * k as f64;
+        let vx = if k % 2 == 0 { 2.0 } else { -2.0 };
+        s += &format!(
+            "[[body]]\nname = \"{p}\"\npreset = \"{p}\"\nvelocity = [{vx}, -1.0]\n\
+             [body.shape]\ntype = \"box\"\nmin = [{x0}, 0.2]\nmax = [{}, 0.35]\n",
+            x0 + 0.07
+        );
+    }
+    s += "[[body]]\nname = \"corrected\"\nvelocity = [1.0, -2.0]\n[body.material]\n\
+          model = \"sand\"\nvolume_correction = true\n[body.shape]\ntype = \"box\"\n\
+          min = [0.3, 0.5]\nmax = [0.45, 0.6]\n";
+    s += "[[body]]\nname = \"varied-snow\"\nvelocity = [-1.0, -2.0]\n[body.material]\n\
+          model = \"snow\"\nhardening_range = [0.1, 5.0]\nhardness_variation = 0.5\n\
+          hardness_length = 0.03\n[body.shape]\ntype = \"box\"\nmin = [0.55, 0.5]\n\
+          max = [0.7, 0.6]\n";
+    s
+}
+
+#[test]
+fn every_material_model_migrates_with_its_whole_state() {
+    assert_same::<2>(
+        &every_model_2d(),
+        40,
+        &[3, 4],
+        Split::Balanced,
+        Rebalance::Never,
+    );
+}
+
+#[test]
+fn re_partitioning_above_the_threshold_restores_balance_and_keeps_the_bits() {
+    let src = WATER_JELLY_2D;
+    let reference = one_process::<2>(src, 40).unwrap();
+    let out = local::run(3, |comm| {
+        let mut b = build::<2>(src);
+        b.sim.bin();
+        // Rank 0 starts with almost nothing.
+        let blocks = firn::mpi::partition::block_weights(b.sim.bodies());
+        let n = blocks.len();
+        let cuts = vec![blocks[n / 20].0, blocks[n / 10].0];
+        let policy = Rebalance::Threshold { max_imbalance: 1.2 };
+        let part = Partition::from_cuts(cuts).unwrap();
+        let mut halo = DistributedHalo::new(comm, part, policy, &mut b.sim).unwrap();
+        let before = halo.imbalance(b.sim.bodies());
+        let mut after = before;
+        for k in 0..40 {
+            let dt = b.sim.stable_dt();
+            b.sim.step_with(dt, &mut halo).unwrap();
+            if k % 10 == 9 {
+                halo.rebalance(b.sim.bodies_mut(), false);
+                after = halo.imbalance(b.sim.bodies());
+            }
+        }
+        let rank = halo.comm().rank();
+        let repartitions = halo.stats().repartitions;
+        let mut whole = (rank == 0).then(|| build::<2>(src));
+        gather_to_root(halo.comm(), &mut b.sim, whole.as_mut().map(|w| &mut w.sim)).unwrap();
+        let state = whole.map(|mut w| {
+            w.sim.sort_particles();
+            w.sim.save_state()
+        });
+        (before, after, repartitions, state)
+    });
+    let (before, after, repartitions, state) = out.into_iter().next().unwrap().unwrap();
+    assert!(before > 2.0, "the skewed start is out of balance: {before}");
+    // Once balanced, the hysteresis keeps it: one re-partition, not one per check.
+    assert_eq!(repartitions, 1, "imbalance {before} -> {after}");
+    assert!(after < 1.2, "imbalance after re-partitioning: {after}");
+    assert!(
+        state.unwrap() == reference,
+        "the re-partitioned run differs from one process"
+    );
+}
