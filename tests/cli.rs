@@ -177,3 +177,36 @@ fn validate_prints_pass_for_a_case() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["pass"], true);
 }
+
+#[test]
+fn partition_plans_a_scene_and_refuses_zero_ranks() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/mpi_check.toml");
+    let o = firn()
+        .args(["partition", scene, "--ranks", "4", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["ranks"], 4);
+    assert_eq!(v["per_rank"].as_array().unwrap().len(), 4);
+    let particles: u64 = v["per_rank"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["particles"].as_u64().unwrap())
+        .sum();
+    assert_eq!(Some(particles), v["particles"].as_u64());
+    assert!(v["ghost_blocks"].as_u64().unwrap() > 0);
+    assert!(v["imbalance"].as_f64().unwrap() < 1.1);
+    let text = firn()
+        .args(["partition", scene, "--ranks", "4"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&text.stdout).contains("halo on InfiniBand"));
+    let o = firn()
+        .args(["partition", scene, "--ranks", "0"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least one rank"));
+}
