@@ -212,7 +212,10 @@ fn run_built<const D: usize>(
     // is written before the scene is split: every rank holds all of it then.
     b.sim.sort_particles();
     if resumed_from.is_none() && writes {
-        let files = write_frame(&b, out, 0, &layout)?;
+        let mut files = write_frame(&b, out, 0, &layout)?;
+        if frames == 0 {
+            files.push(write_checkpoint(&b.sim, out, 0, scene_crc)?);
+        }
         log_frame(
             opts,
             (b.sim.time(), b.sim.num_particles()),
@@ -294,9 +297,6 @@ fn run_built<const D: usize>(
         }
         stepper.rebalance(&mut b.sim);
         bar.inc(1);
-    }
-    if frames == 0 && resumed_from.is_none() && writes {
-        write_checkpoint(&b.sim, out, 0, scene_crc)?;
     }
     bar.finish();
     Ok(RunSummary {

@@ -415,6 +415,11 @@ fn firn_run_on_several_ranks_writes_the_one_process_files_byte_for_byte() {
         run_ranks(n, &scene, &out, 3, false);
         assert_same_files(&one, &out);
     }
+    // No frames: frame 0 and its checkpoint, written before the scene is split.
+    let (zero_one, zero) = (dir.join("zero-one"), dir.join("zero"));
+    firn::run::run(&options(&scene, &zero_one, 0, false)).unwrap();
+    run_ranks(3, &scene, &zero, 0, false);
+    assert_same_files(&zero_one, &zero);
     // Restart across rank counts: 2 frames on 2 ranks, resumed to 3 frames on 4 ranks.
     let out = dir.join("restart");
     run_ranks(2, &scene, &out, 2, false);
