@@ -10,7 +10,7 @@
 //! `int`s).
 
 use crate::comm::{Comm, Traffic};
-use crate::launcher::{LAUNCHER_SIZE_VARS, launched_size, launcher_env};
+use crate::launcher::launcher_env;
 use mpi::Threading;
 use mpi::collective::SystemOperation;
 use mpi::datatype::PartitionMut;
@@ -64,7 +64,7 @@ pub enum LaunchError {
 
 /// Start the MPI transport if a launcher started this process.
 ///
-/// Returns `Ok(None)` without initialising MPI when none of [`LAUNCHER_SIZE_VARS`] is set: the
+/// Returns `Ok(None)` without initialising MPI when none of [`crate::launcher::LAUNCHER_SIZE_VARS`] is set: the
 /// binary then runs as one process (and saves the ~0.6 s `MPI_Init` costs a singleton).
 /// Otherwise initialises MPI with [`Threading::Funneled`] and checks that the world has the size
 /// the launcher announced, which catches a binary started by another MPI's launcher.
@@ -335,6 +335,7 @@ impl Comm for MpiComm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::launcher::launched_size;
 
     #[test]
     fn f64_keys_order_like_max_and_round_trip() {
