@@ -5,7 +5,8 @@ use crate::frame::{FrameLayout, write_frame};
 use crate::stepper::Stepper;
 use firn_io::write_png;
 
-use firn_mpi::Comm;
+use firn_grid::BlockKey;
+use firn_mpi::{Comm, Partition};
 use firn_scene::{BuiltScene, Scene, SceneError};
 use firn_sim::{SimError, Simulation};
 use std::path::{Path, PathBuf};
@@ -154,18 +155,80 @@ pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSum
     let (scene, src, path) = load_scene(opts.scene.as_deref())?;
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
+    // A rank of a distributed run builds only its own particles (see `build_rank`).
+    let comm = comm.filter(|c| c.size() > 1);
     match scene.dimension(&src, &path)? {
         2 => {
-            let b = scene.build::<2>(&src, &path, Arc::clone(&pool))?;
-            let whole = || scene.build::<2>(&src, &path, Arc::clone(&pool)).ok();
-            run_built(b, opts, crc, comm, whole)
+            let (b, part) = build_rank::<2>(&scene, &src, &path, &pool, comm.as_deref())?;
+            let whole = || {
+                scene
+                    .build_part::<2>(&src, &path, Arc::clone(&pool), &|_, _| false)
+                    .ok()
+            };
+            run_built(b, opts, crc, comm.map(|c| (c, part)), whole)
         }
         _ => {
-            let b = scene.build::<3>(&src, &path, Arc::clone(&pool))?;
-            let whole = || scene.build::<3>(&src, &path, Arc::clone(&pool)).ok();
-            run_built(b, opts, crc, comm, whole)
+            let (b, part) = build_rank::<3>(&scene, &src, &path, &pool, comm.as_deref())?;
+            let whole = || {
+                scene
+                    .build_part::<3>(&src, &path, Arc::clone(&pool), &|_, _| false)
+                    .ok()
+            };
+            run_built(b, opts, crc, comm.map(|c| (c, part)), whole)
         }
     }
+}
+
+/// The scene as this process runs it: whole in one process; on a rank of a distributed run,
+/// only the particles of its part of the balanced partition, which a first pass over the
+/// sampled particles (keeping none) computes identically on every rank without messages.
+fn build_rank<const D: usize>(
+    scene: &Scene,
+    src: &str,
+    path: &Path,
+    pool: &Arc<rayon::ThreadPool>,
+    comm: Option<&dyn Comm>,
+) -> Result<(BuiltScene<D>, Partition), RunError>
+where
+    firn_material::FixedCorotated: firn_material::Snapshot<D>,
+{
+    let Some(comm) = comm else {
+        return Ok((
+            scene.build::<D>(src, path, Arc::clone(pool))?,
+            Partition::single(),
+        ));
+    };
+    let seen: std::cell::RefCell<Vec<(BlockKey, usize)>> = Default::default();
+    let probe = scene.build_part::<D>(src, path, Arc::clone(pool), &|body, key| {
+        seen.borrow_mut().push((key, body));
+        false
+    })?;
+    let costs: Vec<u64> = probe
+        .sim
+        .bodies()
+        .iter()
+        .map(|b| firn_mpi::partition::cost_per_particle(b.model_name()))
+        .collect();
+    let mut weights: Vec<(BlockKey, u64)> = seen
+        .into_inner()
+        .into_iter()
+        .map(|(k, body)| (k, costs[body]))
+        .collect();
+    weights.sort_unstable_by_key(|w| w.0);
+    weights.dedup_by(|b, a| {
+        let same = a.0 == b.0;
+        if same {
+            a.1 += b.1;
+        }
+        same
+    });
+    let part =
+        Partition::balanced(&weights, comm.size()).map_err(|e| RunError::Plan(e.to_string()))?;
+    let rank = comm.rank();
+    let b = scene.build_part::<D>(src, path, Arc::clone(pool), &|_, key| {
+        part.owner(key) == rank
+    })?;
+    Ok((b, part))
 }
 
 fn sim_error(source: SimError, frame: u32, out: &Path) -> RunError {
@@ -180,11 +243,11 @@ fn run_built<const D: usize>(
     mut b: BuiltScene<D>,
     opts: &RunOptions,
     scene_crc: u32,
-    comm: Option<Box<dyn Comm>>,
+    comm: Option<(Box<dyn Comm>, Partition)>,
     whole: impl FnOnce() -> Option<BuiltScene<D>>,
 ) -> Result<RunSummary, RunError> {
     let out = &opts.out;
-    let writes = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    let writes = comm.as_ref().is_none_or(|c| c.0.rank() == 0);
     if writes {
         std::fs::create_dir_all(checkpoint::checkpoint_dir(out)).map_err(|source| {
             RunError::OutDir {
@@ -208,29 +271,36 @@ fn run_built<const D: usize>(
     if let Some(f) = resumed_from.filter(|&f| f >= frames && writes) {
         eprintln!("note: the checkpoint is at frame {f}, at or past frame {frames}: nothing to do");
     }
-    // Files list particles in binned order: the order a distributed run reproduces. Frame 0
-    // is written before the scene is split: every rank holds all of it then.
-    b.sim.sort_particles();
-    if resumed_from.is_none() && writes {
-        let mut files = write_frame(&b, out, 0, &layout)?;
-        if frames == 0 {
-            files.push(write_checkpoint(&b.sim, out, 0, scene_crc)?);
-        }
-        log_frame(
-            opts,
-            (b.sim.time(), b.sim.num_particles()),
-            0,
-            0,
-            0.0,
-            &files,
-        );
-    }
+    // A resumed rank holds the whole restored state: it is cut again from it.
     let mut stepper = match comm {
         None => Stepper::Serial,
-        Some(c) => {
-            Stepper::distributed(c, &mut b.sim, whole).map_err(|e| sim_error(e, first - 1, out))?
+        Some((c, part)) => {
+            let part = resumed_from.is_none().then_some(part);
+            Stepper::distributed(c, &mut b.sim, part, whole)
+                .map_err(|e| sim_error(e, first - 1, out))?
         }
     };
+    // Files list particles in binned order: the order a distributed run reproduces.
+    if resumed_from.is_none() {
+        let written = write_gathered(
+            &mut stepper,
+            &mut b,
+            out,
+            0,
+            &layout,
+            frames == 0,
+            scene_crc,
+        )
+        .map_err(|e| sim_error(e, 0, out))?;
+        let failed = stepper.any_failed(written.as_ref().is_some_and(|w| w.is_err()));
+        let total = stepper.total_particles(&b.sim);
+        match written {
+            Some(Err(e)) => return Err(e),
+            _ if failed => return Err(RunError::Peer { frame: 0 }),
+            Some(Ok(files)) => log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files),
+            None => {}
+        }
+    }
     let bar = if opts.quiet || opts.log_json || !writes {
         indicatif::ProgressBar::hidden()
     } else {

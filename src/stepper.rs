@@ -23,18 +23,23 @@ pub enum Stepper<const D: usize> {
 }
 
 impl<const D: usize> Stepper<D> {
-    /// Split `sim` (the whole scene, or a whole restored state) over `comm`'s ranks with the
-    /// balanced partition; `whole` is a second build of the scene, kept on rank 0 only.
+    /// This rank's share of `sim` under `part`, or, with `None`, under the balanced partition
+    /// of `sim` (which then holds the whole scene or a whole restored state); `whole` builds
+    /// the scene (without particles) that rank 0 gathers into for output.
     pub fn distributed(
         comm: Box<dyn Comm>,
         sim: &mut Simulation<D>,
+        part: Option<firn_mpi::Partition>,
         whole: impl FnOnce() -> Option<BuiltScene<D>>,
     ) -> Result<Self, SimError> {
         let rank = comm.rank();
         let policy = Rebalance::Threshold {
             max_imbalance: REBALANCE_ABOVE,
         };
-        let halo = DistributedHalo::balanced(comm, policy, sim)?;
+        let halo = match part {
+            Some(p) => DistributedHalo::new(comm, p, policy, sim)?,
+            None => DistributedHalo::balanced(comm, policy, sim)?,
+        };
         Ok(Stepper::Distributed {
             halo: Box::new(halo),
             whole: if rank == 0 {

@@ -269,6 +269,25 @@ impl Scene {
     where
         FixedCorotated: Snapshot<D>,
     {
+        self.build_part(src, path, pool, &|_, _| true)
+    }
+
+    /// As [`Scene::build`], keeping only the sampled particles for which `keep(body index,
+    /// particle block key)` holds: one rank of a distributed run builds just its own
+    /// particles, so its memory follows its share of the scene. The particles keep the ids
+    /// and the simulation the next id, initial speed and checks of the whole scene, so the
+    /// ranks together start exactly as one process would; every particle is checked, kept or
+    /// not, and errors are the whole scene's.
+    pub fn build_part<const D: usize>(
+        &self,
+        src: &str,
+        path: &Path,
+        pool: Arc<rayon::ThreadPool>,
+        keep: &dyn Fn(usize, firn_grid::BlockKey) -> bool,
+    ) -> Result<BuiltScene<D>, SceneError>
+    where
+        FixedCorotated: Snapshot<D>,
+    {
         let cx = Ctx { path, src };
         if self.dimension(src, path)? != D {
             return Err(cx.invalid(
@@ -457,9 +476,46 @@ impl Scene {
                 velocity,
             });
         }
+        let mut cells = [0i32; D];
+        for a in 0..D {
+            cells[a] = ((max[a] - min[a]) / dx).round() as i32;
+        }
+        let place = Placement {
+            origin: min,
+            dx,
+            cells,
+            kernel,
+            keep,
+        };
         let mut bodies: Vec<AnyBody<D>> = Vec::new();
+        let (mut next_id, mut initial_speed, mut outside) = (0u64, 0.0 as Real, None);
         for (i, b) in self.bodies.iter().enumerate() {
-            bodies.push(build_body::<D>(&cx, i, b, dx, &min, &max)?);
+            let (mut body, sampled) = build_body::<D>(&cx, i, b, dx, &min, &max, &place)?;
+            body.set_ids(
+                sampled
+                    .kept
+                    .iter()
+                    .map(|&k| (next_id + k as u64) as u32)
+                    .collect(),
+            );
+            next_id += sampled.full as u64;
+            initial_speed = initial_speed.max(sampled.max_speed);
+            outside = outside.or(sampled.outside);
+            if next_id > u32::MAX as u64 {
+                return Err(SceneError::Sim {
+                    path: path.to_path_buf(),
+                    source: firn_sim::SimError::Config {
+                        field: "body",
+                        value: format!("`{}` ({} particles)", body.name(), sampled.full),
+                        reason: format!(
+                            "the bodies hold more than {} particles, the most that get \
+                             distinct ids",
+                            u32::MAX
+                        ),
+                    },
+                });
+            }
+            bodies.push(body);
         }
         let mut emitters = Vec::new();
         for (k, e) in self.emitters.iter().enumerate() {
@@ -566,10 +622,18 @@ impl Scene {
             emitters,
             max_speed,
         };
-        let sim = Simulation::new(config, bodies, pool).map_err(|source| SceneError::Sim {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        // As `Simulation::new`: the configuration first, then the first particle of the whole
+        // scene that starts too close to the boundary (kept here or not).
+        let sim = config
+            .check()
+            .and_then(|()| outside.map_or(Ok(()), Err))
+            .and_then(|()| {
+                Simulation::with_ids(config, bodies, pool, next_id as u32, initial_speed)
+            })
+            .map_err(|source| SceneError::Sim {
+                path: path.to_path_buf(),
+                source,
+            })?;
         let preview_size = self
             .output
             .preview_size
@@ -660,6 +724,28 @@ fn arr<const D: usize>(v: Vector<D>) -> [Real; D] {
     a
 }
 
+/// Which sampled particles a build keeps, and the domain every particle is checked against.
+struct Placement<'a, const D: usize> {
+    origin: Vector<D>,
+    dx: Real,
+    cells: [i32; D],
+    kernel: KernelKind,
+    keep: &'a dyn Fn(usize, firn_grid::BlockKey) -> bool,
+}
+
+/// What a body's sampling held before the build kept its part.
+struct Sampled {
+    /// Particles sampled.
+    full: usize,
+    /// Indices (in sampling order) of the particles kept.
+    kept: Vec<u32>,
+    /// Fastest initial speed over all sampled particles (m/s).
+    max_speed: Real,
+    /// The first sampled particle whose stencil would start off the grid.
+    outside: Option<firn_sim::SimError>,
+}
+
+#[allow(clippy::too_many_arguments)] // the body, its domain and the placement
 fn build_body<const D: usize>(
     cx: &Ctx<'_>,
     i: usize,
@@ -667,7 +753,8 @@ fn build_body<const D: usize>(
     dx: Real,
     dmin: &Vector<D>,
     dmax: &Vector<D>,
-) -> Result<AnyBody<D>, SceneError>
+    place: &Placement<'_, D>,
+) -> Result<(AnyBody<D>, Sampled), SceneError>
 where
     FixedCorotated: Snapshot<D>,
 {
@@ -788,6 +875,43 @@ where
             v
         })
         .collect();
+    // Check every sampled particle, then keep this build's part.
+    let mut sampled = Sampled {
+        full: x.len(),
+        kept: Vec::new(),
+        max_speed: v.iter().map(|v| v.norm()).fold(0.0, Real::max),
+        outside: None,
+    };
+    for (k, p) in x.iter().enumerate() {
+        let at = (name.as_str(), k);
+        if let Err(e) = place_check(place, at, p) {
+            sampled.outside = Some(e);
+            break;
+        }
+    }
+    let keys: Vec<bool> = x
+        .iter()
+        .map(|p| {
+            (place.keep)(
+                i,
+                firn_sim::place::particle_key(&place.origin, place.dx, place.kernel, p),
+            )
+        })
+        .collect();
+    sampled.kept = (0..x.len() as u32).filter(|&k| keys[k as usize]).collect();
+    // What a model derives from all of the body's particles (snow's largest hardness) reads
+    // `all_x`: the whole sample when only a part is kept.
+    let (x, v, all_x): (Vec<Vector<D>>, Vec<Vector<D>>, Option<Vec<Vector<D>>>) =
+        if sampled.kept.len() == x.len() {
+            (x, v, None)
+        } else {
+            let (kx, kv) = sampled
+                .kept
+                .iter()
+                .map(|&k| (x[k as usize], v[k as usize]))
+                .unzip();
+            (kx, kv, Some(x))
+        };
     let (material, ms) = match (&b.material, &b.preset) {
         (Some(m), None) => (*m.get_ref(), m.span()),
         (None, Some(p)) => match crate::presets::preset(p.get_ref()) {
@@ -906,7 +1030,7 @@ where
             }
             if spread == 0.0 {
                 // Uniform snow stores no hardness.
-                return Ok(Box::new(Body::new(name, m, x, v, volume)));
+                return Ok((Box::new(Body::new(name, m, x, v, volume)), sampled));
             }
             let Some(length) = hardness_length else {
                 return Err(cx.invalid(
@@ -921,11 +1045,14 @@ where
             let field = RandomField::<D>::new(length, seed);
             // Log-normal, mean 1: h = exp(a n - a^2 / 2).
             let a = spread as Real;
-            let hardness: Vec<Real> = x
+            let h = |p: &Vector<D>| (a * field.at(p) - 0.5 * a * a).exp();
+            let hardness: Vec<Real> = x.iter().map(h).collect();
+            let max = all_x
+                .as_deref()
+                .unwrap_or(&x)
                 .iter()
-                .map(|p| (a * field.at(p) - 0.5 * a * a).exp())
-                .collect();
-            let max = hardness.iter().copied().fold(1.0, Real::max);
+                .map(h)
+                .fold(1.0, Real::max);
             let m = VariedSnow::new(m, max).map_err(merr)?;
             let states = hardness
                 .iter()
@@ -1010,7 +1137,15 @@ where
             }
         }
     };
-    Ok(body)
+    Ok((body, sampled))
+}
+
+fn place_check<const D: usize>(
+    place: &Placement<'_, D>,
+    at: (&str, usize),
+    x: &Vector<D>,
+) -> Result<(), firn_sim::SimError> {
+    firn_sim::place::check_start(&place.origin, place.dx, place.cells, place.kernel, at, x)
 }
 
 /// The shape `spec` of a body or emitter; `f` turns a field name (`shape.min`) into its full

@@ -285,6 +285,8 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn ids(&self) -> &[u32];
     /// Give the particles ids `first, first + 1, ...` in their stored order.
     fn number_from(&mut self, first: u32);
+    /// Give the particles these ids, in their stored order (one per particle).
+    fn set_ids(&mut self, ids: Vec<u32>);
     /// Volume ratio `J` of particle `i`.
     fn volume_ratio(&self, i: usize) -> Real;
     /// Cauchy stress of particle `i` (Pa).
@@ -405,6 +407,10 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         for (k, id) in self.id.iter_mut().enumerate() {
             *id = first + k as u32;
         }
+    }
+    fn set_ids(&mut self, ids: Vec<u32>) {
+        assert_eq!(ids.len(), self.x.len(), "one id per particle");
+        self.id = ids;
     }
     fn volume_ratio(&self, i: usize) -> Real {
         self.material.volume_ratio(&self.s[i])

@@ -22,6 +22,7 @@ mod fast;
 mod grid_update;
 pub mod halo;
 pub mod migrate;
+pub mod place;
 mod simulation;
 pub mod snapshot;
 mod stencil;

@@ -54,77 +54,24 @@ impl<const D: usize> Simulation<D> {
         mut bodies: Vec<AnyBody<D>>,
         pool: Arc<rayon::ThreadPool>,
     ) -> Result<Self, SimError> {
-        let mut next_id = 0u32;
-        for b in &mut bodies {
-            let first = next_id;
-            next_id = u32::try_from(b.len())
-                .ok()
-                .and_then(|n| next_id.checked_add(n))
-                .ok_or_else(|| SimError::Config {
-                    field: "body",
-                    value: format!("`{}` ({} particles)", b.name(), b.len()),
-                    reason: format!(
-                        "the bodies hold more than {} particles, the most that get distinct ids",
-                        u32::MAX
-                    ),
-                })?;
-            b.number_from(first);
-        }
-        if !(config.dx.is_finite() && config.dx > 0.0) {
-            return Err(SimError::Config {
-                field: "dx",
-                value: config.dx.to_string(),
-                reason: "must be a finite length > 0".into(),
-            });
-        }
-        if !(config.cfl > 0.0 && config.cfl <= 1.0) {
-            return Err(SimError::Config {
-                field: "cfl",
-                value: config.cfl.to_string(),
-                reason: "must be in (0, 1]".into(),
-            });
-        }
-        for a in 0..D {
-            // Also refuses NaN bounds.
-            if config.domain_max[a].partial_cmp(&config.domain_min[a])
-                != Some(std::cmp::Ordering::Greater)
-            {
-                return Err(SimError::Config {
-                    field: "domain",
-                    value: format!("{:?} .. {:?}", config.domain_min, config.domain_max),
-                    reason: "max must exceed min on every axis".into(),
-                });
-            }
-        }
-        if let Transfer::Flip { alpha } = config.transfer
-            && !(0.0..=1.0).contains(&alpha)
-        {
-            return Err(SimError::Config {
-                field: "flip_alpha",
-                value: alpha.to_string(),
-                reason: "must be in [0, 1]".into(),
-            });
-        }
-        if config.walls.thickness < 3 {
-            return Err(SimError::Config {
-                field: "wall_thickness",
-                value: config.walls.thickness.to_string(),
-                reason: "must be at least 3 nodes (the stencil width); thinner walls let \
-                         material reach the edge of the grid"
-                    .into(),
-            });
-        }
-        let min_cells = 2 * config.walls.thickness as i32 + 2;
+        let next_id = number_bodies(&mut bodies)?;
+        let max_speed = pool.install(|| bodies.iter().map(|b| b.max_speed()).fold(0.0, Real::max));
+        Self::with_ids(config, bodies, pool, next_id, max_speed)
+    }
+
+    /// As [`Simulation::new`] for bodies that already carry their ids, with `next_id` the id
+    /// the next created particle gets and `max_speed` the fastest initial particle speed of the
+    /// whole scene: one rank of a distributed run built with only its own particles
+    /// (`Scene::build_part`) starts exactly as the whole scene would.
+    pub fn with_ids(
+        config: SimConfig<D>,
+        bodies: Vec<AnyBody<D>>,
+        pool: Arc<rayon::ThreadPool>,
+        next_id: u32,
+        max_speed: Real,
+    ) -> Result<Self, SimError> {
+        config.check()?;
         let cells = config.cells();
-        if cells.iter().any(|&n| n < min_cells) {
-            return Err(SimError::Config {
-                field: "dx",
-                value: config.dx.to_string(),
-                reason: format!(
-                    "the domain is only {cells:?} cells; it needs at least {min_cells} per axis"
-                ),
-            });
-        }
         let channels = config.transfer.channels(D).count();
         let n_emitters = config.emitters.len();
         let mut sim = Simulation {
@@ -143,29 +90,20 @@ impl<const D: usize> Simulation<D> {
             config,
         };
         // Every particle must start inside the domain, clear of the stencil's reach.
-        let ctx = sim.step_ctx(0.0);
+        let origin = Vector::<D>::from(sim.config.domain_min);
         for b in &sim.bodies {
             for (i, x) in b.positions().iter().enumerate() {
-                let xg = (x - ctx.origin) * ctx.inv_dx;
-                if (0..D).any(|a| !(xg[a] >= ctx.lo && xg[a] <= ctx.hi[a])) {
-                    return Err(SimError::Config {
-                        field: "body",
-                        value: format!("`{}` particle {i} at {:?}", b.name(), x.as_slice()),
-                        reason: format!(
-                            "starts within {} cells of the domain boundary, where its kernel \
-                             stencil would leave the grid; move the body inward",
-                            ctx.lo
-                        ),
-                    });
-                }
+                crate::place::check_start(
+                    &origin,
+                    sim.config.dx,
+                    cells,
+                    sim.config.kernel,
+                    (b.name(), i),
+                    x,
+                )?;
             }
         }
-        sim.max_speed = sim.pool.install(|| {
-            sim.bodies
-                .iter()
-                .map(|b| b.max_speed())
-                .fold(0.0, Real::max)
-        });
+        sim.max_speed = max_speed;
         sim.runaway = sim.config.max_speed.unwrap_or_else(|| {
             let extent = (0..D)
                 .map(|a| sim.config.domain_max[a] - sim.config.domain_min[a])
@@ -391,6 +329,92 @@ impl<const D: usize> Simulation<D> {
         }
         if !r.is_done() {
             return Err("trailing bytes after the last body".into());
+        }
+        Ok(())
+    }
+}
+
+/// Number the particles `0..n` over all bodies in body order; returns `n`.
+fn number_bodies<const D: usize>(bodies: &mut [AnyBody<D>]) -> Result<u32, SimError> {
+    let mut next_id = 0u32;
+    for b in bodies.iter_mut() {
+        let first = next_id;
+        next_id = u32::try_from(b.len())
+            .ok()
+            .and_then(|n| next_id.checked_add(n))
+            .ok_or_else(|| SimError::Config {
+                field: "body",
+                value: format!("`{}` ({} particles)", b.name(), b.len()),
+                reason: format!(
+                    "the bodies hold more than {} particles, the most that get distinct ids",
+                    u32::MAX
+                ),
+            })?;
+        b.number_from(first);
+    }
+    Ok(next_id)
+}
+
+impl<const D: usize> SimConfig<D> {
+    /// The checks [`Simulation::new`] makes of the configuration alone (positive dx, a cfl in
+    /// (0, 1], a domain with extent, FLIP's alpha in [0, 1], walls at least the stencil wide,
+    /// at least `2 * wall thickness + 2` cells per axis).
+    pub fn check(&self) -> Result<(), SimError> {
+        let config = self;
+        if !(config.dx.is_finite() && config.dx > 0.0) {
+            return Err(SimError::Config {
+                field: "dx",
+                value: config.dx.to_string(),
+                reason: "must be a finite length > 0".into(),
+            });
+        }
+        if !(config.cfl > 0.0 && config.cfl <= 1.0) {
+            return Err(SimError::Config {
+                field: "cfl",
+                value: config.cfl.to_string(),
+                reason: "must be in (0, 1]".into(),
+            });
+        }
+        for a in 0..D {
+            // Also refuses NaN bounds.
+            if config.domain_max[a].partial_cmp(&config.domain_min[a])
+                != Some(std::cmp::Ordering::Greater)
+            {
+                return Err(SimError::Config {
+                    field: "domain",
+                    value: format!("{:?} .. {:?}", config.domain_min, config.domain_max),
+                    reason: "max must exceed min on every axis".into(),
+                });
+            }
+        }
+        if let Transfer::Flip { alpha } = config.transfer
+            && !(0.0..=1.0).contains(&alpha)
+        {
+            return Err(SimError::Config {
+                field: "flip_alpha",
+                value: alpha.to_string(),
+                reason: "must be in [0, 1]".into(),
+            });
+        }
+        if config.walls.thickness < 3 {
+            return Err(SimError::Config {
+                field: "wall_thickness",
+                value: config.walls.thickness.to_string(),
+                reason: "must be at least 3 nodes (the stencil width); thinner walls let \
+                         material reach the edge of the grid"
+                    .into(),
+            });
+        }
+        let min_cells = 2 * config.walls.thickness as i32 + 2;
+        let cells = config.cells();
+        if cells.iter().any(|&n| n < min_cells) {
+            return Err(SimError::Config {
+                field: "dx",
+                value: config.dx.to_string(),
+                reason: format!(
+                    "the domain is only {cells:?} cells; it needs at least {min_cells} per axis"
+                ),
+            });
         }
         Ok(())
     }
