@@ -593,3 +593,66 @@ fn re_partitioning_above_the_threshold_restores_balance_and_keeps_the_bits() {
         "the re-partitioned run differs from one process"
     );
 }
+
+#[test]
+fn a_rank_builds_only_its_particles_with_the_whole_scenes_ids() {
+    let src = every_model_2d();
+    let whole = build::<2>(&src);
+    let path = Path::new("distributed.toml");
+    let scene = Scene::parse(&src, path).unwrap();
+    let mut b = build::<2>(&src);
+    b.sim.bin();
+    let part = Partition::of_bodies(b.sim.bodies(), 3).unwrap();
+    let mut seen: Vec<u32> = Vec::new();
+    for rank in 0..3 {
+        let keep = |_: usize, key| part.owner(key) == rank;
+        let mine = scene
+            .build_part::<2>(&src, path, firn::run::pool(1), &keep)
+            .unwrap();
+        assert!(
+            mine.sim.num_particles() < whole.sim.num_particles() / 2,
+            "rank {rank}"
+        );
+        assert_eq!(mine.sim.stable_dt(), whole.sim.stable_dt(), "rank {rank}");
+        assert_eq!(
+            mine.sim.runaway_speed(),
+            whole.sim.runaway_speed(),
+            "rank {rank}"
+        );
+        for (bm, bw) in mine.sim.bodies().iter().zip(whole.sim.bodies()) {
+            // Every kept particle has its whole-scene id and position.
+            for (id, x) in bm.ids().iter().zip(bm.positions()) {
+                let k = bw.ids().iter().position(|i| i == id).unwrap();
+                assert_eq!(bw.positions()[k], *x);
+            }
+            seen.extend_from_slice(bm.ids());
+        }
+    }
+    seen.sort_unstable();
+    let mut all: Vec<u32> = whole
+        .sim
+        .bodies()
+        .iter()
+        .flat_map(|b| b.ids().to_vec())
+        .collect();
+    all.sort_unstable();
+    assert_eq!(seen, all, "the ranks together hold every particle once");
+    // A particle too close to the boundary is the whole scene's error on every rank, kept
+    // there or not.
+    let bad = src.replace("min = [0.05, 0.2]", "min = [0.001, 0.2]");
+    let expected = Scene::parse(&bad, path)
+        .unwrap()
+        .build::<2>(&bad, path, firn::run::pool(1))
+        .err()
+        .unwrap()
+        .to_string();
+    for rank in 0..3 {
+        let keep = |_: usize, key| part.owner(key) == rank;
+        let e = Scene::parse(&bad, path)
+            .unwrap()
+            .build_part::<2>(&bad, path, firn::run::pool(1), &keep)
+            .err()
+            .unwrap();
+        assert_eq!(e.to_string(), expected);
+    }
+}
