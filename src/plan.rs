@@ -129,14 +129,7 @@ pub fn plan<const D: usize>(
             weights.push((*k, ((w[1] - w[0]) as f64 * cost).round() as u64));
         }
     }
-    weights.sort_unstable_by_key(|w| w.0);
-    weights.dedup_by(|b, a| {
-        let same = a.0 == b.0;
-        if same {
-            a.1 += b.1;
-        }
-        same
-    });
+    let weights = firn_mpi::partition::merge_weights(weights);
     let part = Partition::balanced(&weights, ranks)?;
     let channels = sim.config().transfer.channels(D);
     let np = SparseGrid::<D>::NODES;

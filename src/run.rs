@@ -209,19 +209,12 @@ where
         .iter()
         .map(|b| firn_mpi::partition::cost_per_particle(b.model_name()))
         .collect();
-    let mut weights: Vec<(BlockKey, u64)> = seen
-        .into_inner()
-        .into_iter()
-        .map(|(k, body)| (k, costs[body]))
-        .collect();
-    weights.sort_unstable_by_key(|w| w.0);
-    weights.dedup_by(|b, a| {
-        let same = a.0 == b.0;
-        if same {
-            a.1 += b.1;
-        }
-        same
-    });
+    let weights = firn_mpi::partition::merge_weights(
+        seen.into_inner()
+            .into_iter()
+            .map(|(k, body)| (k, costs[body]))
+            .collect(),
+    );
     let part =
         Partition::balanced(&weights, comm.size()).map_err(|e| RunError::Plan(e.to_string()))?;
     let rank = comm.rank();

@@ -150,6 +150,12 @@ pub fn block_weights<const D: usize>(bodies: &[AnyBody<D>]) -> Vec<(BlockKey, u6
             all.push((*k, (w[1] - w[0]) as u64 * cost));
         }
     }
+    merge_weights(all)
+}
+
+/// Block weights sorted by key, the weights of one key summed (integers: the same on every
+/// rank whatever the input order).
+pub fn merge_weights(mut all: Vec<(BlockKey, u64)>) -> Vec<(BlockKey, u64)> {
     all.sort_unstable_by_key(|b| b.0);
     let mut merged: Vec<(BlockKey, u64)> = Vec::with_capacity(all.len());
     for (k, w) in all {
