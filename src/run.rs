@@ -285,13 +285,10 @@ fn run_built<const D: usize>(
             scene_crc,
         )
         .map_err(|e| sim_error(e, 0, out))?;
-        let failed = stepper.any_failed(written.as_ref().is_some_and(|w| w.is_err()));
+        let files = agree(&mut stepper, written, 0)?;
         let total = stepper.total_particles(&b.sim);
-        match written {
-            Some(Err(e)) => return Err(e),
-            _ if failed => return Err(RunError::Peer { frame: 0 }),
-            Some(Ok(files)) => log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files),
-            None => {}
+        if let Some(files) = files.filter(|_| writes) {
+            log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files);
         }
     }
     let bar = if opts.quiet || opts.log_json || !writes {
@@ -349,14 +346,8 @@ fn run_built<const D: usize>(
             )
         }
         .map_err(|e| sim_error(e, frame - 1, out))?;
-        let failed = stepper.any_failed(written.as_ref().is_some_and(|w| w.is_err()));
-        match written {
-            Some(Err(e)) => return Err(e),
-            _ if failed => return Err(RunError::Peer { frame }),
-            Some(Ok(files)) if writes => {
-                log_frame(opts, (b.sim.time(), total), frame, steps, rate, &files)
-            }
-            _ => {}
+        if let Some(files) = agree(&mut stepper, written, frame)?.filter(|_| writes) {
+            log_frame(opts, (b.sim.time(), total), frame, steps, rate, &files);
         }
         stepper.rebalance(&mut b.sim);
         bar.inc(1);
@@ -370,6 +361,21 @@ fn run_built<const D: usize>(
         particles: stepper.total_particles(&b.sim),
         particle_steps_per_s: particle_steps / sim_seconds.max(1e-9),
     })
+}
+
+/// The ranks agree on how writing `frame` went (collective): this rank's own error, or
+/// [`RunError::Peer`] when another rank failed, or the files this rank wrote.
+fn agree<const D: usize>(
+    stepper: &mut Stepper<D>,
+    written: Option<Result<Vec<PathBuf>, RunError>>,
+    frame: u32,
+) -> Result<Option<Vec<PathBuf>>, RunError> {
+    let failed = stepper.any_failed(written.as_ref().is_some_and(|w| w.is_err()));
+    match written {
+        Some(Err(e)) => Err(e),
+        _ if failed => Err(RunError::Peer { frame }),
+        w => Ok(w.and_then(Result::ok)),
+    }
 }
 
 /// Gather the ranks onto the writer and write frame `frame` (and a checkpoint): the files

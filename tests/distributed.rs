@@ -83,17 +83,7 @@ where
             }
         }
         result?;
-        let stats = halo.stats();
         let rank = halo.comm().rank();
-        if halo.comm().size() > 1 {
-            // The split is real: every rank of a balanced split exchanged ghosts or particles.
-            eprintln!(
-                "rank {rank}/{}: {} particles, cuts {:?}: {stats:?}",
-                halo.comm().size(),
-                b.sim.num_particles(),
-                halo.partition().cuts()
-            );
-        }
         let mut whole = (rank == 0).then(|| build::<D>(src));
         gather_to_root(halo.comm(), &mut b.sim, whole.as_mut().map(|w| &mut w.sim)).unwrap();
         Ok(whole.map(|mut w| {
