@@ -44,6 +44,17 @@ struct RunArgs {
     /// gathering the particles (no volumes or previews; `firn merge DIR` joins the parts).
     #[arg(long)]
     parts: bool,
+    /// Memory budget ("8GiB", "512 MiB", bytes): a scene whose resource plan needs more is
+    /// refused before anything is allocated (default: the scene's sim.max_memory, else the
+    /// memory available on this machine).
+    #[arg(long, value_name = "SIZE", value_parser = parse_size)]
+    max_memory: Option<f64>,
+}
+
+/// `--max-memory`'s value.
+fn parse_size(text: &str) -> Result<f64, String> {
+    firn_scene::parse_bytes(text)
+        .ok_or_else(|| format!("{text:?} is not a size: give bytes or a unit, e.g. 8GiB, 512MiB"))
 }
 
 #[derive(Subcommand)]
@@ -83,6 +94,9 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Memory budget to plan against (as `firn run --max-memory`).
+        #[arg(long, value_name = "SIZE", value_parser = parse_size)]
+        max_memory: Option<f64>,
     },
     /// Plan a distributed run without simulating: the partition of a scene for N ranks, its
     /// load balance, ghost blocks, peers and halo bytes per step, and the time they cost.
@@ -155,6 +169,7 @@ fn main() -> ExitCode {
         checkpoint_every: None,
         log_json: false,
         parts: false,
+        max_memory: None,
     }));
     match command {
         Command::Run(a) => {
@@ -174,6 +189,7 @@ fn main() -> ExitCode {
                 checkpoint_every: a.checkpoint_every,
                 log_json: a.log_json,
                 parts: a.parts,
+                max_memory: a.max_memory,
                 started: std::time::Instant::now(),
             };
             match firn::run::run_with(&opts, comm) {
@@ -227,7 +243,11 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Info { scene, json } => match firn::run::info(&scene) {
+        Command::Info {
+            scene,
+            json,
+            max_memory,
+        } => match firn::run::info(&scene, max_memory) {
             Ok(info) => {
                 if json {
                     println!("{}", serde_json::to_string(&info).unwrap_or_default());

@@ -64,6 +64,16 @@ pub enum RunError {
         /// Why.
         reason: String,
     },
+    /// A command-line option has an unusable value.
+    #[error("option {option} {value}: {reason}")]
+    Option {
+        /// The option, e.g. `--frames`.
+        option: &'static str,
+        /// The value given.
+        value: String,
+        /// Why it is refused.
+        reason: String,
+    },
     /// The output directory could not be created.
     #[error("cannot create output directory {path}: {source}")]
     OutDir {
@@ -97,6 +107,8 @@ pub struct RunOptions {
     /// manifest instead of gathering them onto rank 0 (no volumes or previews then; `firn
     /// merge` makes the single files). Checkpoints are still gathered.
     pub parts: bool,
+    /// Memory budget in bytes, overriding the scene's `sim.max_memory` (`--max-memory`).
+    pub max_memory: Option<f64>,
     /// When the run started (wall time in `--log-json` lines counts from here).
     pub started: Instant,
 }
@@ -133,6 +145,32 @@ pub fn load_scene(path: Option<&Path>) -> Result<(Scene, String, PathBuf), Scene
     }
 }
 
+/// Put the command line's `--frames` and `--max-memory` into the scene, so that the scene's
+/// checks and its resource plan see them.
+pub fn override_scene(
+    scene: &mut Scene,
+    frames: Option<u32>,
+    max_memory: Option<f64>,
+) -> Result<(), RunError> {
+    if let Some(f) = frames {
+        if f > MAX_FRAMES {
+            return Err(RunError::Option {
+                option: "--frames",
+                value: f.to_string(),
+                reason: format!("at most {MAX_FRAMES} frames"),
+            });
+        }
+        scene.sim.frames = Some(toml::Spanned::new(0..0, i64::from(f)));
+    }
+    if let Some(m) = max_memory {
+        scene.sim.max_memory = Some(toml::Spanned::new(0..0, firn_scene::MemorySpec::Float(m)));
+    }
+    Ok(())
+}
+
+/// The most frames a run may have (as `sim.frames`).
+pub const MAX_FRAMES: u32 = 1_000_000;
+
 /// A rayon pool with `threads` workers (0 = one per core).
 pub fn pool(threads: usize) -> Arc<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
@@ -152,7 +190,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 /// simulates its part of the scene; rank 0 gathers and writes the same files, checkpoints
 /// included, as a one-process run, byte for byte; every rank returns the same outcome.
 pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
-    let (scene, src, path) = load_scene(opts.scene.as_deref())?;
+    let (mut scene, src, path) = load_scene(opts.scene.as_deref())?;
+    override_scene(&mut scene, opts.frames, opts.max_memory)?;
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
     // A rank of a distributed run builds only its own particles (see `build_rank`).
@@ -542,7 +581,7 @@ pub struct SceneInfo {
     pub particles: usize,
     /// Active grid blocks of the initial state.
     pub active_blocks: usize,
-    /// Estimated memory of particles, grid and scratch (bytes).
+    /// Measured memory of particles, grid and scratch after the build (bytes).
     pub estimated_bytes: usize,
     /// Stable time step of the initial state (s).
     pub stable_dt: f64,
@@ -552,39 +591,97 @@ pub struct SceneInfo {
     pub frames: u32,
     /// Frames per second.
     pub fps: f64,
+    /// The resource plan made from the scene before building it.
+    pub plan: firn_scene::ResourcePlan,
 }
 
 impl std::fmt::Display for SceneInfo {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use firn_math::{Approx, Num};
+        use firn_scene::fmt_bytes;
+        let p = &self.plan;
         writeln!(f, "scene         {}", self.scene)?;
         writeln!(f, "dimension     {}", self.dim)?;
-        for (name, model, n) in &self.bodies {
-            writeln!(f, "body          {name}: {model}, {n} particles")?;
+        for ((name, model, n), u) in self.bodies.iter().zip(&p.bodies) {
+            write!(f, "body          {name}: {model}, {n} particles")?;
+            if u.emitted > 0.0 {
+                write!(f, " + about {} emitted", Approx(u.emitted))?;
+            }
+            writeln!(f)?;
         }
         writeln!(f, "particles     {}", self.particles)?;
         writeln!(f, "active blocks {}", self.active_blocks)?;
         writeln!(
             f,
-            "memory (est.) {:.1} MiB",
-            self.estimated_bytes as f64 / (1 << 20) as f64
+            "memory        {} now; planned for the whole run {} of {} ({})",
+            fmt_bytes(self.estimated_bytes as f64),
+            fmt_bytes(p.total_bytes),
+            p.budget_bytes.map_or("no limit".to_string(), |b| format!(
+                "{} {}",
+                fmt_bytes(b),
+                match p.budget_source {
+                    firn_scene::BudgetSource::Scene => "allowed (sim.max_memory)",
+                    _ => "available",
+                }
+            )),
+            p.breakdown()
         )?;
-        writeln!(f, "wave speed    {:.3} m/s", self.wave_speed)?;
-        writeln!(f, "stable dt     {:.3e} s", self.stable_dt)?;
-        write!(f, "frames        {} at {} fps", self.frames, self.fps)
+        writeln!(
+            f,
+            "wave speed    {} m/s",
+            Approx(f64::from(self.wave_speed))
+        )?;
+        match p.fixed_dt {
+            Some(dt) => writeln!(f, "time step     fixed dt {} s", Num(dt))?,
+            None => writeln!(
+                f,
+                "time step     adaptive, stable dt {} s now",
+                Approx(self.stable_dt)
+            )?,
+        }
+        writeln!(
+            f,
+            "steps         at least {} ({} particle-steps) for {} s simulated; limit {}",
+            Approx(p.min_steps),
+            Approx(p.particle_steps),
+            Approx(p.duration),
+            Approx(p.max_steps)
+        )?;
+        write!(f, "frames        {} at {} fps", self.frames, Num(self.fps))
     }
 }
 
-/// Validate a scene file and summarise it (`firn info`).
-pub fn info(path: &Path) -> Result<SceneInfo, RunError> {
-    let (scene, src, path) = load_scene(Some(path))?;
+/// Validate a scene file and summarise it (`firn info`): its resource plan (refused over
+/// the memory budget `max_memory`, bytes, or the scene's, or the machine's), then the build.
+pub fn info(path: &Path, max_memory: Option<f64>) -> Result<SceneInfo, RunError> {
+    let (mut scene, src, path) = load_scene(Some(path))?;
+    override_scene(&mut scene, None, max_memory)?;
     let pool = pool(1);
     match scene.dimension(&src, &path)? {
-        2 => Ok(info_built(scene.build::<2>(&src, &path, pool)?, &path)),
-        _ => Ok(info_built(scene.build::<3>(&src, &path, pool)?, &path)),
+        2 => {
+            let plan = scene.plan::<2>(&src, &path)?;
+            Ok(info_built(
+                scene.build::<2>(&src, &path, pool)?,
+                &path,
+                plan,
+            ))
+        }
+        _ => {
+            let plan = scene.plan::<3>(&src, &path)?;
+            Ok(info_built(
+                scene.build::<3>(&src, &path, pool)?,
+                &path,
+                plan,
+            ))
+        }
     }
 }
 
-fn info_built<const D: usize>(mut b: BuiltScene<D>, path: &Path) -> SceneInfo {
+fn info_built<const D: usize>(
+    mut b: BuiltScene<D>,
+    path: &Path,
+    plan: firn_scene::ResourcePlan,
+) -> SceneInfo {
     let blocks = b.sim.bin();
     let tile_bytes = b.sim.config().transfer.channels(D).count() * firn_grid::nodes_per_tile(D) * 4;
     let particle_blocks: usize = b
@@ -609,6 +706,7 @@ fn info_built<const D: usize>(mut b: BuiltScene<D>, path: &Path) -> SceneInfo {
         wave_speed: b.sim.wave_speed(),
         frames: b.frames,
         fps: b.fps,
+        plan,
     }
 }
 

@@ -339,6 +339,7 @@ fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::Ru
         checkpoint_every: Some(1),
         log_json: false,
         parts: false,
+        max_memory: None,
         started: std::time::Instant::now(),
     }
 }

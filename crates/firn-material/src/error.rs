@@ -5,7 +5,7 @@
 #[non_exhaustive]
 pub enum MaterialError {
     /// A parameter is outside its physical range.
-    #[error("{name} = {value} is out of range: {expected}")]
+    #[error("{name} = {} is out of range: {expected}", firn_math::Num(*value as f32))]
     OutOfRange {
         /// Parameter name as in scene files (e.g. "density").
         name: &'static str,

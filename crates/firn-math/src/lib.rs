@@ -6,10 +6,12 @@
 //! strain validation runs and production 3D scenes.
 
 pub mod kernel;
+pub mod num;
 pub mod rotation;
 pub mod svd;
 
 pub use kernel::{Cubic, Kernel, KernelKind, Quadratic, Weights};
+pub use num::{Approx, Num};
 pub use rotation::{QUAT_IDENTITY, Quat, polar3_warm, quat_to_matrix};
 pub use svd::{Svd, polar, polar2, polar3, svd, svd2, svd3};
 

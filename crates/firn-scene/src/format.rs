@@ -91,6 +91,24 @@ pub struct SimSpec {
     pub dt: Option<Spanned<f64>>,
     /// Runaway speed (m/s) for the divergence guard.
     pub max_speed: Option<Spanned<f64>>,
+    /// Memory budget: bytes, or a size with a unit (`"512 MiB"`, `"8 GiB"`, `"2 GB"`); a scene
+    /// whose resource plan needs more is refused before anything is allocated. Default: the
+    /// memory the machine has available.
+    pub max_memory: Option<Spanned<MemorySpec>>,
+    /// Most steps a run may take (default 1e9): a run that would need more is refused.
+    pub max_steps: Option<Spanned<i64>>,
+}
+
+/// `sim.max_memory`: bytes, or a size with a unit.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum MemorySpec {
+    /// Bytes.
+    Bytes(u64),
+    /// Bytes, written as a float (`8e9`).
+    Float(f64),
+    /// A size with a unit: `"512 MiB"`, `"8GiB"`, `"2 GB"`.
+    Text(String),
 }
 
 /// `[[body]]`: a shape filled with particles of one material.

@@ -5,23 +5,34 @@
 //! The format is documented in `docs/scene-format.md`. Every error names the file, the line and
 //! column, and the field; unknown fields are refused, so a typo never passes silently.
 
+mod bodies;
 mod build;
+mod ctx;
+mod emitters;
 mod error;
 mod field;
 mod format;
 mod mesh;
+mod model;
+mod output;
 mod presets;
+mod resources;
 mod sampler;
+mod settings;
 
 pub use build::BuiltScene;
 pub use error::SceneError;
 pub use field::RandomField;
 pub use format::{
     BodySpec, ColliderShapeSpec, ColliderSpec, ConeSpec, DomainSpec, EmitterSpec, InertialSpec,
-    MaterialSpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
+    MaterialSpec, MemorySpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
 pub use mesh::TriangleMesh;
 pub use presets::{PRESETS, preset};
+pub use resources::{
+    BodyUse, BudgetSource, DEFAULT_MAX_STEPS, ResourcePlan, available_memory, fmt_bytes,
+    parse_bytes,
+};
 pub use sampler::{Sampling, Shape, sample};
 
 /// The built-in default scene of `firn run`: a snowball thrown down at a wall breaks on impact.

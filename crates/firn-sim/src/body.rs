@@ -42,6 +42,19 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
 pub type AnyBody<const D: usize> = Box<dyn BodyDyn<D>>;
 
 impl<const D: usize, M: Constitutive<D>> Body<D, M> {
+    /// Bytes per particle of the arrays that [`BodyDyn::heap_bytes`] counts (positions,
+    /// velocities, `C`, states and ids, each with its G2P double buffer, the move code and
+    /// the binned order), for planning memory before a body exists. Tiles are per particle
+    /// block, not per particle, and not included.
+    pub fn bytes_per_particle() -> usize {
+        let (v, m, s) = (
+            std::mem::size_of::<Vector<D>>(),
+            std::mem::size_of::<Matrix<D>>(),
+            std::mem::size_of::<M::State>(),
+        );
+        2 * (2 * v + m + s + 4) + 1 + 4
+    }
+
     /// A body of `material` with particles at `positions` (m) moving at `velocities` (m/s), each
     /// of rest volume `particle_volume` (m^3, or m^2 in 2D). Particles start undeformed.
     pub fn new(
