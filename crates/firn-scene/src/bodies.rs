@@ -166,7 +166,7 @@ where
                 "gives particles of {} kg at domain.dx = {} m and {ppc} per cell; \
                  single-precision grid sums need {} ..= {} kg per particle: give the density \
                  in kg/m^3 (water is 1000) and dx in metres",
-                Num(mass),
+                firn_math::Approx(mass),
                 Num(set.dx),
                 Num(MIN_PARTICLE_MASS),
                 Num(MAX_PARTICLE_MASS)

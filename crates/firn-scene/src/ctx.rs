@@ -97,7 +97,7 @@ impl Ctx<'_> {
         default: T,
     ) -> Result<T, SceneError>
     where
-        T: Copy + PartialOrd + std::fmt::Display,
+        T: Copy + PartialOrd + Shown,
     {
         let Some(v) = v else { return Ok(default) };
         let x = *v.get_ref();
@@ -107,8 +107,12 @@ impl Ctx<'_> {
             Err(self.invalid(
                 v.span(),
                 field,
-                x,
-                format!("must be {} ..= {}", range.start(), range.end()),
+                x.shown(),
+                format!(
+                    "must be {} ..= {}",
+                    range.start().shown(),
+                    range.end().shown()
+                ),
             ))
         }
     }
@@ -203,5 +207,23 @@ impl Ctx<'_> {
             ),
             other => self.invalid(span, field, "", other.to_string()),
         }
+    }
+}
+
+/// A scene value as a person reads it (`1e30`, not thirty-one digits).
+pub(crate) trait Shown {
+    /// The value, printed.
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        Num(*self).to_string()
+    }
+}
+
+impl Shown for i64 {
+    fn shown(&self) -> String {
+        self.to_string()
     }
 }

@@ -3,7 +3,7 @@
 use crate::ctx::Ctx;
 use crate::error::SceneError;
 use crate::format::Scene;
-use firn_math::{KernelKind, Real, Vector};
+use firn_math::{KernelKind, Num, Real, Vector};
 use firn_sim::{Transfer, WallKind, Walls};
 
 /// The validated `[domain]` and `[sim]` of a scene in dimension `D`.
@@ -62,6 +62,18 @@ pub(crate) fn settings<const D: usize>(
                 format!("{:?}", dom.max.get_ref()),
                 format!(
                     "the extent along axis {a} is {cells:.3} cells of dx; make it a whole number"
+                ),
+            ));
+        }
+        if cells.round() < 1.0 {
+            return Err(cx.invalid(
+                dom.dx.span(),
+                "domain.dx",
+                Num(*dom.dx.get_ref()),
+                format!(
+                    "is larger than the domain's extent {} m along axis {a}; the domain needs \
+                     at least one cell per axis (dx a fraction of the extent)",
+                    Num(max[a] - min[a])
                 ),
             ));
         }
