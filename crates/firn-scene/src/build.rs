@@ -56,6 +56,9 @@ impl Scene {
     pub fn parse(src: &str, path: &Path) -> Result<Scene, SceneError> {
         toml::from_str(src).map_err(|e| SceneError::Parse {
             path: path.to_path_buf(),
+            field: e
+                .span()
+                .and_then(|sp| crate::locate::field_at(src, sp.start)),
             message: e.to_string(),
         })
     }

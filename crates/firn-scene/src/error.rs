@@ -15,10 +15,12 @@ pub enum SceneError {
         source: std::io::Error,
     },
     /// TOML syntax error, unknown field, wrong type or missing field (as reported by toml).
-    #[error("{path}: {message}")]
+    #[error("{path}: {}{message}", field.as_ref().map_or(String::new(), |f| format!("field `{f}`: ")))]
     Parse {
         /// The scene file.
         path: PathBuf,
+        /// The dotted field at the error, when it lies in one.
+        field: Option<String>,
         /// toml's message, which names line, column and field.
         message: String,
     },

@@ -12,6 +12,7 @@ mod emitters;
 mod error;
 mod field;
 mod format;
+mod locate;
 mod mesh;
 mod model;
 mod output;
