@@ -17,6 +17,7 @@
 //! name; the checksum catches the rest (a disk or copy that truncated or altered it). The newest
 //! [`KEEP`] checkpoints are kept so there is always an older one to fall back on.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// Container format version; bump when the layout or the state encoding changes.
@@ -67,31 +68,36 @@ pub fn encode(c: &Checkpoint) -> Vec<u8> {
     b
 }
 
-/// Parse and verify container bytes; the error says what is wrong (truncated, checksum, version).
-pub fn decode(b: &[u8]) -> Result<Checkpoint, String> {
-    if b.len() < HEADER + 4 {
-        return Err(format!("truncated: {} bytes, less than a header", b.len()));
+/// The file length a container of `size` bytes starting with `head` (at least a header)
+/// must have by its header; the error says what is wrong (magic bytes, version, length).
+fn promised_len(head: &[u8], size: u64) -> Result<u64, String> {
+    if head.len() < HEADER || size < (HEADER + 4) as u64 {
+        return Err(format!("truncated: {size} bytes, less than a header"));
     }
-    if &b[..8] != MAGIC {
+    if &head[..8] != MAGIC {
         return Err("not a firn checkpoint (bad magic bytes)".into());
     }
-    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    let version = u32_at(8);
+    let version = u32::from_le_bytes([head[8], head[9], head[10], head[11]]);
     if version != FORMAT_VERSION {
         return Err(format!(
             "format version {version}; this firn reads version {FORMAT_VERSION}"
         ));
     }
     let mut len = [0u8; 8];
-    len.copy_from_slice(&b[20..28]);
-    let len = u64::from_le_bytes(len);
-    let expected = (HEADER as u64 + 4).saturating_add(len);
-    if b.len() as u64 != expected {
+    len.copy_from_slice(&head[20..28]);
+    let expected = (HEADER as u64 + 4).saturating_add(u64::from_le_bytes(len));
+    if size != expected {
         return Err(format!(
-            "truncated or padded: {} bytes, the header promises {expected}",
-            b.len()
+            "truncated or padded: {size} bytes, the header promises {expected}"
         ));
     }
+    Ok(expected)
+}
+
+/// Parse and verify container bytes; the error says what is wrong (truncated, checksum, version).
+pub fn decode(b: &[u8]) -> Result<Checkpoint, String> {
+    promised_len(b, b.len() as u64)?;
+    let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
     let body = b.len() - 4;
     let stored = u32_at(body);
     let actual = crc32fast::hash(&b[..body]);
@@ -156,12 +162,40 @@ pub struct Search {
     pub rejected: Vec<(PathBuf, String)>,
 }
 
+/// Read and verify the checkpoint file at `path`. Only a regular file (links are followed)
+/// whose length is the one its header gives is read, so a device, a pipe or a damaged header
+/// costs no more memory than the header; the error says what is wrong.
+pub fn read(path: &Path) -> Result<Checkpoint, String> {
+    let cannot = |e: std::io::Error| format!("cannot read: {e}");
+    let meta = std::fs::metadata(path).map_err(cannot)?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    let size = meta.len();
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let mut head = Vec::with_capacity(HEADER);
+    (&file)
+        .take(HEADER as u64)
+        .read_to_end(&mut head)
+        .map_err(cannot)?;
+    let expected = promised_len(&head, size)?;
+    let mut b = Vec::new();
+    b.try_reserve_exact(usize::try_from(expected).unwrap_or(usize::MAX))
+        .map_err(|e| format!("cannot hold its {expected} bytes in memory: {e}"))?;
+    b.extend_from_slice(&head);
+    // A file that grew since it was measured is read one byte past its length: "padded".
+    (&file)
+        .take(expected.saturating_add(1) - HEADER as u64)
+        .read_to_end(&mut b)
+        .map_err(cannot)?;
+    decode(&b)
+}
+
 /// The newest checkpoint of `out` that reads back intact, and the newer ones that did not.
 pub fn newest_valid(out: &Path) -> Search {
     let mut s = Search::default();
     for (_, path) in list(out).into_iter().rev() {
-        let read = std::fs::read(&path).map_err(|e| format!("cannot read: {e}"));
-        match read.and_then(|b| decode(&b)) {
+        match read(&path) {
             Ok(c) => {
                 s.found = Some((path, c));
                 break;
@@ -200,6 +234,30 @@ mod tests {
             c[i] ^= 0x10;
             assert!(decode(&c).is_err(), "flipped byte {i} accepted");
         }
+    }
+
+    #[test]
+    fn only_a_regular_file_of_the_length_its_header_gives_is_read() {
+        let dir = std::env::temp_dir().join(format!("firn-ckpt-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let b = encode(&sample());
+        let good = dir.join("good.firnckpt");
+        std::fs::write(&good, &b).unwrap();
+        assert_eq!(read(&good).unwrap(), sample());
+        let long = dir.join("long.firnckpt");
+        std::fs::write(&long, [&b[..], b"x"].concat()).unwrap();
+        assert!(read(&long).unwrap_err().contains("padded"));
+        // A header that promises more than the file holds is refused before reading on.
+        let mut huge = b.clone();
+        huge[20..28].copy_from_slice(&(u64::MAX / 2).to_le_bytes());
+        std::fs::write(&long, &huge).unwrap();
+        assert!(read(&long).unwrap_err().contains("the header promises"));
+        assert_eq!(
+            read(Path::new("/dev/zero")).unwrap_err(),
+            "not a regular file"
+        );
+        assert!(read(&dir).unwrap_err().contains("not a regular file"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

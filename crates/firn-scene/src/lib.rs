@@ -20,7 +20,7 @@ pub use format::{
     BodySpec, ColliderShapeSpec, ColliderSpec, ConeSpec, DomainSpec, EmitterSpec, InertialSpec,
     MaterialSpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
-pub use mesh::TriangleMesh;
+pub use mesh::{MAX_MESH_BYTES, TriangleMesh};
 pub use presets::{PRESETS, preset};
 pub use sampler::{Sampling, Shape, sample};
 

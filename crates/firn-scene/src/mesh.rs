@@ -1,7 +1,12 @@
 //! Closed triangle meshes (OBJ, read with tobj) as body shapes: inside test and volume.
 
 use firn_math::{Real, Vector3};
+use std::io::{BufReader, Read};
 use std::path::Path;
+
+/// Largest mesh file read (bytes): far above any mesh a scene samples, far below what would
+/// exhaust memory.
+pub const MAX_MESH_BYTES: u64 = 1 << 30;
 
 /// A closed, consistently oriented or not, triangle mesh with a 2D bucket grid over (y, z) for
 /// fast inside tests by ray parity along +x.
@@ -16,14 +21,21 @@ pub struct TriangleMesh {
 
 impl TriangleMesh {
     /// Load every object of an OBJ file (triangulated), scaled by `scale` and moved by
-    /// `offset` (m).
+    /// `offset` (m). The file must be a regular file (links are followed) of at most
+    /// [`MAX_MESH_BYTES`]; its material libraries are not read.
     pub fn load(path: &Path, scale: Real, offset: Vector3) -> Result<Self, String> {
-        let opts = tobj::LoadOptions {
-            triangulate: true,
-            single_index: true,
-            ..Default::default()
-        };
-        let (models, _) = tobj::load_obj(path, &opts).map_err(|e| e.to_string())?;
+        let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+        if !meta.is_file() {
+            return Err("not a regular file".into());
+        }
+        if meta.len() > MAX_MESH_BYTES {
+            return Err(format!(
+                "{} bytes exceeds the limit of {MAX_MESH_BYTES} bytes",
+                meta.len()
+            ));
+        }
+        let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+        let models = read_obj(file, MAX_MESH_BYTES)?;
         let mut tris = Vec::new();
         for m in &models {
             let p = &m.mesh.positions;
@@ -134,9 +146,40 @@ impl TriangleMesh {
     }
 }
 
+/// The models of an OBJ stream, refused once it holds more than `limit` bytes (a file that
+/// grows while it is read).
+fn read_obj(r: impl Read, limit: u64) -> Result<Vec<tobj::Model>, String> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let mut bounded = r.take(limit.saturating_add(1));
+    let loaded = tobj::load_obj_buf(&mut BufReader::new(&mut bounded), &opts, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    });
+    if bounded.limit() == 0 {
+        return Err(format!(
+            "more than {limit} bytes: exceeds the limit of {limit} bytes"
+        ));
+    }
+    loaded.map(|(models, _)| models).map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn devices_and_endless_streams_are_refused() {
+        let e = TriangleMesh::load(Path::new("/dev/zero"), 1.0, Vector3::zeros()).unwrap_err();
+        assert_eq!(e, "not a regular file");
+        let e = read_obj(std::io::repeat(b'v'), 1000).unwrap_err();
+        assert!(e.contains("exceeds the limit of 1000 bytes"), "{e}");
+        let tri = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        let models = read_obj(tri.as_bytes(), tri.len() as u64).unwrap();
+        assert_eq!(models[0].mesh.indices, [0, 1, 2]);
+    }
 
     /// An axis-aligned box as 12 triangles.
     fn cube(lo: Vector3, hi: Vector3) -> TriangleMesh {
