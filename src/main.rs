@@ -156,6 +156,16 @@ fn main() -> ExitCode {
         log_json: false,
         parts: false,
     }));
+    // Every subcommand that starts worker threads: refuse a count that would swamp the machine.
+    let threads = match &command {
+        Command::Run(a) => Some(a.threads),
+        Command::Bench { threads, .. } | Command::Validate { threads, .. } => Some(*threads),
+        _ => None,
+    };
+    if let Some(Err(e)) = threads.map(firn::run::check_threads) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     match command {
         Command::Run(a) => {
             // Under mpirun: one rank of a distributed run (rank 0 writes and reports).

@@ -72,6 +72,19 @@ pub enum RunError {
         /// Cause.
         source: std::io::Error,
     },
+    /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
+    #[error(
+        "--threads {requested} is too many: {cores} cores found, at most {max} threads \
+         ({MAX_THREADS_PER_CORE} per core); use --threads 0 for one per core"
+    )]
+    Threads {
+        /// The thread count asked for.
+        requested: usize,
+        /// Cores found (`std::thread::available_parallelism`).
+        cores: usize,
+        /// The most accepted.
+        max: usize,
+    },
 }
 
 /// Options of one run.
@@ -131,6 +144,24 @@ pub fn load_scene(path: Option<&Path>) -> Result<(Scene, String, PathBuf), Scene
             Ok((Scene::parse(&src, &p)?, src, p))
         }
     }
+}
+
+/// Most worker threads per core `--threads` accepts.
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// `threads` when it is at most [`MAX_THREADS_PER_CORE`] times the cores found (0, one
+/// worker per core, always is); [`RunError::Threads`] otherwise.
+pub fn check_threads(threads: usize) -> Result<usize, RunError> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let max = cores.saturating_mul(MAX_THREADS_PER_CORE);
+    if threads > max {
+        return Err(RunError::Threads {
+            requested: threads,
+            cores,
+            max,
+        });
+    }
+    Ok(threads)
 }
 
 /// A rayon pool with `threads` workers (0 = one per core).

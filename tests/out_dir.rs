@@ -1,4 +1,4 @@
-//! Reads of scene meshes and checkpoints are bounded.
+//! Reads of scene meshes and checkpoints are bounded, and the thread count is too.
 
 mod common;
 use common::{firn, run, tempdir};
@@ -49,6 +49,50 @@ fn assert_frames_intact(out: &Path, last: u32) {
             let name = e.unwrap().file_name().to_string_lossy().into_owned();
             assert!(!name.contains(".tmp-"), "stray temporary file {name}");
         }
+    }
+}
+
+#[test]
+fn too_many_threads_are_refused_by_every_subcommand_that_starts_them() {
+    let cores = std::thread::available_parallelism().unwrap().get();
+    let dir = tempdir("threads");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let out = dir.join("out");
+    let too_many = (4 * cores + 1).to_string();
+    for args in [
+        vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec!["bench", "--case", "fluid-2d-262k", "--steps", "1"],
+        vec!["validate", "zero-stress-at-rest"],
+    ] {
+        let t0 = Instant::now();
+        let o = firn()
+            .args(&args)
+            .args(["--threads", &too_many])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(&format!("--threads {too_many}")), "{err}");
+        assert!(err.contains(&format!("{cores} cores found")), "{err}");
+        assert!(err.contains(&format!("at most {}", 4 * cores)), "{err}");
+        assert!(t0.elapsed() < Duration::from_secs(10), "{args:?}");
+    }
+    assert!(!out.exists(), "a refused run created its output directory");
+    // The most accepted, and 0 (one per core), still run.
+    for (threads, out) in [((4 * cores).to_string(), "most"), ("0".to_string(), "zero")] {
+        let o = firn()
+            .args(["run", scene.to_str().unwrap(), "--quiet", "--out"])
+            .arg(dir.join(out))
+            .args(["--threads", &threads])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "--threads {threads}: {}", stderr(&o));
     }
 }
 
