@@ -16,6 +16,8 @@ pub mod bench;
 pub mod checkpoint;
 mod frame;
 pub mod launch;
+pub mod lock;
+pub mod out_dir;
 pub mod parts;
 pub mod plan;
 pub mod run;

@@ -107,7 +107,8 @@ pub struct MergeSummary {
 }
 
 /// Merge every frame of `dir` that has a manifest into `particles_NNNN.ply` (written
-/// atomically); the parts and manifests are removed afterwards unless `keep`.
+/// atomically); the parts and manifests are removed afterwards unless `keep`. `dir` is locked
+/// meanwhile ([`crate::lock`]): a merge into a directory a run holds is refused.
 pub fn merge(dir: &Path, keep: bool) -> Result<MergeSummary, RunError> {
     let rd = std::fs::read_dir(dir).map_err(|e| bad(dir, e.to_string()))?;
     let mut manifests: Vec<PathBuf> = rd
@@ -120,6 +121,11 @@ pub fn merge(dir: &Path, keep: bool) -> Result<MergeSummary, RunError> {
             dir,
             "no particles_NNNN.parts manifests: nothing to merge",
         ));
+    }
+    // Merging writes and removes run output: not while a run (or another merge) is at it.
+    let lock = crate::lock::OutLock::acquire(dir)?;
+    if let Some(note) = lock.takeover_note() {
+        eprintln!("note: {note}");
     }
     let mut summary = MergeSummary {
         frames: Vec::new(),

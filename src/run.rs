@@ -2,6 +2,7 @@
 
 use crate::checkpoint;
 use crate::frame::{FrameLayout, write_frame};
+use crate::out_dir::{create_dirs, lock_out};
 use crate::stepper::Stepper;
 use firn_io::write_png;
 
@@ -64,14 +65,17 @@ pub enum RunError {
         /// Why.
         reason: String,
     },
-    /// The output directory could not be created.
-    #[error("cannot create output directory {path}: {source}")]
+    /// A directory of the output could not be created.
+    #[error("cannot create directory {}: {source}", path.display())]
     OutDir {
-        /// Directory.
+        /// The directory that could not be created (not its existing parent).
         path: PathBuf,
         /// Cause.
         source: std::io::Error,
     },
+    /// The output directory is held by another process, or could not be locked.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
     #[error(
         "--threads {requested} is too many: {cores} cores found, at most {max} threads \
@@ -184,10 +188,12 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 /// included, as a one-process run, byte for byte; every rank returns the same outcome.
 pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
     let (scene, src, path) = load_scene(opts.scene.as_deref())?;
+    let mut comm = comm.filter(|c| c.size() > 1);
+    // Held until the run returns, an error included.
+    let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
     // A rank of a distributed run builds only its own particles (see `build_rank`).
-    let comm = comm.filter(|c| c.size() > 1);
     match scene.dimension(&src, &path)? {
         2 => {
             let (b, part) = build_rank::<2>(&scene, &src, &path, &pool, comm.as_deref())?;
@@ -273,12 +279,7 @@ fn run_built<const D: usize>(
     let out = &opts.out;
     let writes = comm.as_ref().is_none_or(|c| c.0.rank() == 0);
     if writes {
-        std::fs::create_dir_all(checkpoint::checkpoint_dir(out)).map_err(|source| {
-            RunError::OutDir {
-                path: out.clone(),
-                source,
-            }
-        })?;
+        create_dirs(&checkpoint::checkpoint_dir(out))?;
         // Temporary files of a run that was killed mid-write are never outputs: remove them.
         firn_io::remove_stale_temps(out)?;
         firn_io::remove_stale_temps(&checkpoint::checkpoint_dir(out))?;

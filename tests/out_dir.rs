@@ -1,9 +1,10 @@
-//! Reads of scene meshes and checkpoints are bounded, and the thread count is too.
+//! The output directory is held by one run at a time, reads of scene meshes and checkpoints
+//! are bounded, and a directory that cannot be created is named.
 
 mod common;
 use common::{firn, run, tempdir};
 use std::path::Path;
-use std::process::Output;
+use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 const SMALL: &str = r#"
@@ -28,6 +29,23 @@ centre = [0.5, 0.6]
 radius = 0.15
 "#;
 
+const LOCK: &str = ".firn.lock";
+
+/// `firn run SCENE --out OUT --quiet --threads 1 EXTRA...`, whatever its outcome.
+fn try_run(scene: &Path, out: &Path, extra: &[&str]) -> Output {
+    firn()
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--quiet", "--threads", "1"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -50,6 +68,156 @@ fn assert_frames_intact(out: &Path, last: u32) {
             assert!(!name.contains(".tmp-"), "stray temporary file {name}");
         }
     }
+}
+
+#[test]
+fn runs_into_a_held_directory_are_refused_and_the_holder_completes_intact() {
+    let dir = tempdir("lock-held");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL.replace("frames = 3", "frames = 60")).unwrap();
+    let out = dir.join("conc");
+    let mut first = firn()
+        .args(["run", scene.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--quiet", "--threads", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read_to_string(out.join(LOCK)).map_or(true, |t| !t.contains("pid")) {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no lock file");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // Five more runs into the same directory, as a farm that starts them too close together.
+    let others: Vec<_> = (0..5)
+        .map(|_| {
+            firn()
+                .args(["run", scene.to_str().unwrap(), "--out"])
+                .arg(&out)
+                .args(["--quiet", "--threads", "1"])
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for o in others {
+        let o = o.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            first.try_wait().unwrap().is_none(),
+            "the first run ended before the others were refused: the test proves nothing"
+        );
+        assert!(err.contains(&out.display().to_string()), "{err}");
+        assert!(err.contains("in use by another firn process"), "{err}");
+        assert!(err.contains(&format!("pid {}", first.id())), "{err}");
+        assert!(err.contains("host ") && err.contains("started "), "{err}");
+        assert!(
+            err.contains("wait for it") && err.contains("--out"),
+            "{err}"
+        );
+    }
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_frames_intact(&out, 60);
+    assert!(!out.join(LOCK).exists(), "the lock file outlived its run");
+}
+
+#[test]
+fn a_lock_file_left_by_a_dead_process_is_taken_over() {
+    let dir = tempdir("lock-stale");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(
+        out.join(LOCK),
+        "pid = 4000000\nhost = \"deadhost\"\nstarted = \"2020-01-01 00:00:00 UTC\"\n\
+         command = \"firn run scene.toml\"\n",
+    )
+    .unwrap();
+    let o = run(&scene, &out, &[]);
+    let err = stderr(&o);
+    assert!(err.contains("taking over"), "{err}");
+    assert!(err.contains("pid 4000000 on host deadhost"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert_frames_intact(&out, 3);
+    assert!(!out.join(LOCK).exists());
+}
+
+#[test]
+fn the_lock_file_is_gone_after_a_normal_and_after_a_failed_run() {
+    let dir = tempdir("lock-gone");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let out = dir.join("ok");
+    run(&scene, &out, &[]);
+    assert!(!out.join(LOCK).exists());
+    let bad = dir.join("diverge.toml");
+    std::fs::write(
+        &bad,
+        SMALL.replace("frames = 3", "frames = 10\nmax_speed = 0.6"),
+    )
+    .unwrap();
+    let out = dir.join("failed");
+    let o = try_run(&bad, &out, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("diverged"), "{}", stderr(&o));
+    assert!(!out.join(LOCK).exists());
+}
+
+#[test]
+fn distributed_ranks_all_fail_with_rank_0s_message_in_a_held_directory() {
+    let dir = tempdir("lock-ranks");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // A lock of this process's own: the in-process ranks open the file anew and are refused.
+    let held = firn::lock::OutLock::acquire(&out).unwrap();
+    let opts = firn::run::RunOptions {
+        scene: Some(scene),
+        out: out.clone(),
+        frames: None,
+        threads: 1,
+        quiet: true,
+        resume: false,
+        checkpoint_every: None,
+        log_json: false,
+        parts: false,
+        started: Instant::now(),
+    };
+    let results = firn::mpi::local::run(3, |c| {
+        firn::run::run_with(&opts, Some(Box::new(c))).map(|_| ())
+    });
+    let messages: Vec<String> = results
+        .into_iter()
+        .map(|r| r.unwrap().unwrap_err().to_string())
+        .collect();
+    assert!(
+        messages[0].contains("in use by another firn process"),
+        "{messages:?}"
+    );
+    assert!(messages.iter().all(|m| *m == messages[0]), "{messages:?}");
+    assert!(!out.join("particles_0000.ply").exists());
+    drop(held);
+}
+
+#[test]
+fn a_merge_into_a_held_directory_is_refused() {
+    let dir = tempdir("lock-merge");
+    std::fs::write(dir.join("particles_0001.parts"), b"{}").unwrap();
+    let held = firn::lock::OutLock::acquire(&dir).unwrap();
+    let o = firn().arg("merge").arg(&dir).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("in use by another firn process"), "{err}");
+    assert!(
+        err.contains(&format!("pid {}", std::process::id())),
+        "{err}"
+    );
+    assert!(dir.join("particles_0001.parts").exists());
+    drop(held);
 }
 
 #[test]
@@ -156,4 +324,43 @@ fn a_checkpoint_linked_to_a_device_is_skipped_on_resume() {
     );
     assert!(err.contains("checkpoint_0001.firnckpt (frame 1"), "{err}");
     assert_frames_intact(&out, 3);
+}
+
+#[test]
+fn an_output_that_cannot_be_created_names_the_path_and_the_reason() {
+    let dir = tempdir("out-unwritable");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    // A file where the checkpoint directory belongs (permissions do not matter here).
+    let out = dir.join("blocked");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("checkpoint"), b"").unwrap();
+    let o = try_run(&scene, &out, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let want = format!(
+        "cannot create directory {}: ",
+        out.join("checkpoint").display()
+    );
+    assert!(stderr(&o).contains(&want), "{}", stderr(&o));
+    assert!(!out.join(LOCK).exists());
+    // A read-only output directory (which permissions do not stop root from writing into).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let out = dir.join("read-only");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o555)).unwrap();
+        if std::fs::write(out.join("probe"), b"").is_ok() {
+            eprintln!("skipped the read-only directory: permissions do not bite (root)");
+            return;
+        }
+        let o = try_run(&scene, &out, &[]);
+        assert_eq!(o.status.code(), Some(1));
+        let err = stderr(&o);
+        let want = format!("cannot create the lock file {}: ", out.join(LOCK).display());
+        assert!(
+            err.contains(&want) && err.contains("ermission denied"),
+            "{err}"
+        );
+    }
 }
