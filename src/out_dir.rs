@@ -1,5 +1,5 @@
 //! The output directory of `firn run`: created and locked ([`crate::lock`]) before anything
-//! in it is cleaned up or written.
+//! in it is cleaned up or written, and what it holds when a write fails.
 
 use crate::lock::{LockError, OutLock};
 use crate::run::RunError;
@@ -57,5 +57,68 @@ pub(crate) fn create_dirs(dir: &Path) -> Result<(), RunError> {
             })
         }
         _ => Ok(()),
+    }
+}
+
+/// What a run has on disk: the newest complete frame and the newest checkpoint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Written {
+    /// The newest frame whose files are all written (`None`: not even frame 0).
+    pub frame: Option<u32>,
+    /// The newest checkpoint written or resumed from.
+    pub checkpoint: Option<u32>,
+}
+
+impl Written {
+    /// Which frames of `out` are complete and how to continue, for an error message.
+    pub fn describe(&self, out: &Path) -> String {
+        let out = out.display();
+        let frames = match self.frame {
+            None => format!("no frame is complete in {out}"),
+            Some(0) => format!("frame 0 is written in {out}"),
+            Some(f) => format!("frames 0..={f} are written in {out}"),
+        };
+        let next = match self.checkpoint {
+            Some(c) => format!(
+                "the newest checkpoint is frame {c}; rerun with --resume to continue from it"
+            ),
+            None => "there is no checkpoint yet; a rerun starts from frame 0".to_string(),
+        };
+        format!("{frames}; {next}")
+    }
+
+    /// What the output holds once `frame` (and its checkpoint, with `checkpoint`) is written.
+    pub(crate) fn after(self, frame: u32, checkpoint: bool) -> Written {
+        Written {
+            frame: Some(frame),
+            checkpoint: if checkpoint {
+                Some(frame)
+            } else {
+                self.checkpoint
+            },
+        }
+    }
+}
+
+/// How far writing a frame got before it failed.
+pub(crate) enum Unwritten {
+    /// A file of the frame itself failed.
+    Frame(RunError),
+    /// The checkpoint failed, after every file of the frame was written.
+    Checkpoint(RunError),
+}
+
+impl Unwritten {
+    /// The error of a run whose output held `before` when writing `frame` failed.
+    pub(crate) fn error(self, before: Written, frame: u32, out: &Path) -> RunError {
+        let (source, written) = match self {
+            Unwritten::Frame(e) => (e, before),
+            Unwritten::Checkpoint(e) => (e, before.after(frame, false)),
+        };
+        RunError::Write {
+            source: Box::new(source),
+            written,
+            out: out.to_path_buf(),
+        }
     }
 }

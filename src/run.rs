@@ -2,7 +2,7 @@
 
 use crate::checkpoint;
 use crate::frame::{FrameLayout, write_frame};
-use crate::out_dir::{create_dirs, lock_out};
+use crate::out_dir::{Unwritten, Written, create_dirs, lock_out};
 use crate::stepper::Stepper;
 use firn_io::write_png;
 
@@ -76,6 +76,16 @@ pub enum RunError {
     /// The output directory is held by another process, or could not be locked.
     #[error(transparent)]
     Lock(#[from] crate::lock::LockError),
+    /// A frame's files or a checkpoint could not be written; what is on disk stays valid.
+    #[error("{source}; {}", written.describe(out))]
+    Write {
+        /// What failed.
+        source: Box<RunError>,
+        /// What the output directory holds.
+        written: Written,
+        /// Output directory.
+        out: PathBuf,
+    },
     /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
     #[error(
         "--threads {requested} is too many: {cores} cores found, at most {max} threads \
@@ -306,6 +316,10 @@ fn run_built<const D: usize>(
         }
     };
     // Files list particles in binned order: the order a distributed run reproduces.
+    let mut on_disk = Written {
+        frame: resumed_from,
+        checkpoint: resumed_from,
+    };
     if resumed_from.is_none() {
         let written = write_gathered(
             &mut stepper,
@@ -316,8 +330,10 @@ fn run_built<const D: usize>(
             frames == 0,
             scene_crc,
         )
-        .map_err(|e| sim_error(e, 0, out))?;
+        .map_err(|e| sim_error(e, 0, out))?
+        .map(|w| w.map_err(|u| u.error(on_disk, 0, out)));
         let files = agree(&mut stepper, written, 0)?;
+        on_disk = on_disk.after(0, frames == 0);
         let total = stepper.total_particles(&b.sim);
         if let Some(files) = files.filter(|_| writes) {
             log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files);
@@ -377,10 +393,12 @@ fn run_built<const D: usize>(
                 scene_crc,
             )
         }
-        .map_err(|e| sim_error(e, frame - 1, out))?;
+        .map_err(|e| sim_error(e, frame - 1, out))?
+        .map(|w| w.map_err(|u| u.error(on_disk, frame, out)));
         if let Some(files) = agree(&mut stepper, written, frame)?.filter(|_| writes) {
             log_frame(opts, (b.sim.time(), total), frame, steps, rate, &files);
         }
+        on_disk = on_disk.after(frame, checkpoint);
         stepper.rebalance(&mut b.sim);
         bar.inc(1);
     }
@@ -421,14 +439,17 @@ fn write_gathered<const D: usize>(
     layout: &FrameLayout,
     checkpoint: bool,
     scene_crc: u32,
-) -> Result<Option<Result<Vec<PathBuf>, RunError>>, SimError> {
+) -> Result<Option<Result<Vec<PathBuf>, Unwritten>>, SimError> {
     let Some(whole) = stepper.gathered(b)? else {
         return Ok(None);
     };
-    let write = || -> Result<Vec<PathBuf>, RunError> {
-        let mut files = write_frame(whole, out, frame, layout)?;
+    let write = || -> Result<Vec<PathBuf>, Unwritten> {
+        let mut files = write_frame(whole, out, frame, layout).map_err(Unwritten::Frame)?;
         if checkpoint {
-            files.push(write_checkpoint(&whole.sim, out, frame, scene_crc)?);
+            files.push(
+                write_checkpoint(&whole.sim, out, frame, scene_crc)
+                    .map_err(Unwritten::Checkpoint)?,
+            );
         }
         Ok(files)
     };
@@ -446,7 +467,7 @@ fn write_parts<const D: usize>(
     layout: &FrameLayout,
     checkpoint: bool,
     scene_crc: u32,
-) -> Result<Option<Result<Vec<PathBuf>, RunError>>, SimError> {
+) -> Result<Option<Result<Vec<PathBuf>, Unwritten>>, SimError> {
     let rank = stepper.rank();
     let mut files = Vec::new();
     let part = if b.ply {
@@ -463,13 +484,13 @@ fn write_parts<const D: usize>(
     } else {
         None
     };
-    let finish = || -> Result<(), RunError> {
-        part?;
+    let finish = || -> Result<(), Unwritten> {
+        part.map_err(Unwritten::Frame)?;
         if rank == 0 && b.ply && !any_part_failed {
-            files.push(crate::parts::write_manifest(out, frame, counts)?);
+            files.push(crate::parts::write_manifest(out, frame, counts).map_err(Unwritten::Frame)?);
         }
         if let Some(ck) = ck {
-            files.push(ck?);
+            files.push(ck.map_err(Unwritten::Checkpoint)?);
         }
         Ok(())
     };

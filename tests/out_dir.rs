@@ -1,5 +1,5 @@
 //! The output directory is held by one run at a time, reads of scene meshes and checkpoints
-//! are bounded, and a directory that cannot be created is named.
+//! are bounded, and failures name what failed and what is on disk.
 
 mod common;
 use common::{firn, run, tempdir};
@@ -363,4 +363,48 @@ fn an_output_that_cannot_be_created_names_the_path_and_the_reason() {
             "{err}"
         );
     }
+}
+
+#[test]
+fn a_write_that_fails_mid_run_says_which_frames_are_complete() {
+    let dir = tempdir("write-fails");
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let out = dir.join("out");
+    // A directory where frame 2's preview goes: its rename fails after frame 1 and checkpoint 1.
+    let blocker = out.join("preview_0002.png");
+    std::fs::create_dir_all(&blocker).unwrap();
+    let o = try_run(&scene, &out, &["--checkpoint-every", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains(&blocker.display().to_string()), "{err}");
+    let written = format!(
+        "frames 0..=1 are written in {}; the newest checkpoint is frame 1; rerun with \
+         --resume",
+        out.display()
+    );
+    assert!(err.contains(&written), "{err}");
+    assert!(!out.join(LOCK).exists());
+    // The checkpoint of frame 2 fails after the frame's files.
+    std::fs::remove_dir(&blocker).unwrap();
+    let blocker = firn::checkpoint::checkpoint_path(&out, 2);
+    std::fs::create_dir_all(&blocker).unwrap();
+    let o = try_run(&scene, &out, &["--checkpoint-every", "1", "--resume"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains(&blocker.display().to_string()), "{err}");
+    let written = format!(
+        "frames 0..=2 are written in {}; the newest checkpoint is frame 1",
+        out.display()
+    );
+    assert!(err.contains(&written), "{err}");
+    // As the message says: --resume continues.
+    std::fs::remove_dir(&blocker).unwrap();
+    run(&scene, &out, &["--checkpoint-every", "1", "--resume"]);
+    assert_frames_intact(&out, 3);
+    let none = firn::out_dir::Written::default().describe(Path::new("d"));
+    assert_eq!(
+        none,
+        "no frame is complete in d; there is no checkpoint yet; a rerun starts from frame 0"
+    );
 }
