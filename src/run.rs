@@ -2,6 +2,7 @@
 
 use crate::checkpoint;
 use crate::frame::{FrameLayout, write_frame};
+use crate::out_dir::{Unwritten, Written, create_dirs, lock_out};
 use crate::stepper::Stepper;
 use firn_io::write_png;
 
@@ -74,13 +75,39 @@ pub enum RunError {
         /// Why it is refused.
         reason: String,
     },
-    /// The output directory could not be created.
-    #[error("cannot create output directory {path}: {source}")]
+    /// A directory of the output could not be created.
+    #[error("cannot create directory {}: {source}", path.display())]
     OutDir {
-        /// Directory.
+        /// The directory that could not be created (not its existing parent).
         path: PathBuf,
         /// Cause.
         source: std::io::Error,
+    },
+    /// The output directory is held by another process, or could not be locked.
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
+    /// A frame's files or a checkpoint could not be written; what is on disk stays valid.
+    #[error("{source}; {}", written.describe(out))]
+    Write {
+        /// What failed.
+        source: Box<RunError>,
+        /// What the output directory holds.
+        written: Written,
+        /// Output directory.
+        out: PathBuf,
+    },
+    /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
+    #[error(
+        "--threads {requested} is too many: {cores} cores found, at most {max} threads \
+         ({MAX_THREADS_PER_CORE} per core); use --threads 0 for one per core"
+    )]
+    Threads {
+        /// The thread count asked for.
+        requested: usize,
+        /// Cores found (`std::thread::available_parallelism`).
+        cores: usize,
+        /// The most accepted.
+        max: usize,
     },
 }
 
@@ -171,6 +198,24 @@ pub fn override_scene(
 /// The most frames a run may have (as `sim.frames`).
 pub const MAX_FRAMES: u32 = 1_000_000;
 
+/// Most worker threads per core `--threads` accepts.
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// `threads` when it is at most [`MAX_THREADS_PER_CORE`] times the cores found (0, one
+/// worker per core, always is); [`RunError::Threads`] otherwise.
+pub fn check_threads(threads: usize) -> Result<usize, RunError> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let max = cores.saturating_mul(MAX_THREADS_PER_CORE);
+    if threads > max {
+        return Err(RunError::Threads {
+            requested: threads,
+            cores,
+            max,
+        });
+    }
+    Ok(threads)
+}
+
 /// A rayon pool with `threads` workers (0 = one per core).
 pub fn pool(threads: usize) -> Arc<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
@@ -192,10 +237,12 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
     let (mut scene, src, path) = load_scene(opts.scene.as_deref())?;
     override_scene(&mut scene, opts.frames, opts.max_memory)?;
+    let mut comm = comm.filter(|c| c.size() > 1);
+    // Held until the run returns, an error included.
+    let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
     // A rank of a distributed run builds only its own particles (see `build_rank`).
-    let comm = comm.filter(|c| c.size() > 1);
     match scene.dimension(&src, &path)? {
         2 => {
             let (b, part) = build_rank::<2>(&scene, &src, &path, &pool, comm.as_deref())?;
@@ -281,12 +328,7 @@ fn run_built<const D: usize>(
     let out = &opts.out;
     let writes = comm.as_ref().is_none_or(|c| c.0.rank() == 0);
     if writes {
-        std::fs::create_dir_all(checkpoint::checkpoint_dir(out)).map_err(|source| {
-            RunError::OutDir {
-                path: out.clone(),
-                source,
-            }
-        })?;
+        create_dirs(&checkpoint::checkpoint_dir(out))?;
         // Temporary files of a run that was killed mid-write are never outputs: remove them.
         firn_io::remove_stale_temps(out)?;
         firn_io::remove_stale_temps(&checkpoint::checkpoint_dir(out))?;
@@ -313,6 +355,10 @@ fn run_built<const D: usize>(
         }
     };
     // Files list particles in binned order: the order a distributed run reproduces.
+    let mut on_disk = Written {
+        frame: resumed_from,
+        checkpoint: resumed_from,
+    };
     if resumed_from.is_none() {
         let written = write_gathered(
             &mut stepper,
@@ -323,8 +369,10 @@ fn run_built<const D: usize>(
             frames == 0,
             scene_crc,
         )
-        .map_err(|e| sim_error(e, 0, out))?;
+        .map_err(|e| sim_error(e, 0, out))?
+        .map(|w| w.map_err(|u| u.error(on_disk, 0, out)));
         let files = agree(&mut stepper, written, 0)?;
+        on_disk = on_disk.after(0, frames == 0);
         let total = stepper.total_particles(&b.sim);
         if let Some(files) = files.filter(|_| writes) {
             log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files);
@@ -384,10 +432,12 @@ fn run_built<const D: usize>(
                 scene_crc,
             )
         }
-        .map_err(|e| sim_error(e, frame - 1, out))?;
+        .map_err(|e| sim_error(e, frame - 1, out))?
+        .map(|w| w.map_err(|u| u.error(on_disk, frame, out)));
         if let Some(files) = agree(&mut stepper, written, frame)?.filter(|_| writes) {
             log_frame(opts, (b.sim.time(), total), frame, steps, rate, &files);
         }
+        on_disk = on_disk.after(frame, checkpoint);
         stepper.rebalance(&mut b.sim);
         bar.inc(1);
     }
@@ -428,14 +478,17 @@ fn write_gathered<const D: usize>(
     layout: &FrameLayout,
     checkpoint: bool,
     scene_crc: u32,
-) -> Result<Option<Result<Vec<PathBuf>, RunError>>, SimError> {
+) -> Result<Option<Result<Vec<PathBuf>, Unwritten>>, SimError> {
     let Some(whole) = stepper.gathered(b)? else {
         return Ok(None);
     };
-    let write = || -> Result<Vec<PathBuf>, RunError> {
-        let mut files = write_frame(whole, out, frame, layout)?;
+    let write = || -> Result<Vec<PathBuf>, Unwritten> {
+        let mut files = write_frame(whole, out, frame, layout).map_err(Unwritten::Frame)?;
         if checkpoint {
-            files.push(write_checkpoint(&whole.sim, out, frame, scene_crc)?);
+            files.push(
+                write_checkpoint(&whole.sim, out, frame, scene_crc)
+                    .map_err(Unwritten::Checkpoint)?,
+            );
         }
         Ok(files)
     };
@@ -453,7 +506,7 @@ fn write_parts<const D: usize>(
     layout: &FrameLayout,
     checkpoint: bool,
     scene_crc: u32,
-) -> Result<Option<Result<Vec<PathBuf>, RunError>>, SimError> {
+) -> Result<Option<Result<Vec<PathBuf>, Unwritten>>, SimError> {
     let rank = stepper.rank();
     let mut files = Vec::new();
     let part = if b.ply {
@@ -470,13 +523,13 @@ fn write_parts<const D: usize>(
     } else {
         None
     };
-    let finish = || -> Result<(), RunError> {
-        part?;
+    let finish = || -> Result<(), Unwritten> {
+        part.map_err(Unwritten::Frame)?;
         if rank == 0 && b.ply && !any_part_failed {
-            files.push(crate::parts::write_manifest(out, frame, counts)?);
+            files.push(crate::parts::write_manifest(out, frame, counts).map_err(Unwritten::Frame)?);
         }
         if let Some(ck) = ck {
-            files.push(ck?);
+            files.push(ck.map_err(Unwritten::Checkpoint)?);
         }
         Ok(())
     };

@@ -28,7 +28,7 @@ pub use format::{
     BodySpec, ColliderShapeSpec, ColliderSpec, ConeSpec, DomainSpec, EmitterSpec, InertialSpec,
     MaterialSpec, MemorySpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
-pub use mesh::TriangleMesh;
+pub use mesh::{MAX_MESH_BYTES, TriangleMesh};
 pub use presets::{PRESETS, preset};
 pub use resources::{
     BodyUse, BudgetSource, DEFAULT_MAX_STEPS, ResourcePlan, available_memory, fmt_bytes,
