@@ -185,6 +185,7 @@ fn distributed_ranks_all_fail_with_rank_0s_message_in_a_held_directory() {
         checkpoint_every: None,
         log_json: false,
         parts: false,
+        max_memory: None,
         started: Instant::now(),
     };
     let results = firn::mpi::local::run(3, |c| {
