@@ -127,7 +127,8 @@ pub(crate) fn settings<const D: usize>(
     let thickness = cx.ranged(&dom.wall_thickness, "domain.wall_thickness", 3..=64, 3)? as u32;
     let s = &scene.sim;
     let fps = match &s.fps {
-        Some(f) => cx.positive(f, "sim.fps")? as f64,
+        // Checked as a single-precision value, kept as written (frame times are f64).
+        Some(f) => cx.positive(f, "sim.fps").map(|_| *f.get_ref())?,
         None => 24.0,
     };
     let frames = cx.ranged(&s.frames, "sim.frames", 0..=1_000_000, 48)? as u32;
