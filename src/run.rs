@@ -195,6 +195,29 @@ pub fn override_scene(
     Ok(())
 }
 
+/// Give every rank of a distributed run the same memory budget, the least any rank's machine
+/// has available (unless the scene or `--max-memory` sets one), so that their resource plans
+/// refuse or accept the scene together.
+fn shared_budget(scene: &mut Scene, comm: &mut dyn Comm) {
+    use firn_mpi::CommExt;
+    if scene.sim.max_memory.is_some() {
+        return;
+    }
+    let mine = firn_scene::available_memory().map_or(u64::MAX, |b| b as u64);
+    let least = comm
+        .all_gather_u64(&[mine])
+        .into_iter()
+        .filter_map(|v| v.first().copied())
+        .min()
+        .unwrap_or(u64::MAX);
+    if least < u64::MAX {
+        scene.sim.max_memory = Some(toml::Spanned::new(
+            0..0,
+            firn_scene::MemorySpec::Bytes(least),
+        ));
+    }
+}
+
 /// The most frames a run may have (as `sim.frames`).
 pub const MAX_FRAMES: u32 = 1_000_000;
 
@@ -240,6 +263,9 @@ pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSum
     let mut comm = comm.filter(|c| c.size() > 1);
     // Held until the run returns, an error included.
     let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
+    if let Some(c) = comm.as_deref_mut() {
+        shared_budget(&mut scene, c);
+    }
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
     // A rank of a distributed run builds only its own particles (see `build_rank`).
