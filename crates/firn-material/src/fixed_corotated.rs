@@ -2,14 +2,15 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
     Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, det, polar, polar3_warm, quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
-/// the polar decomposition. Well defined for inverted `F` (Stomakhin 2012), so it survives
-/// extreme compression where neo-Hookean cannot.
+/// the polar decomposition. Well defined for inverted `F` (Stomakhin 2012), so its stress stays
+/// finite under extreme compression where neo-Hookean's diverges; an inverted particle is
+/// still reported as [`Failure::Inverted`] by the divergence guard (`check`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FixedCorotated {
     /// Lamé parameters (Pa).
@@ -85,11 +86,7 @@ impl Constitutive<2> for FixedCorotated {
 
     #[inline(always)]
     fn check(&self, f: &Matrix2) -> Result<(), Failure> {
-        if finite(f) {
-            Ok(())
-        } else {
-            Err(Failure::NonFinite)
-        }
+        admissible(finite(f), det(f))
     }
 }
 
@@ -138,11 +135,7 @@ impl Constitutive<3> for FixedCorotated {
 
     #[inline(always)]
     fn check(&self, s: &Corotated3) -> Result<(), Failure> {
-        if finite(&s.f) {
-            Ok(())
-        } else {
-            Err(Failure::NonFinite)
-        }
+        admissible(finite(&s.f), det(&s.f))
     }
 }
 
@@ -189,7 +182,11 @@ mod tests {
         let s = Corotated3 { f, q };
         let tau = <FixedCorotated as Constitutive<3>>::kirchhoff(&m, &s);
         assert!(tau.iter().all(|x| x.is_finite()));
-        assert!(<FixedCorotated as Constitutive<3>>::check(&m, &s).is_ok());
+        // Finite, but turned inside out: the guard reports it.
+        assert_eq!(
+            <FixedCorotated as Constitutive<3>>::check(&m, &s),
+            Err(Failure::Inverted { j: -0.2 })
+        );
         // Same stress as the SVD-based polar rotation.
         let reference = FixedCorotated::kirchhoff_with(m.lame.mu, m.lame.lambda, &f);
         assert!(

@@ -1,7 +1,7 @@
 //! Weakly compressible fluid (Tait equation of state; Becker and Teschner 2007, eq. 6).
 
 use crate::error::{MaterialError, positive};
-use crate::model::{Constitutive, Failure};
+use crate::model::{Constitutive, Failure, admissible};
 use firn_math::{Matrix, Real, det};
 
 /// Weakly compressible inviscid fluid. Stores only the volume ratio `J` per particle.
@@ -74,13 +74,7 @@ impl<const D: usize> Constitutive<D> for Fluid {
 
     #[inline(always)]
     fn check(&self, j: &Real) -> Result<(), Failure> {
-        if !j.is_finite() {
-            Err(Failure::NonFinite)
-        } else if *j <= 0.0 {
-            Err(Failure::Inverted { j: *j })
-        } else {
-            Ok(())
-        }
+        admissible(j.is_finite(), *j)
     }
 }
 

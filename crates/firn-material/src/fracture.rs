@@ -7,7 +7,7 @@
 use crate::error::{MaterialError, positive};
 use crate::hencky::SIGMA_MIN;
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{Matrix, Real, Vector, det, svd};
 
 /// Elastic solid (Hencky energy) that cracks under tension.
@@ -200,11 +200,7 @@ impl<const D: usize> Constitutive<D> for Fracture {
 
     #[inline(always)]
     fn check(&self, s: &FractureState<D>) -> Result<(), Failure> {
-        if finite(&s.f) && s.kappa.is_finite() {
-            Ok(())
-        } else {
-            Err(Failure::NonFinite)
-        }
+        admissible(finite(&s.f) && s.kappa.is_finite(), det(&s.f))
     }
 }
 

@@ -1,13 +1,16 @@
 //! The constitutive model abstraction shared by every material.
 
-use firn_math::{Matrix, Real};
+use firn_math::{Matrix, Real, det};
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Failure {
     /// A value became NaN or infinite.
     NonFinite,
-    /// The volume ratio `J = det F` reached zero or below (element inversion).
+    /// The volume ratio `J = det F` reached zero or below (element inversion). Every model
+    /// reports it, also those whose energy stays defined for inverted `F` (fixed-corotated,
+    /// the plastic models): a particle turned inside out is a numerical failure, not a state
+    /// of any real material.
     Inverted {
         /// The offending volume ratio.
         j: Real,
@@ -74,6 +77,28 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
 #[inline(always)]
 pub(crate) fn advance_f<const D: usize>(f: &Matrix<D>, grad_v: &Matrix<D>, dt: Real) -> Matrix<D> {
     f + (grad_v * f) * dt
+}
+
+/// The check every model shares: a finite state (`finite`, which the model computes from all
+/// its fields) whose volume ratio `j` is positive.
+#[inline(always)]
+pub(crate) fn admissible(finite: bool, j: Real) -> Result<(), Failure> {
+    if !finite || j.is_nan() {
+        Err(Failure::NonFinite)
+    } else if j <= 0.0 {
+        Err(Failure::Inverted { j })
+    } else {
+        Ok(())
+    }
+}
+
+/// Whether a plastic model's trial `F_E` is inverted (or NaN). Its return mapping works on the
+/// singular values' magnitudes and would fold an inverted trial back into plain compression,
+/// hiding the failure; such a trial is kept unprojected instead, for `check` to report.
+#[inline(always)]
+pub(crate) fn inverted_trial<const D: usize>(trial: &Matrix<D>) -> bool {
+    let j = det(trial);
+    j.is_nan() || j <= 0.0
 }
 
 /// Finiteness check of a matrix.

@@ -2,14 +2,15 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{Matrix, Real, det};
 
 /// Neo-Hookean solid: `psi = mu/2 (tr(F^T F) - d) - mu ln J + lambda/2 (ln J)^2`.
 ///
 /// Inversion policy: the energy is undefined at `J <= 0`, so such a state is reported as
 /// [`Failure::Inverted`] by the divergence guard (the run stops with a clear message) rather than
-/// clamped. Use [`crate::FixedCorotated`] for scenes that must survive inversion.
+/// clamped, as for every model. Its stress grows without bound as `J -> 0`;
+/// [`crate::FixedCorotated`]'s stays finite under extreme compression.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NeoHookean {
     /// Lamé parameters (Pa).
@@ -67,14 +68,7 @@ impl<const D: usize> Constitutive<D> for NeoHookean {
 
     #[inline(always)]
     fn check(&self, f: &Matrix<D>) -> Result<(), Failure> {
-        if !finite(f) {
-            return Err(Failure::NonFinite);
-        }
-        let j = det(f);
-        if j <= 0.0 {
-            return Err(Failure::Inverted { j });
-        }
-        Ok(())
+        admissible(finite(f), det(f))
     }
 }
 

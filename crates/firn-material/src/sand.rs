@@ -10,7 +10,7 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
 use firn_math::{Matrix, Real, Vector, det, svd};
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -307,6 +307,10 @@ impl<const D: usize> Constitutive<D> for Sand {
     #[inline(always)]
     fn advance(&self, s: &mut SandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
+        if inverted_trial(&trial) {
+            s.fe = trial;
+            return;
+        }
         let d = svd(&trial);
         let (sigma, dq) = self.project(&d.sigma, self.alpha::<D>(s.q), 0.0, dt);
         s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
@@ -319,11 +323,7 @@ impl<const D: usize> Constitutive<D> for Sand {
 
     #[inline(always)]
     fn check(&self, s: &SandState<D>) -> Result<(), Failure> {
-        if finite(&s.fe) && s.q.is_finite() {
-            Ok(())
-        } else {
-            Err(Failure::NonFinite)
-        }
+        admissible(finite(&s.fe) && s.q.is_finite(), det(&s.fe))
     }
 }
 
@@ -374,6 +374,10 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     #[inline(always)]
     fn advance(&self, s: &mut CorrectedSandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
+        if inverted_trial(&trial) {
+            s.fe = trial;
+            return;
+        }
         let d = svd(&trial);
         let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha::<D>(s.q), s.vc, dt);
         // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
@@ -389,11 +393,10 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
 
     #[inline(always)]
     fn check(&self, s: &CorrectedSandState<D>) -> Result<(), Failure> {
-        if finite(&s.fe) && s.q.is_finite() && s.vc.is_finite() {
-            Ok(())
-        } else {
-            Err(Failure::NonFinite)
-        }
+        admissible(
+            finite(&s.fe) && s.q.is_finite() && s.vc.is_finite(),
+            det(&s.fe),
+        )
     }
 }
 

@@ -8,7 +8,7 @@
 use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{Matrix, Real, Vector, det, svd};
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
@@ -154,16 +154,13 @@ impl Snow {
     }
 }
 
-/// Check of a snow state: finite and not inverted.
+/// Check of a snow state: finite and not inverted. The clamp keeps `F_E`'s singular values
+/// positive, so an inverted trial state shows as `J_P <= 0` (reported as the offending `J`);
+/// otherwise the volume ratio `J = det(F_E) J_P` is checked.
 #[inline(always)]
 fn check_snow<const D: usize>(fe: &Matrix<D>, jp: Real) -> Result<(), Failure> {
-    if !(finite(fe) && jp.is_finite()) {
-        Err(Failure::NonFinite)
-    } else if jp <= 0.0 {
-        Err(Failure::Inverted { j: jp })
-    } else {
-        Ok(())
-    }
+    let j = if jp > 0.0 { det(fe) * jp } else { jp };
+    admissible(finite(fe) && jp.is_finite(), j)
 }
 
 impl<const D: usize> Constitutive<D> for Snow {

@@ -3,7 +3,7 @@
 
 use crate::error::{MaterialError, positive};
 use crate::fluid::Fluid;
-use crate::model::{Constitutive, Failure, finite};
+use crate::model::{Constitutive, Failure, admissible, finite};
 use firn_math::{Matrix, Real, det};
 
 /// Viscous weakly compressible fluid (honey, syrup, mud).
@@ -92,13 +92,7 @@ impl<const D: usize> Constitutive<D> for ViscousFluid {
 
     #[inline(always)]
     fn check(&self, s: &ViscousState<D>) -> Result<(), Failure> {
-        if !(s.j.is_finite() && finite(&s.tau_v)) {
-            Err(Failure::NonFinite)
-        } else if s.j <= 0.0 {
-            Err(Failure::Inverted { j: s.j })
-        } else {
-            Ok(())
-        }
+        admissible(s.j.is_finite() && finite(&s.tau_v), s.j)
     }
 }
 

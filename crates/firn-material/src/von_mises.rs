@@ -4,7 +4,7 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, advance_f, finite};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
 use firn_math::{Matrix, Real, Vector, det, svd};
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
@@ -112,6 +112,10 @@ impl<const D: usize> Constitutive<D> for VonMises {
     #[inline(always)]
     fn advance(&self, s: &mut VonMisesState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
+        if inverted_trial(&trial) {
+            s.fe = trial;
+            return;
+        }
         let d = svd(&trial);
         let (sigma, alpha) = self.project(&d.sigma, s.alpha);
         s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
@@ -124,15 +128,7 @@ impl<const D: usize> Constitutive<D> for VonMises {
 
     #[inline(always)]
     fn check(&self, s: &VonMisesState<D>) -> Result<(), Failure> {
-        if !(finite(&s.fe) && s.alpha.is_finite()) {
-            return Err(Failure::NonFinite);
-        }
-        let j = det(&s.fe);
-        if j <= 0.0 {
-            Err(Failure::Inverted { j })
-        } else {
-            Ok(())
-        }
+        admissible(finite(&s.fe) && s.alpha.is_finite(), det(&s.fe))
     }
 }
 

@@ -1,10 +1,10 @@
 //! Where explicit MPM fails: every model at 10x stretch and 0.1x compression (uniaxial and
-//! volumetric) gives finite stress with the right sign; fixed-corotated survives inversion;
-//! neo-Hookean reports it (its documented policy).
+//! volumetric) gives finite stress with the right sign; fixed-corotated's stress stays finite
+//! through inversion, and every model's check reports an inverted state.
 
 use firn_material::{
-    Constitutive, Corotated3, Failure, FixedCorotated, Fluid, NeoHookean, Sand, SandState, Snow,
-    SnowState,
+    Constitutive, Corotated3, CorrectedSand, Failure, FixedCorotated, Fluid, Fracture, NeoHookean,
+    Sand, SandState, Snow, SnowState, VariedSnow, ViscousFluid, VonMises,
 };
 use firn_math::{Matrix3, QUAT_IDENTITY, Real, Vector3, polar3_warm};
 
@@ -91,7 +91,10 @@ fn inversion_policy_per_model() {
     let s = corotated_state(inverted);
     let t = <FixedCorotated as Constitutive<3>>::kirchhoff(&fc, &s);
     assert!(t.iter().all(|x| x.is_finite()));
-    assert!(<FixedCorotated as Constitutive<3>>::check(&fc, &s).is_ok());
+    assert!(matches!(
+        <FixedCorotated as Constitutive<3>>::check(&fc, &s),
+        Err(Failure::Inverted { .. })
+    ));
     let nh = NeoHookean::new(1e4, 0.3, 1000.0).unwrap();
     assert!(matches!(
         <NeoHookean as Constitutive<3>>::check(&nh, &inverted),
@@ -107,4 +110,66 @@ fn inversion_policy_per_model() {
         1e-3,
     );
     assert!(st.fe.determinant() > 0.0);
+}
+
+/// The state after one step that maps `F = I` to `diag(-0.3, 1, 1)` (turned inside out along x).
+fn after_an_inverting_step<M: Constitutive<3>>(m: &M) -> Result<(), Failure> {
+    let mut s = m.rest_state();
+    let dt = 1e-3;
+    m.advance(
+        &mut s,
+        &((diag(-0.3, 1.0, 1.0) - Matrix3::identity()) / dt),
+        dt,
+    );
+    m.check(&s)
+}
+
+#[test]
+fn every_model_reports_an_inverting_step_as_inverted() {
+    let water = Fluid::new(1e5, 7.0, 1000.0).unwrap();
+    let sand = Sand::klar_2016();
+    let snow = Snow::stomakhin_2013();
+    let results = [
+        (
+            "neo-hookean",
+            after_an_inverting_step(&NeoHookean::new(1e4, 0.3, 1000.0).unwrap()),
+        ),
+        (
+            "fixed-corotated",
+            after_an_inverting_step(&FixedCorotated::new(1e4, 0.3, 1000.0).unwrap()),
+        ),
+        ("fluid", after_an_inverting_step(&water)),
+        (
+            "viscous fluid",
+            after_an_inverting_step(&ViscousFluid::new(water, 5.0, 0.01).unwrap()),
+        ),
+        ("snow", after_an_inverting_step(&snow)),
+        (
+            "varied snow",
+            after_an_inverting_step(&VariedSnow::new(snow, 2.0).unwrap()),
+        ),
+        ("sand", after_an_inverting_step(&sand)),
+        (
+            "corrected sand",
+            after_an_inverting_step(&CorrectedSand(sand)),
+        ),
+        (
+            "von-mises",
+            after_an_inverting_step(&VonMises::new(5e7, 0.33, 2700.0, 2e5, 2e6).unwrap()),
+        ),
+        (
+            "fracture",
+            after_an_inverting_step(&Fracture::new(3e7, 0.2, 2400.0, 3e4, 100.0, 0.01).unwrap()),
+        ),
+    ];
+    for (model, r) in results {
+        assert!(matches!(r, Err(Failure::Inverted { .. })), "{model}: {r:?}");
+    }
+    // 2D fixed-corotated has its own state (F alone).
+    let fc = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+    let f = firn_math::Matrix2::new(-0.3, 0.0, 0.0, 1.0);
+    assert_eq!(
+        <FixedCorotated as Constitutive<2>>::check(&fc, &f),
+        Err(Failure::Inverted { j: -0.3 })
+    );
 }
