@@ -326,6 +326,53 @@ fn a_diverging_scene_gives_the_one_process_error_on_every_rank() {
     }
 }
 
+/// Issue 13's jelly disc thrown at 50 m/s into the x_min wall: it collapses within frame 1.
+const SUPERSONIC_DISC_2D: &str = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.015625
+walls = "separate"
+[[body]]
+name = "disc"
+velocity = [-50.0, 0.0]
+[body.material]
+model = "fixed-corotated"
+youngs_modulus = 1.0e5
+poisson_ratio = 0.3
+density = 1000.0
+[body.shape]
+type = "sphere"
+centre = [0.5, 0.5]
+radius = 0.1
+"#;
+
+#[test]
+fn a_collapse_gives_the_one_process_error_on_one_and_three_ranks() {
+    let expected = one_process::<2>(SUPERSONIC_DISC_2D, 200).expect_err("the disc must collapse");
+    let text = expected.to_string();
+    assert!(
+        text.contains("collapsed") && text.contains("supersonic"),
+        "{text}"
+    );
+    for n in [1, 3] {
+        for (rank, r) in distributed::<2>(
+            SUPERSONIC_DISC_2D,
+            200,
+            n,
+            Split::Balanced,
+            Rebalance::Never,
+            None,
+        )
+        .into_iter()
+        .enumerate()
+        {
+            assert_eq!(r.unwrap_err(), expected, "rank {rank} of {n}");
+        }
+    }
+}
+
 mod common;
 
 fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::RunOptions {

@@ -1,6 +1,7 @@
 //! The divergence guard and the frame loop: failures stop at the step they happen, with body,
 //! particle and cause; frames already written stay valid; substeps land on frame times.
 
+use firn::material::Snapshot;
 use firn::prelude::*;
 use std::sync::Arc;
 
@@ -211,5 +212,129 @@ fn the_stiffest_material_present_drives_the_time_step() {
         (b.stable_dt() - expect).abs() < 1e-6 * expect,
         "{} vs {expect}",
         b.stable_dt()
+    );
+}
+
+/// A disc of radius 0.1 m (dx = 1/64, 4 particles per cell) at the centre of the unit box,
+/// thrown at `speed` m/s at the x_min wall (separate walls, gravity on), with the guard's
+/// floor `floor` (`None`: the default).
+fn thrown_disc<M: Snapshot<2>>(model: M, speed: f32, floor: Option<f32>) -> Simulation<2> {
+    let mut cfg = SimConfig::<2>::unit_box(1.0 / 64.0);
+    if let Some(f) = floor {
+        cfg.min_volume_ratio = f;
+    }
+    let shape = Shape::Sphere {
+        centre: Vector::<2>::new(0.5, 0.5),
+        radius: 0.1,
+    };
+    let (x, vol) = sample(&shape, cfg.dx, 4, Sampling::Jittered, 0);
+    let v = vec![Vector::<2>::new(-speed, 0.0); x.len()];
+    let bodies: Vec<AnyBody<2>> = vec![Box::new(Body::new("disc", model, x, v, vol))];
+    Simulation::new(cfg, bodies, pool()).unwrap()
+}
+
+/// The soft jelly of issue 13: fixed-corotated, E = 1e5 Pa, nu = 0.3 (wave speed 11.6 m/s).
+fn jelly() -> FixedCorotated {
+    FixedCorotated::new(1e5, 0.3, 1000.0).unwrap()
+}
+
+/// Runs `sim` for four frames at 24 fps and returns the collapse it must stop with: asserts
+/// a `Diverged` error naming the disc, a collapse and a supersonic impact, within frame 1.
+fn assert_stops_as_a_supersonic_collapse(mut sim: Simulation<2>) -> String {
+    let err = sim.advance_to(4.0 / 24.0).unwrap_err();
+    let SimError::Diverged {
+        body,
+        particle,
+        cause,
+        ..
+    } = &err
+    else {
+        panic!("expected a collapse, got {err}");
+    };
+    assert_eq!(body, "disc");
+    assert!(*particle < sim.bodies()[0].len());
+    assert!(cause.contains("collapsed"), "{cause}");
+    assert!(cause.contains("supersonic"), "{cause}");
+    assert!(
+        sim.time() < 1.0 / 24.0,
+        "stopped only at t = {}",
+        sim.time()
+    );
+    err.to_string()
+}
+
+#[test]
+fn a_supersonic_jelly_disc_stops_as_a_collapse_instead_of_becoming_a_line() {
+    // Issue 13: at 50 m/s this disc used to be a line by frame 1 (J down to 1.5e-11) and
+    // inverted everywhere by frame 4, and the run exited 0.
+    let text = assert_stops_as_a_supersonic_collapse(thrown_disc(jelly(), 50.0, None));
+    assert!(text.contains("step "), "{text}");
+    assert!(text.contains("11.6 m/s"), "the wave speed: {text}");
+    assert!(text.contains("lower the impact speed"), "{text}");
+}
+
+#[test]
+fn a_supersonic_concrete_disc_stops_as_a_collapse() {
+    // The `concrete` preset (wave speed 118 m/s) at 500 m/s.
+    let concrete = firn::material::Fracture::new(3e7, 0.2, 2400.0, 3e4, 100.0, 1.0 / 64.0).unwrap();
+    assert_stops_as_a_supersonic_collapse(thrown_disc(concrete, 500.0, None));
+}
+
+#[test]
+fn a_supersonic_sand_disc_stops_as_a_collapse() {
+    // Klar 2016 sand (wave speed 14.7 m/s) at 300 m/s.
+    let sand = firn::material::Sand::klar_2016();
+    assert_stops_as_a_supersonic_collapse(thrown_disc(sand, 300.0, None));
+}
+
+#[test]
+fn a_zero_volume_floor_lets_a_collapse_go_on_until_inversion() {
+    let mut floored = thrown_disc(jelly(), 50.0, None);
+    floored.advance_to(4.0 / 24.0).unwrap_err();
+    let mut off = thrown_disc(jelly(), 50.0, Some(0.0));
+    match off.advance_to(4.0 / 24.0) {
+        Ok(_) => {}
+        Err(SimError::Diverged { cause, .. }) => {
+            assert!(cause.contains("inverted"), "{cause}");
+            assert!(off.steps() > floored.steps());
+        }
+        Err(e) => panic!("expected at most an inversion, got {e}"),
+    }
+}
+
+#[test]
+fn a_slow_collapse_is_not_called_supersonic() {
+    // The same disc at 10 m/s, below its wave speed, is crushed to J < 1e-2 all the same (a
+    // soft material under a hard impact): the advice is the step and the stiffness.
+    let mut sim = thrown_disc(jelly(), 10.0, None);
+    let err = sim.advance_to(4.0 / 24.0).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("collapsed") && !text.contains("supersonic"),
+        "{text}"
+    );
+    assert!(text.contains("stiffer material"), "{text}");
+}
+
+#[test]
+fn the_volume_floor_does_not_trip_on_the_jelly_drop_scene() {
+    // scenes/jelly_drop.toml reaches its smallest J (0.17, the ball on the sticky sphere) at
+    // t = 0.29 s; run it past that.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/jelly_drop.toml");
+    let src = std::fs::read_to_string(&path).unwrap();
+    let scene = Scene::parse(&src, &path).unwrap();
+    let mut built = scene.build::<3>(&src, &path, pool()).unwrap();
+    let mut smallest = Real::INFINITY;
+    for k in 1..=160 {
+        built.sim.advance_to(k as f64 / 480.0).unwrap();
+        for b in built.sim.bodies() {
+            smallest = (0..b.len())
+                .map(|i| b.volume_ratio(i))
+                .fold(smallest, Real::min);
+        }
+    }
+    assert!(
+        smallest < 0.3,
+        "the impact must compress: min J = {smallest}"
     );
 }

@@ -279,3 +279,22 @@ fn bad_snow_hardness_settings_name_the_field_and_value() {
         assert!(msg.contains(value), "{extra}: {msg}");
     }
 }
+
+#[test]
+fn a_volume_ratio_floor_outside_zero_to_one_is_refused_naming_the_field() {
+    for bad in ["1.0", "-0.1", "nan"] {
+        let msg = message(&GOOD.replace(
+            "frames = 2",
+            &format!("frames = 2\nmin_volume_ratio = {bad}"),
+        ));
+        assert!(msg.contains("sim.min_volume_ratio"), "{bad}: {msg}");
+        assert!(msg.contains("[0, 1)"), "{bad}: {msg}");
+    }
+    for good in ["0.0", "0.05"] {
+        build(&GOOD.replace(
+            "frames = 2",
+            &format!("frames = 2\nmin_volume_ratio = {good}"),
+        ))
+        .unwrap();
+    }
+}

@@ -15,15 +15,25 @@ pub enum Failure {
         /// The offending volume ratio.
         j: Real,
     },
+    /// The volume ratio fell below the divergence guard's floor on non-physical compression
+    /// (`min_volume_ratio` of the simulation settings), checked by the stepper for every model.
+    Collapsed {
+        /// The offending volume ratio.
+        j: Real,
+        /// The floor it fell below.
+        floor: Real,
+    },
 }
 
 impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Failure::NonFinite => write!(f, "deformation state became NaN or infinite"),
-            Failure::Inverted { j } => write!(
+            Failure::Inverted { j } => write!(f, "material inverted (J = det F = {j:.3e} <= 0)"),
+            Failure::Collapsed { j, floor } => write!(
                 f,
-                "material inverted (J = det F = {j:.3e} <= 0): dt too large or material too soft"
+                "material collapsed (J = det F = {j:.3e}, below the floor min_volume_ratio = \
+                 {floor})"
             ),
         }
     }

@@ -422,6 +422,21 @@ impl Scene {
             Some(m) => Some(cx.positive(m, "sim.max_speed")?),
             None => None,
         };
+        let min_volume_ratio = match &s.min_volume_ratio {
+            Some(m) => {
+                let v = *m.get_ref();
+                if !(0.0..1.0).contains(&v) {
+                    return Err(cx.invalid(
+                        m.span(),
+                        "sim.min_volume_ratio",
+                        v,
+                        "must be in [0, 1) (0 turns the floor off)",
+                    ));
+                }
+                v as Real
+            }
+            None => firn_sim::DEFAULT_MIN_VOLUME_RATIO,
+        };
         let mut colliders = Vec::new();
         for (i, c) in self.colliders.iter().enumerate() {
             let f = |name: &str| format!("collider[{i}].{name}");
@@ -621,6 +636,7 @@ impl Scene {
             colliders,
             emitters,
             max_speed,
+            min_volume_ratio,
         };
         // As `Simulation::new`: the configuration first, then the first particle of the whole
         // scene that starts too close to the boundary (kept here or not).

@@ -91,6 +91,8 @@ pub struct SimSpec {
     pub dt: Option<Spanned<f64>>,
     /// Runaway speed (m/s) for the divergence guard.
     pub max_speed: Option<Spanned<f64>>,
+    /// The divergence guard's floor on the volume ratio `J`, in [0, 1) (0: off).
+    pub min_volume_ratio: Option<Spanned<f64>>,
 }
 
 /// `[[body]]`: a shape filled with particles of one material.

@@ -104,7 +104,19 @@ pub struct SimConfig<const D: usize> {
     /// Speed (m/s) above which the divergence guard calls a particle runaway; `None` picks
     /// 100 times the fastest physical speed scale of the scene.
     pub max_speed: Option<Real>,
+    /// The divergence guard's floor on non-physical compression: a particle whose volume ratio
+    /// `J` falls below it stops the run ([`firn_material::Failure::Collapsed`]). In `[0, 1)`;
+    /// 0 turns the floor off (an inverted particle, `J <= 0`, is still reported). Default
+    /// [`DEFAULT_MIN_VOLUME_RATIO`].
+    pub min_volume_ratio: Real,
 }
+
+/// Default of [`SimConfig::min_volume_ratio`]: no real material is crushed to 1/100 of its
+/// volume. Chosen well below the smallest `J` of every shipped scene and verification case
+/// (measured: 0.059 in `scenes/snowball.toml`, compacted snow, and 0.065 in
+/// `scenes/mesh_drop.toml`, the tip of a jelly octahedron landing on a sticky floor; the table
+/// is in the divergence guard's section of `docs/algorithms.md`).
+pub const DEFAULT_MIN_VOLUME_RATIO: Real = 1e-2;
 
 impl<const D: usize> SimConfig<D> {
     /// A unit-box domain with spacing `dx`, standard gravity along -y, MLS-MPM, quadratic kernel.
@@ -124,6 +136,7 @@ impl<const D: usize> SimConfig<D> {
             colliders: Vec::new(),
             emitters: Vec::new(),
             max_speed: None,
+            min_volume_ratio: DEFAULT_MIN_VOLUME_RATIO,
         }
     }
 

@@ -35,22 +35,25 @@ impl Candidate {
         (self.set, self.index) < (other.set, other.index)
     }
 
-    /// Little-endian bytes (for transports).
+    /// Little-endian bytes (for transports): set, index, priority, the fault's tag and two
+    /// values, the position.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut b = Vec::with_capacity(32 + 4 * self.position.len());
         b.extend_from_slice(&(self.set as u64).to_le_bytes());
         b.extend_from_slice(&(self.index as u64).to_le_bytes());
         b.extend_from_slice(&self.priority.to_le_bytes());
-        let (tag, value) = match self.fault {
-            None => (0u32, 0.0f32),
-            Some(Fault::Material(Failure::NonFinite)) => (1, 0.0),
-            Some(Fault::Material(Failure::Inverted { j })) => (2, j),
-            Some(Fault::NonFiniteVelocity) => (3, 0.0),
-            Some(Fault::Runaway(s)) => (4, s),
-            Some(Fault::LeftDomain) => (5, 0.0),
+        let (tag, value, second) = match self.fault {
+            None => (0u32, 0.0f32, 0.0f32),
+            Some(Fault::Material(Failure::NonFinite)) => (1, 0.0, 0.0),
+            Some(Fault::Material(Failure::Inverted { j })) => (2, j, 0.0),
+            Some(Fault::NonFiniteVelocity) => (3, 0.0, 0.0),
+            Some(Fault::Runaway(s)) => (4, s, 0.0),
+            Some(Fault::LeftDomain) => (5, 0.0, 0.0),
+            Some(Fault::Material(Failure::Collapsed { j, floor })) => (6, j, floor),
         };
         b.extend_from_slice(&tag.to_le_bytes());
         b.extend_from_slice(&value.to_le_bytes());
+        b.extend_from_slice(&second.to_le_bytes());
         for x in &self.position {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -62,7 +65,7 @@ impl Candidate {
         let u64_at = |o: usize| Some(u64::from_le_bytes(b.get(o..o + 8)?.try_into().ok()?));
         let u32_at = |o: usize| Some(u32::from_le_bytes(b.get(o..o + 4)?.try_into().ok()?));
         let f32_at = |o: usize| Some(f32::from_bits(u32_at(o)?));
-        let value = f32_at(24)?;
+        let (value, second) = (f32_at(24)?, f32_at(28)?);
         let fault = match u32_at(20)? {
             0 => None,
             1 => Some(Fault::Material(Failure::NonFinite)),
@@ -70,9 +73,13 @@ impl Candidate {
             3 => Some(Fault::NonFiniteVelocity),
             4 => Some(Fault::Runaway(value)),
             5 => Some(Fault::LeftDomain),
+            6 => Some(Fault::Material(Failure::Collapsed {
+                j: value,
+                floor: second,
+            })),
             _ => return None,
         };
-        let rest = b.get(28..)?;
+        let rest = b.get(32..)?;
         if rest.len() % 4 != 0 {
             return None;
         }
@@ -161,5 +168,42 @@ mod tests {
         };
         assert!(fast.before(&b));
         assert!(Candidate::from_bytes(&a.to_bytes()[..10]).is_none());
+    }
+
+    #[test]
+    fn every_fault_round_trips_with_its_values() {
+        let faults = [
+            None,
+            Some(Fault::Material(Failure::NonFinite)),
+            Some(Fault::Material(Failure::Inverted { j: -0.5 })),
+            Some(Fault::NonFiniteVelocity),
+            Some(Fault::Runaway(123.0)),
+            Some(Fault::LeftDomain),
+            Some(Fault::Material(Failure::Collapsed {
+                j: 3.5e-3,
+                floor: 1e-2,
+            })),
+        ];
+        for fault in faults {
+            let c = Candidate {
+                set: 2,
+                index: 40,
+                priority: 0.0,
+                fault,
+                position: vec![0.5, 0.25],
+            };
+            assert_eq!(Candidate::from_bytes(&c.to_bytes()), Some(c), "{fault:?}");
+        }
+        // An unknown tag is malformed.
+        let mut bytes = Candidate {
+            set: 0,
+            index: 0,
+            priority: 0.0,
+            fault: None,
+            position: vec![],
+        }
+        .to_bytes();
+        bytes[20] = 7;
+        assert!(Candidate::from_bytes(&bytes).is_none());
     }
 }

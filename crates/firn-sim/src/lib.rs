@@ -23,6 +23,7 @@ mod grid_update;
 pub mod halo;
 pub mod migrate;
 pub mod place;
+mod report;
 mod simulation;
 pub mod snapshot;
 mod stencil;
@@ -31,7 +32,7 @@ pub mod transfer;
 
 pub use body::{AnyBody, Body, BodyDyn};
 pub use collider::{Collider, ColliderShape, ContactKind};
-pub use config::{SimConfig, Transfer, WallKind, Walls};
+pub use config::{DEFAULT_MIN_VOLUME_RATIO, SimConfig, Transfer, WallKind, Walls};
 pub use diagnostics::Diagnostics;
 pub use emitter::{Emitter, InsideTest};
 pub use error::SimError;

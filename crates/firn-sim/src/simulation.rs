@@ -228,6 +228,7 @@ impl<const D: usize> Simulation<D> {
             lo: reach,
             hi,
             max_speed: self.runaway,
+            min_volume_ratio: self.config.min_volume_ratio,
         }
     }
 
@@ -357,8 +358,8 @@ fn number_bodies<const D: usize>(bodies: &mut [AnyBody<D>]) -> Result<u32, SimEr
 
 impl<const D: usize> SimConfig<D> {
     /// The checks [`Simulation::new`] makes of the configuration alone (positive dx, a cfl in
-    /// (0, 1], a domain with extent, FLIP's alpha in [0, 1], walls at least the stencil wide,
-    /// at least `2 * wall thickness + 2` cells per axis).
+    /// (0, 1], a domain with extent, FLIP's alpha in [0, 1], a volume-ratio floor in [0, 1),
+    /// walls at least the stencil wide, at least `2 * wall thickness + 2` cells per axis).
     pub fn check(&self) -> Result<(), SimError> {
         let config = self;
         if !(config.dx.is_finite() && config.dx > 0.0) {
@@ -394,6 +395,13 @@ impl<const D: usize> SimConfig<D> {
                 field: "flip_alpha",
                 value: alpha.to_string(),
                 reason: "must be in [0, 1]".into(),
+            });
+        }
+        if !(0.0..1.0).contains(&config.min_volume_ratio) {
+            return Err(SimError::Config {
+                field: "min_volume_ratio",
+                value: config.min_volume_ratio.to_string(),
+                reason: "must be in [0, 1) (0 turns the floor off)".into(),
             });
         }
         if config.walls.thickness < 3 {

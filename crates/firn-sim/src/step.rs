@@ -14,10 +14,12 @@ use firn_grid::{BlockKey, Ownership};
 use firn_math::{Real, Vector};
 use std::sync::Arc;
 
-/// What this rank's G2P found: maxima and the first faulty particle (body, binned index).
+/// What this rank's G2P found: maxima, each body's fastest particle speed and the first
+/// faulty particle (body, binned index).
 struct LocalOutcome {
     max_speed: Real,
     max_wave: Real,
+    body_speed: Vec<Real>,
     fault: Option<(usize, usize, Fault)>,
 }
 
@@ -129,6 +131,7 @@ impl<const D: usize> Simulation<D> {
             let mut out = LocalOutcome {
                 max_speed: 0.0,
                 max_wave: 0.0,
+                body_speed: Vec::with_capacity(self.bodies.len()),
                 fault: None,
             };
             for (set, b) in self.bodies.iter_mut().enumerate() {
@@ -138,24 +141,27 @@ impl<const D: usize> Simulation<D> {
                 }
                 out.max_speed = out.max_speed.max(o.max_speed);
                 out.max_wave = out.max_wave.max(o.max_wave);
+                out.body_speed.push(o.max_speed);
                 b.rebin(&ctx.origin, ctx.inv_dx, kernel);
             }
             out
         })
     }
 
-    /// G2P, the agreement of all ranks on the maxima and faults (one max reduction), the report
-    /// and, when the step succeeded, migration.
+    /// G2P, the agreement of all ranks on the maxima and faults (one max reduction of the
+    /// maxima, the fault flag and each body's fastest speed), the report and, when the step
+    /// succeeded, migration.
     fn finish_step(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
         if let Some(e) = &self.failed {
             return Err(e.clone());
         }
         let local = self.g2p_local(dt);
-        let mut m = [
+        let mut m = vec![
             f64::from(local.max_speed),
             f64::from(local.max_wave),
             f64::from(u8::from(local.fault.is_some())),
         ];
+        m.extend(local.body_speed.iter().map(|&s| f64::from(s)));
         halo.max_all(&mut m);
         let outcome = if m[2] > 0.0 {
             let cand = local.fault.map(|(set, i, fault)| Candidate {
@@ -166,7 +172,7 @@ impl<const D: usize> Simulation<D> {
                 position: self.bodies[set].positions()[i].iter().copied().collect(),
             });
             let first = halo.first_of(cand, &self.counts());
-            Err(self.fault_error(first))
+            Err(self.fault_error(first, &m[3..]))
         } else {
             self.accept(m[0] as Real, m[1] as Real, dt, halo)
         };
@@ -212,37 +218,6 @@ impl<const D: usize> Simulation<D> {
             active_blocks: self.grid.num_blocks(),
             max_speed,
         })
-    }
-
-    /// The error that names step, body, particle and cause of the first fault of all ranks.
-    fn fault_error(&self, first: Option<Candidate>) -> SimError {
-        let Some(c) = first else {
-            return self.diverged(0, 0, "a rank reported a fault it could not name".into());
-        };
-        match c.fault {
-            Some(Fault::LeftDomain) => SimError::LeftDomain {
-                step: self.steps,
-                time: self.time,
-                body: self.bodies[c.set].name().to_string(),
-                particle: c.index,
-                position: c.position,
-            },
-            Some(Fault::Material(f)) => self.diverged(c.set, c.index, f.to_string()),
-            Some(Fault::NonFiniteVelocity) | None => self.diverged(
-                c.set,
-                c.index,
-                "velocity became NaN or infinite (unstable step: lower cfl or dt)".into(),
-            ),
-            Some(Fault::Runaway(s)) => self.diverged(
-                c.set,
-                c.index,
-                format!(
-                    "runaway speed {s:.3e} m/s exceeds the guard limit {:.3e} m/s \
-                     (unstable step: lower cfl or dt, or raise max_speed)",
-                    self.runaway
-                ),
-            ),
-        }
     }
 
     /// Advance by one step of `dt` seconds: P2G, grid update, G2P (no CFL check: see
@@ -340,20 +315,6 @@ impl<const D: usize> Simulation<D> {
             }
         }
         best
-    }
-
-    fn diverged(&self, set: usize, i: usize, cause: String) -> SimError {
-        SimError::Diverged {
-            step: self.steps,
-            time: self.time,
-            body: self
-                .bodies
-                .get(set)
-                .map(|b| b.name().to_string())
-                .unwrap_or_default(),
-            particle: i,
-            cause,
-        }
     }
 
     /// Step until simulated time `t_end` (s), landing on it exactly: the adaptive step (or the

@@ -30,6 +30,8 @@ pub struct StepCtx<const D: usize> {
     pub hi: Vector<D>,
     /// Runaway speed (m/s).
     pub max_speed: Real,
+    /// Floor on the volume ratio `J` (0: off); see [`crate::SimConfig::min_volume_ratio`].
+    pub min_volume_ratio: Real,
 }
 
 /// What went wrong with one particle in G2P.
@@ -402,10 +404,18 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         out.max_speed = out.max_speed.max(speed);
         out.max_wave = out.max_wave.max(material.wave_speed_at(&p.s[i]));
         if out.fault.is_none() {
+            // The floor is checked here, once for every model, after the model's own check
+            // (non-finite state, inversion).
+            let j = material.volume_ratio(&p.s[i]);
             let fault = if !speed2.is_finite() {
                 Some(Fault::NonFiniteVelocity)
             } else if let Err(f) = material.check(&p.s[i]) {
                 Some(Fault::Material(f))
+            } else if j < ctx.min_volume_ratio {
+                Some(Fault::Material(Failure::Collapsed {
+                    j,
+                    floor: ctx.min_volume_ratio,
+                }))
             } else if speed > ctx.max_speed {
                 Some(Fault::Runaway(speed))
             } else if (0..D).any(|a| !(xg_new[a] >= ctx.lo && xg_new[a] <= ctx.hi[a])) {
