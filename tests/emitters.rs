@@ -138,3 +138,72 @@ fn an_emitter_needs_exactly_one_source() {
         .to_string();
     assert!(e.contains("inside the domain"), "{e}");
 }
+
+/// A simulation of an empty sand body fed by one box emitter of `rate` particles per second.
+fn emitting(rate: f64) -> Result<firn::sim::Simulation<2>, firn::sim::SimError> {
+    use firn::sim::{AnyBody, Body, Emitter, SimConfig, Simulation};
+    let mut cfg = SimConfig::<2>::unit_box(1.0 / 64.0);
+    cfg.emitters.push(Emitter {
+        body: 0,
+        min: [0.4, 0.6],
+        max: [0.6, 0.7],
+        inside: None,
+        velocity: [0.0, 0.0],
+        rate,
+        start: 0.0,
+        stop: f64::INFINITY,
+        seed: 1,
+    });
+    let sand = firn::material::Sand::klar_2016();
+    let bodies: Vec<AnyBody<2>> = vec![Box::new(Body::new("sand", sand, vec![], vec![], 1e-5))];
+    Simulation::new(cfg, bodies, firn::run::pool(1))
+}
+
+#[test]
+fn an_absurd_flow_rate_stops_with_a_typed_error_not_a_capacity_overflow() {
+    use firn::sim::{MAX_EMITTED_PER_STEP, SimError};
+    // Issue 13: flow_rate = 1e30 panicked with `capacity overflow`, 1e9 aborted on a 69 GB
+    // allocation. Here 1e30 and 1e12 particles per second (some 1e8 in a step).
+    for rate in [1e30, 1e12] {
+        let mut sim = emitting(rate).unwrap();
+        let dt = sim.stable_dt();
+        let err = sim.step(dt).unwrap_err();
+        let SimError::EmissionTooLarge {
+            emitter,
+            body,
+            per_step,
+            limit,
+            ..
+        } = &err
+        else {
+            panic!("expected EmissionTooLarge, got {err}");
+        };
+        assert_eq!(
+            (*emitter, body.as_str(), *limit),
+            (0, "sand", MAX_EMITTED_PER_STEP)
+        );
+        assert!(*per_step > MAX_EMITTED_PER_STEP as f64, "{err}");
+        assert!(err.to_string().contains("lower its flow_rate"), "{err}");
+        assert_eq!(sim.num_particles(), 0, "nothing was emitted");
+        assert_eq!(sim.step(dt).unwrap_err(), err, "the run stays stopped");
+    }
+    // An ordinary rate still pours.
+    let mut sim = emitting(1e5).unwrap();
+    let dt = sim.stable_dt();
+    sim.step(dt).unwrap();
+    assert!(sim.num_particles() > 0);
+}
+
+#[test]
+fn a_non_finite_or_negative_emitter_rate_is_refused_at_construction() {
+    for rate in [f64::NAN, f64::INFINITY, -1.0] {
+        let Err(err) = emitting(rate) else {
+            panic!("rate {rate} was accepted");
+        };
+        let text = err.to_string();
+        assert!(
+            text.contains("emitter rate") && text.contains("emitter 0"),
+            "{text}"
+        );
+    }
+}

@@ -67,6 +67,29 @@ pub enum SimError {
         /// Where it went (m).
         position: Vec<f32>,
     },
+    /// An emitter owes more particles in one step than the limit, or a count that is not a
+    /// finite number.
+    #[error(
+        "emitter {emitter} (body `{body}`) would add {per_step:.3e} particles in step {step} \
+         (t = {time:.6} s; {rate:.3e} particles/s), more than the {limit} one step may add; \
+         lower its flow_rate"
+    )]
+    EmissionTooLarge {
+        /// Step index.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Emitter index, in scene order.
+        emitter: usize,
+        /// Name of the body it feeds.
+        body: String,
+        /// Its rate (particles per second).
+        rate: f64,
+        /// The particles owed in that step (may be infinite or NaN).
+        per_step: f64,
+        /// [`crate::MAX_EMITTED_PER_STEP`].
+        limit: usize,
+    },
     /// The simulation has handed out every `u32` particle id (2^32 particles created).
     #[error(
         "particle ids exhausted at step {step} (t = {time:.6} s): {wanted} more particles would \

@@ -34,7 +34,7 @@ pub use body::{AnyBody, Body, BodyDyn};
 pub use collider::{Collider, ColliderShape, ContactKind};
 pub use config::{DEFAULT_MIN_VOLUME_RATIO, SimConfig, Transfer, WallKind, Walls};
 pub use diagnostics::Diagnostics;
-pub use emitter::{Emitter, InsideTest};
+pub use emitter::{EmissionTooLarge, Emitter, InsideTest, MAX_EMITTED_PER_STEP};
 pub use error::SimError;
 pub use halo::{Candidate, Halo, Serial};
 pub use migrate::{Part, PartSrc};

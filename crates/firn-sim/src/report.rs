@@ -70,6 +70,24 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
+    /// The report of emitter `k`, which owes `per_step` particles this step.
+    pub(crate) fn emission_too_large(&self, k: usize, per_step: f64) -> SimError {
+        let e = &self.config.emitters[k];
+        SimError::EmissionTooLarge {
+            step: self.steps,
+            time: self.time,
+            emitter: k,
+            body: self
+                .bodies
+                .get(e.body)
+                .map(|b| b.name().to_string())
+                .unwrap_or_default(),
+            rate: e.rate,
+            per_step,
+            limit: crate::emitter::MAX_EMITTED_PER_STEP,
+        }
+    }
+
     /// A [`SimError::Diverged`] of particle `i` of body `set` at the current step.
     pub(crate) fn diverged(&self, set: usize, i: usize, cause: String) -> SimError {
         SimError::Diverged {

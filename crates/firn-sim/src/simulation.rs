@@ -359,7 +359,8 @@ fn number_bodies<const D: usize>(bodies: &mut [AnyBody<D>]) -> Result<u32, SimEr
 impl<const D: usize> SimConfig<D> {
     /// The checks [`Simulation::new`] makes of the configuration alone (positive dx, a cfl in
     /// (0, 1], a domain with extent, FLIP's alpha in [0, 1], a volume-ratio floor in [0, 1),
-    /// walls at least the stencil wide, at least `2 * wall thickness + 2` cells per axis).
+    /// finite emitter rates >= 0, walls at least the stencil wide, at least
+    /// `2 * wall thickness + 2` cells per axis).
     pub fn check(&self) -> Result<(), SimError> {
         let config = self;
         if !(config.dx.is_finite() && config.dx > 0.0) {
@@ -403,6 +404,17 @@ impl<const D: usize> SimConfig<D> {
                 value: config.min_volume_ratio.to_string(),
                 reason: "must be in [0, 1) (0 turns the floor off)".into(),
             });
+        }
+        for (k, e) in config.emitters.iter().enumerate() {
+            if !(e.rate.is_finite() && e.rate >= 0.0) {
+                return Err(SimError::Config {
+                    field: "emitter rate",
+                    value: format!("{} (emitter {k})", e.rate),
+                    reason: "must be a finite number of particles per second >= 0; lower the \
+                             emitter's flow_rate"
+                        .into(),
+                });
+            }
         }
         if config.walls.thickness < 3 {
             return Err(SimError::Config {

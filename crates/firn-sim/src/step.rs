@@ -256,7 +256,9 @@ impl<const D: usize> Simulation<D> {
 
     /// Add this step's particles from every active emitter (fractional counts carry over),
     /// with the next ids; only those in blocks of `own` are kept (every rank draws the same
-    /// positions and ids, so the ranks together hold what one process would).
+    /// positions and ids, so the ranks together hold what one process would). An emitter that
+    /// owes more than [`crate::MAX_EMITTED_PER_STEP`] particles (or a count that is not
+    /// finite) stops the run before anything is allocated for them.
     fn run_emitters(&mut self, dt: f64, own: Ownership) -> Result<(), SimError> {
         let (origin, inv_dx) = (
             Vector::<D>::from(self.config.domain_min),
@@ -267,11 +269,14 @@ impl<const D: usize> Simulation<D> {
             if self.time < e.start || self.time >= e.stop {
                 continue;
             }
-            self.emit_debt[k] += e.rate * dt;
-            let n = self.emit_debt[k].floor();
-            self.emit_debt[k] -= n;
-            if n >= 1.0 {
-                let x = e.positions(self.steps, n as usize);
+            let x = match e
+                .take_due(&mut self.emit_debt[k], dt)
+                .and_then(|n| e.positions(self.steps, n))
+            {
+                Ok(x) => x,
+                Err(too_many) => return Err(self.emission_too_large(k, too_many.per_step)),
+            };
+            if !x.is_empty() {
                 let first = self.next_id;
                 self.next_id = u32::try_from(x.len())
                     .ok()
