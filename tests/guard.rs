@@ -10,6 +10,11 @@ fn pool() -> Arc<rayon::ThreadPool> {
 }
 
 fn falling_box(cfg: SimConfig<2>) -> Simulation<2> {
+    try_falling_box(cfg).unwrap()
+}
+
+/// A neo-Hookean jelly box at rest in the unit box under `cfg`.
+fn try_falling_box(cfg: SimConfig<2>) -> Result<Simulation<2>, SimError> {
     let shape = Shape::Box {
         min: Vector::<2>::new(0.4, 0.5),
         max: Vector::<2>::new(0.6, 0.7),
@@ -18,7 +23,7 @@ fn falling_box(cfg: SimConfig<2>) -> Simulation<2> {
     let v = vec![Vector::<2>::zeros(); x.len()];
     let m = NeoHookean::new(1e4, 0.3, 1000.0).unwrap();
     let bodies: Vec<AnyBody<2>> = vec![Box::new(Body::new("jelly", m, x, v, vol))];
-    Simulation::new(cfg, bodies, pool()).unwrap()
+    Simulation::new(cfg, bodies, pool())
 }
 
 #[test]
@@ -337,4 +342,28 @@ fn the_volume_floor_does_not_trip_on_the_jelly_drop_scene() {
         smallest < 0.3,
         "the impact must compress: min J = {smallest}"
     );
+}
+
+#[test]
+fn a_fixed_dt_equal_to_the_stable_limit_is_allowed_and_one_above_it_shows_the_excess() {
+    // Issue 13: "dt = 1.563e-3 s exceeds the stable limit 1.563e-3 s" printed two equal
+    // numbers for a dt 0.03% above the limit.
+    let cfg = SimConfig::<2>::unit_box(1.0 / 32.0);
+    let limit = falling_box(cfg.clone()).stable_dt();
+    let at = SimConfig {
+        fixed_dt: Some(limit),
+        ..cfg.clone()
+    };
+    assert!(try_falling_box(at).is_ok(), "dt = the limit is allowed");
+    let above = SimConfig {
+        fixed_dt: Some(limit * (1.0 + 3.2e-4)),
+        ..cfg
+    };
+    let text = try_falling_box(above).err().expect("refused").to_string();
+    let number = |after: &str| {
+        let rest = &text[text.find(after).unwrap() + after.len()..];
+        rest[..rest.find(' ').unwrap()].to_string()
+    };
+    assert_ne!(number("dt = "), number("stable limit "), "{text}");
+    assert!(text.contains("by 0.032%"), "{text}");
 }

@@ -14,11 +14,15 @@ pub enum SimError {
         /// Why it is refused.
         reason: String,
     },
-    /// A fixed time step above the stable limit.
+    /// A fixed time step above the stable limit (a step equal to the limit is allowed). Both
+    /// are printed with as many digits as it takes to tell them apart, and the excess as a
+    /// percentage.
     #[error(
-        "dt = {dt:.3e} s exceeds the stable limit {limit:.3e} s (cfl {cfl} * dx {dx:.4e} m / \
-         (wave speed {wave_speed:.3e} m/s + max speed {max_speed:.3e} m/s)); lower dt or omit it \
-         to use the adaptive step"
+        "dt = {dt:.digits$e} s exceeds the stable limit {limit:.digits$e} s by {excess} (cfl \
+         {cfl} * dx {dx:.4e} m / (wave speed {wave_speed:.3e} m/s + max speed {max_speed:.3e} \
+         m/s)); lower dt or omit it to use the adaptive step",
+        digits = distinct_digits(*.dt, *.limit),
+        excess = percent(.dt / .limit - 1.0),
     )]
     DtTooLarge {
         /// The requested step (s).
@@ -110,4 +114,37 @@ pub enum SimError {
         /// What does not fit.
         reason: String,
     },
+}
+
+/// The fewest decimals (3 to 9, in scientific notation) that print `a` and `b` differently.
+fn distinct_digits(a: f64, b: f64) -> usize {
+    (3..9)
+        .find(|&d| format!("{a:.d$e}") != format!("{b:.d$e}"))
+        .unwrap_or(9)
+}
+
+/// A fraction as a percentage to two significant digits (`0.032%`, `5.0%`, `540%`).
+fn percent(x: f64) -> String {
+    let p = 100.0 * x;
+    let decimals = if p.is_finite() && p > 0.0 {
+        (1 - p.log10().floor() as i32).clamp(0, 9) as usize
+    } else {
+        1
+    };
+    format!("{p:.decimals$}%")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_print_with_the_digits_that_tell_them_apart() {
+        assert_eq!(distinct_digits(1.5630e-3, 1.5626e-3), 4);
+        assert_eq!(distinct_digits(2.0, 1.0), 3);
+        assert_eq!(distinct_digits(1.0, 1.0), 9);
+        assert_eq!(percent(3.2e-4), "0.032%");
+        assert_eq!(percent(0.05), "5.0%");
+        assert_eq!(percent(5.4), "540%");
+    }
 }
