@@ -1,7 +1,9 @@
 //! Colliders: Coulomb friction stops a sliding block at the predicted distance; a moving sticky
-//! collider carries material with it.
+//! collider carries material with it, and one driven into a wall pushes it out of the domain
+//! with a report that says so.
 
 use firn::prelude::*;
+use firn::sim::Face;
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
@@ -89,4 +91,40 @@ fn a_moving_sticky_collider_carries_material_along() {
     );
     // The plate's top is now at 0.2 + 0.5 * 0.4 = 0.4 m; nothing is left below it.
     assert!(lowest > 0.37, "lowest particle at {lowest}");
+}
+
+#[test]
+fn a_collider_driven_through_a_sticky_wall_is_named_as_the_cause_of_leaving_the_domain() {
+    // Issue 13: a particle pushed through sticky walls by a collider was told to "enlarge the
+    // domain or add walls/colliders". A sticky box holding a jelly block moves down at 1 m/s
+    // into the floor's wall layer, where it overrides the wall.
+    let mut cfg = SimConfig::<2>::unit_box(1.0 / 32.0);
+    cfg.gravity = [0.0, 0.0];
+    cfg.walls.kind = WallKind::Sticky;
+    cfg.colliders.push(Collider {
+        shape: ColliderShape::Box {
+            min: [0.3, 0.15],
+            max: [0.7, 0.35],
+        },
+        kind: ContactKind::Sticky,
+        friction: 0.0,
+        velocity: [0.0, -1.0],
+    });
+    let shape = Shape::Box {
+        min: Vector::<2>::new(0.4, 0.2),
+        max: Vector::<2>::new(0.6, 0.3),
+    };
+    let (x, vol) = sample(&shape, cfg.dx, 4, Sampling::Lattice, 0);
+    let v = vec![Vector::<2>::new(0.0, -1.0); x.len()];
+    let m = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+    let bodies: Vec<AnyBody<2>> = vec![Box::new(Body::new("jelly", m, x, v, vol))];
+    let mut sim = Simulation::new(cfg, bodies, pool()).unwrap();
+    let err = sim.advance_to(0.4).unwrap_err();
+    let text = err.to_string();
+    let SimError::LeftDomain { face, wall, .. } = &err else {
+        panic!("expected a left-domain report, got {text}");
+    };
+    assert_eq!((*face, *wall), (Face::YMin, WallKind::Sticky), "{text}");
+    assert!(text.contains("collider"), "{text}");
+    assert!(!text.contains("enlarge the domain"), "{text}");
 }

@@ -3,6 +3,7 @@
 
 use firn::material::Snapshot;
 use firn::prelude::*;
+use firn::sim::Face;
 use std::sync::Arc;
 
 fn pool() -> Arc<rayon::ThreadPool> {
@@ -366,4 +367,38 @@ fn a_fixed_dt_equal_to_the_stable_limit_is_allowed_and_one_above_it_shows_the_ex
     };
     assert_ne!(number("dt = "), number("stable limit "), "{text}");
     assert!(text.contains("by 0.032%"), "{text}");
+}
+
+#[test]
+fn a_particle_that_jumps_the_wall_layer_in_one_step_is_told_about_the_step() {
+    // A block moving down at 1 m/s just above the floor's wall layer, stepped with 100 ms: it
+    // jumps the three wall nodes (0.094 m) in one step. There are walls but no colliders.
+    let mut cfg = SimConfig::<2>::unit_box(1.0 / 32.0);
+    cfg.gravity = [0.0, 0.0];
+    cfg.walls.kind = WallKind::Sticky;
+    let shape = Shape::Box {
+        min: Vector::<2>::new(0.4, 0.12),
+        max: Vector::<2>::new(0.6, 0.2),
+    };
+    let (x, vol) = sample(&shape, cfg.dx, 4, Sampling::Lattice, 0);
+    let v = vec![Vector::<2>::new(0.0, -1.0); x.len()];
+    let m = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+    let bodies: Vec<AnyBody<2>> = vec![Box::new(Body::new("block", m, x, v, vol))];
+    let mut sim = Simulation::new(cfg, bodies, pool()).unwrap();
+    let err = sim.step(0.1).unwrap_err();
+    let text = err.to_string();
+    let SimError::LeftDomain {
+        body, face, wall, ..
+    } = &err
+    else {
+        panic!("expected a left-domain report, got {text}");
+    };
+    assert_eq!(
+        (body.as_str(), *face, *wall),
+        ("block", Face::YMin, WallKind::Sticky)
+    );
+    assert!(text.contains("through the y_min wall (sticky)"), "{text}");
+    assert!(text.contains("step too long"), "{text}");
+    assert!(!text.contains("collider"), "there is none: {text}");
+    assert!(!text.contains("enlarge the domain"), "{text}");
 }

@@ -45,6 +45,62 @@ pub enum WallKind {
     Separate,
 }
 
+impl std::fmt::Display for WallKind {
+    /// The name in scene files.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            WallKind::Sticky => "sticky",
+            WallKind::Slip => "slip",
+            WallKind::Separate => "separate",
+        })
+    }
+}
+
+/// A face of the domain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Face {
+    /// The lower face normal to x.
+    XMin,
+    /// The upper face normal to x.
+    XMax,
+    /// The lower face normal to y.
+    YMin,
+    /// The upper face normal to y.
+    YMax,
+    /// The lower face normal to z (3D).
+    ZMin,
+    /// The upper face normal to z (3D).
+    ZMax,
+}
+
+impl Face {
+    /// The face normal to `axis` (0, 1, 2; higher counts as z), the upper one if `upper`.
+    pub fn of(axis: usize, upper: bool) -> Face {
+        match (axis, upper) {
+            (0, false) => Face::XMin,
+            (0, true) => Face::XMax,
+            (1, false) => Face::YMin,
+            (1, true) => Face::YMax,
+            (_, false) => Face::ZMin,
+            (_, true) => Face::ZMax,
+        }
+    }
+}
+
+impl std::fmt::Display for Face {
+    /// The name in scene files (`[domain.wall_kinds]`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Face::XMin => "x_min",
+            Face::XMax => "x_max",
+            Face::YMin => "y_min",
+            Face::YMax => "y_max",
+            Face::ZMin => "z_min",
+            Face::ZMax => "z_max",
+        })
+    }
+}
+
 /// Domain walls: a layer of `thickness` nodes inside each face of the domain, each face with its
 /// own boundary condition (`kind` unless `faces` overrides it).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -54,10 +54,12 @@ pub enum SimError {
         /// Likely cause, in words.
         cause: String,
     },
-    /// A particle left the simulation domain.
+    /// A particle left the simulation domain. Every face has a wall layer that stops motion
+    /// into it, so the particle was pushed through one; the message says how that happens.
     #[error(
         "body `{body}` particle {particle} left the domain at step {step} (t = {time:.6} s), \
-         position {position:?}: enlarge the domain or add walls/colliders"
+         position {position:?}, through the {face} wall ({wall}): {advice}",
+        advice = left_domain_advice(*.wall_thickness, *.colliders),
     )]
     LeftDomain {
         /// Step index.
@@ -70,6 +72,14 @@ pub enum SimError {
         particle: usize,
         /// Where it went (m).
         position: Vec<f32>,
+        /// The face it crossed.
+        face: crate::config::Face,
+        /// That face's boundary condition.
+        wall: crate::config::WallKind,
+        /// Thickness of the wall layers (nodes).
+        wall_thickness: u32,
+        /// Whether the scene has colliders (one reaching into a wall layer overrides the wall).
+        colliders: bool,
     },
     /// An emitter owes more particles in one step than the limit, or a count that is not a
     /// finite number.
@@ -114,6 +124,26 @@ pub enum SimError {
         /// What does not fit.
         reason: String,
     },
+}
+
+/// How a particle gets through a wall layer of `thickness` nodes, and what to change.
+fn left_domain_advice(thickness: u32, colliders: bool) -> String {
+    let layer = format!(
+        "the wall layer (the {thickness} nodes nearest the face) stops motion into it, so the \
+         particle was pushed through"
+    );
+    if colliders {
+        format!(
+            "{layer}, by a collider reaching into the layer (a collider overrides the wall where \
+             they overlap) or by a step too long for its speed; keep colliders and their paths \
+             clear of the wall layer, or lower cfl (or dt)"
+        )
+    } else {
+        format!(
+            "{layer} by a step too long for its speed; lower cfl (or dt), or thicken the walls \
+             (wall_thickness)"
+        )
+    }
 }
 
 /// The fewest decimals (3 to 9, in scientific notation) that print `a` and `b` differently.

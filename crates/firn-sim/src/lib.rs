@@ -32,7 +32,7 @@ pub mod transfer;
 
 pub use body::{AnyBody, Body, BodyDyn};
 pub use collider::{Collider, ColliderShape, ContactKind};
-pub use config::{DEFAULT_MIN_VOLUME_RATIO, SimConfig, Transfer, WallKind, Walls};
+pub use config::{DEFAULT_MIN_VOLUME_RATIO, Face, SimConfig, Transfer, WallKind, Walls};
 pub use diagnostics::Diagnostics;
 pub use emitter::{EmissionTooLarge, Emitter, InsideTest, MAX_EMITTED_PER_STEP};
 pub use error::SimError;

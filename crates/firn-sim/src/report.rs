@@ -1,6 +1,7 @@
 //! The divergence guard's reports: the error that names step, body, particle and cause of the
 //! first fault of all ranks, with the advice that fits what happened.
 
+use crate::config::Face;
 use crate::error::SimError;
 use crate::halo::Candidate;
 use crate::simulation::Simulation;
@@ -15,13 +16,7 @@ impl<const D: usize> Simulation<D> {
             return self.diverged(0, 0, "a rank reported a fault it could not name".into());
         };
         match c.fault {
-            Some(Fault::LeftDomain) => SimError::LeftDomain {
-                step: self.steps,
-                time: self.time,
-                body: self.bodies[c.set].name().to_string(),
-                particle: c.index,
-                position: c.position,
-            },
+            Some(Fault::LeftDomain) => self.left_domain(c),
             Some(Fault::Material(f @ Failure::NonFinite)) => {
                 self.diverged(c.set, c.index, f.to_string())
             }
@@ -67,6 +62,38 @@ impl<const D: usize> Simulation<D> {
                 "{f}: the step is too long for this deformation or the material too soft for its \
                  load; lower dt or cfl, refine dx, or use a stiffer material"
             )
+        }
+    }
+
+    /// The report of a particle that left the domain at `c.position`: the face it crossed, its
+    /// wall, and how it got through (every face has a wall layer that stops motion into it).
+    fn left_domain(&self, c: Candidate) -> SimError {
+        let ctx = self.step_ctx(0.0);
+        let xg: Vec<f32> = (0..D)
+            .map(|a| (c.position.get(a).copied().unwrap_or(f32::NAN) - ctx.origin[a]) * ctx.inv_dx)
+            .collect();
+        let (axis, upper) = (0..D)
+            .find_map(|a| {
+                if xg[a].is_nan() || xg[a] < ctx.lo {
+                    Some((a, false))
+                } else if xg[a] > ctx.hi[a] {
+                    Some((a, true))
+                } else {
+                    None
+                }
+            })
+            .unwrap_or((0, false));
+        let walls = self.config.walls;
+        SimError::LeftDomain {
+            step: self.steps,
+            time: self.time,
+            body: self.bodies[c.set].name().to_string(),
+            particle: c.index,
+            position: c.position,
+            face: Face::of(axis, upper),
+            wall: walls.face(axis, upper),
+            wall_thickness: walls.thickness,
+            colliders: !self.config.colliders.is_empty(),
         }
     }
 
