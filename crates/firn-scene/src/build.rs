@@ -223,6 +223,7 @@ impl Scene {
             colliders,
             emitters,
             max_speed: set.max_speed,
+            min_volume_ratio: set.min_volume_ratio,
         };
         // As `Simulation::new`: the configuration first, then the first particle of the whole
         // scene that starts too close to the boundary (kept here or not).

@@ -34,6 +34,8 @@ pub(crate) struct Settings<const D: usize> {
     pub fixed_dt: Option<f64>,
     /// Runaway speed of the guard (m/s).
     pub max_speed: Option<Real>,
+    /// The guard's floor on the volume ratio `J` (0: off).
+    pub min_volume_ratio: Real,
 }
 
 /// Read and check `[domain]` and `[sim]`.
@@ -179,6 +181,21 @@ pub(crate) fn settings<const D: usize>(
         Some(m) => Some(cx.positive(m, "sim.max_speed")?),
         None => None,
     };
+    let min_volume_ratio = match &s.min_volume_ratio {
+        Some(m) => {
+            let v = *m.get_ref();
+            if !(0.0..1.0).contains(&v) {
+                return Err(cx.invalid(
+                    m.span(),
+                    "sim.min_volume_ratio",
+                    Num(v),
+                    "must be in [0, 1) (0 turns the floor off)",
+                ));
+            }
+            v as Real
+        }
+        None => firn_sim::DEFAULT_MIN_VOLUME_RATIO,
+    };
     let mut cells = [0i32; D];
     for a in 0..D {
         cells[a] = ((max[a] - min[a]) / dx).round() as i32;
@@ -201,5 +218,6 @@ pub(crate) fn settings<const D: usize>(
         gravity,
         fixed_dt,
         max_speed,
+        min_volume_ratio,
     })
 }

@@ -45,6 +45,62 @@ pub enum WallKind {
     Separate,
 }
 
+impl std::fmt::Display for WallKind {
+    /// The name in scene files.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            WallKind::Sticky => "sticky",
+            WallKind::Slip => "slip",
+            WallKind::Separate => "separate",
+        })
+    }
+}
+
+/// A face of the domain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Face {
+    /// The lower face normal to x.
+    XMin,
+    /// The upper face normal to x.
+    XMax,
+    /// The lower face normal to y.
+    YMin,
+    /// The upper face normal to y.
+    YMax,
+    /// The lower face normal to z (3D).
+    ZMin,
+    /// The upper face normal to z (3D).
+    ZMax,
+}
+
+impl Face {
+    /// The face normal to `axis` (0, 1, 2; higher counts as z), the upper one if `upper`.
+    pub fn of(axis: usize, upper: bool) -> Face {
+        match (axis, upper) {
+            (0, false) => Face::XMin,
+            (0, true) => Face::XMax,
+            (1, false) => Face::YMin,
+            (1, true) => Face::YMax,
+            (_, false) => Face::ZMin,
+            (_, true) => Face::ZMax,
+        }
+    }
+}
+
+impl std::fmt::Display for Face {
+    /// The name in scene files (`[domain.wall_kinds]`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Face::XMin => "x_min",
+            Face::XMax => "x_max",
+            Face::YMin => "y_min",
+            Face::YMax => "y_max",
+            Face::ZMin => "z_min",
+            Face::ZMax => "z_max",
+        })
+    }
+}
+
 /// Domain walls: a layer of `thickness` nodes inside each face of the domain, each face with its
 /// own boundary condition (`kind` unless `faces` overrides it).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -104,7 +160,19 @@ pub struct SimConfig<const D: usize> {
     /// Speed (m/s) above which the divergence guard calls a particle runaway; `None` picks
     /// 100 times the fastest physical speed scale of the scene.
     pub max_speed: Option<Real>,
+    /// The divergence guard's floor on non-physical compression: a particle whose volume ratio
+    /// `J` falls below it stops the run ([`firn_material::Failure::Collapsed`]). In `[0, 1)`;
+    /// 0 turns the floor off (an inverted particle, `J <= 0`, is still reported). Default
+    /// [`DEFAULT_MIN_VOLUME_RATIO`].
+    pub min_volume_ratio: Real,
 }
+
+/// Default of [`SimConfig::min_volume_ratio`]: no real material is crushed to 1/100 of its
+/// volume. Chosen well below the smallest `J` of every shipped scene and verification case
+/// (measured: 0.059 in `scenes/snowball.toml`, compacted snow, and 0.065 in
+/// `scenes/mesh_drop.toml`, the tip of a jelly octahedron landing on a sticky floor; the table
+/// is in the divergence guard's section of `docs/algorithms.md`).
+pub const DEFAULT_MIN_VOLUME_RATIO: Real = 1e-2;
 
 impl<const D: usize> SimConfig<D> {
     /// A unit-box domain with spacing `dx`, standard gravity along -y, MLS-MPM, quadratic kernel.
@@ -124,6 +192,7 @@ impl<const D: usize> SimConfig<D> {
             colliders: Vec::new(),
             emitters: Vec::new(),
             max_speed: None,
+            min_volume_ratio: DEFAULT_MIN_VOLUME_RATIO,
         }
     }
 
