@@ -22,7 +22,7 @@ pub enum RunError {
     #[error(transparent)]
     Scene(#[from] SceneError),
     /// The simulation failed (frames written before stay valid).
-    #[error("{source} (frames 0..{last_good_frame} in {out} are complete)")]
+    #[error("{source} (frames 0..={last_good_frame} in {} are complete)", out.display())]
     Sim {
         /// What failed.
         source: SimError,
@@ -265,6 +265,15 @@ pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSum
     let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
     if let Some(c) = comm.as_deref_mut() {
         shared_budget(&mut scene, c);
+    }
+    if comm.as_ref().is_none_or(|c| c.rank() == 0) {
+        let plan = match scene.dimension(&src, &path)? {
+            2 => scene.plan::<2>(&src, &path),
+            _ => scene.plan::<3>(&src, &path),
+        };
+        for w in plan.iter().flat_map(|p| p.warnings()) {
+            eprintln!("warning: {w}");
+        }
     }
     let pool = pool(opts.threads);
     let crc = checkpoint::scene_crc(&src);
@@ -726,6 +735,9 @@ impl std::fmt::Display for SceneInfo {
             Approx(p.duration),
             Approx(p.max_steps)
         )?;
+        for w in p.warnings() {
+            writeln!(f, "warning       {w}")?;
+        }
         write!(f, "frames        {} at {} fps", self.frames, Num(self.fps))
     }
 }

@@ -268,3 +268,26 @@ fn the_plan_agrees_with_the_built_scenes() {
     }
     assert!(checked >= 8, "{checked}");
 }
+
+#[test]
+fn a_fine_voxel_within_the_budget_is_run_with_a_warning_not_silence() {
+    let d = tempdir("res-warn");
+    let scene =
+        JELLY_3D.replace("DX", "0.03125").replace("PPC", "") + "[output]\nvoxel_size = 1.5e-3\n";
+    let p = write(&d, "fine_voxel.toml", &scene);
+    let r = firn_limited(&["info", p.to_str().unwrap(), "--max-memory", "64GiB"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        text.contains("warning") && text.contains("output.voxel_size"),
+        "{text}"
+    );
+    // The default voxel (dx) warns of nothing.
+    let p = write(
+        &d,
+        "dx_voxel.toml",
+        &JELLY_3D.replace("DX", "0.03125").replace("PPC", ""),
+    );
+    let r = firn_limited(&["info", p.to_str().unwrap()]);
+    assert!(!String::from_utf8_lossy(&r.stdout).contains("warning"));
+}

@@ -435,6 +435,24 @@ impl ResourcePlan {
         Ok(())
     }
 
+    /// What the plan allows but a user should hear before a long run: an output that costs
+    /// far more than the simulation.
+    pub fn warnings(&self) -> Vec<String> {
+        let sim: f64 = self.bodies.iter().map(|b| b.bytes).sum::<f64>() + self.grid_bytes;
+        let mut w = Vec::new();
+        if self.vdb_bytes > (1u64 << 30) as f64 && self.vdb_bytes > 10.0 * sim {
+            w.push(format!(
+                "each VDB frame needs about {} while it is written, {} times the simulation's \
+                 {}: expect slow frames; a coarser output.voxel_size (the default is dx) or \
+                 vdb = false avoids it",
+                fmt_bytes(self.vdb_bytes),
+                Approx(self.vdb_bytes / sim),
+                fmt_bytes(sim)
+            ));
+        }
+        w
+    }
+
     /// The memory by part, for messages.
     pub fn breakdown(&self) -> String {
         let mut parts: Vec<String> = self
