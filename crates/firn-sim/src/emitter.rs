@@ -167,7 +167,7 @@ mod tests {
             let mut debt = 0.25;
             let err = e.take_due(&mut debt, 1.0).unwrap_err();
             assert!(
-                !(err.per_step <= MAX_EMITTED_PER_STEP as f64),
+                err.per_step.is_nan() || err.per_step > MAX_EMITTED_PER_STEP as f64,
                 "{rate}: {err:?}"
             );
             assert_eq!(debt, 0.25, "a refused step leaves the debt alone");
