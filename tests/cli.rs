@@ -2,29 +2,7 @@
 //! what scripts rely on.
 
 mod common;
-use common::{firn, run, tempdir};
-
-const SMALL: &str = r#"
-dim = 2
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 1.0]
-dx = 0.03125
-[sim]
-fps = 24
-frames = 3
-[[body]]
-name = "jelly"
-[body.material]
-model = "fixed-corotated"
-youngs_modulus = 1e4
-poisson_ratio = 0.3
-density = 1000.0
-[body.shape]
-type = "sphere"
-centre = [0.5, 0.6]
-radius = 0.15
-"#;
+use common::{SMALL, firn, run, tempdir};
 
 #[test]
 fn run_writes_ply_and_png_per_frame() {

@@ -2,32 +2,10 @@
 //! are bounded, and failures name what failed and what is on disk.
 
 mod common;
-use common::{firn, run, tempdir};
+use common::{SMALL, firn, run, tempdir};
 use std::path::Path;
 use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
-
-const SMALL: &str = r#"
-dim = 2
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 1.0]
-dx = 0.03125
-[sim]
-fps = 24
-frames = 3
-[[body]]
-name = "jelly"
-[body.material]
-model = "fixed-corotated"
-youngs_modulus = 1e4
-poisson_ratio = 0.3
-density = 1000.0
-[body.shape]
-type = "sphere"
-centre = [0.5, 0.6]
-radius = 0.15
-"#;
 
 const LOCK: &str = ".firn.lock";
 

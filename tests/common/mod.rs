@@ -39,3 +39,28 @@ pub fn run(scene: &Path, out: &Path, extra: &[&str]) -> Output {
     );
     o
 }
+
+/// A small 2D jelly disc, three frames: fast end-to-end runs.
+// reason: each test binary includes this module and uses only some of its helpers.
+#[allow(dead_code)]
+pub const SMALL: &str = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.03125
+[sim]
+fps = 24
+frames = 3
+[[body]]
+name = "jelly"
+[body.material]
+model = "fixed-corotated"
+youngs_modulus = 1e4
+poisson_ratio = 0.3
+density = 1000.0
+[body.shape]
+type = "sphere"
+centre = [0.5, 0.6]
+radius = 0.15
+"#;
