@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Parallelism is explicit: the caller owns the thread pool.
-    let pool = Arc::new(rayon::ThreadPoolBuilder::new().num_threads(2).build()?);
+    let pool = Arc::new(ThreadPoolBuilder::new().num_threads(2).build()?);
 
     // A unit box, dx = 1/64 m, gravity along -y, MLS-MPM with the quadratic kernel.
     let mut config = SimConfig::<2>::unit_box(1.0 / 64.0);

@@ -22,18 +22,24 @@ struct RunArgs {
     /// Output directory.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Number of frames (overrides the scene); with --resume, the frame to continue to.
-    #[arg(long)]
+    /// Number of frames (overrides the scene's sim.frames, 0 ..= 1000000); with --resume,
+    /// the frame to continue to.
+    #[arg(long, value_parser = parse_frames, allow_negative_numbers = true)]
     frames: Option<u32>,
     /// Worker threads (default: all cores; under mpirun, the cores per local rank).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    /// No progress bar.
+    /// No progress display (a bar on a terminal, a line per frame in a log); the closing
+    /// summary line is still printed.
     #[arg(long)]
     quiet: bool,
     /// Continue from the newest valid checkpoint in the output directory.
     #[arg(long)]
     resume: bool,
+    /// Remove the frames of another scene from the output directory instead of refusing it
+    /// (only files firn writes: particles_*, volume_*, preview_*, checkpoints).
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// Write a checkpoint every K frames (overrides the scene; 0 = only at the end).
     #[arg(long, value_name = "K")]
     checkpoint_every: Option<u32>,
@@ -49,6 +55,16 @@ struct RunArgs {
     /// memory available on this machine).
     #[arg(long, value_name = "SIZE", value_parser = parse_size)]
     max_memory: Option<f64>,
+}
+
+/// `--frames`'s value, by the rule of the scene's `sim.frames`.
+fn parse_frames(text: &str) -> Result<u32, String> {
+    let max = firn::run::MAX_FRAMES;
+    match text.trim().parse::<i64>() {
+        Ok(n) if (0..=i64::from(max)).contains(&n) => Ok(n as u32),
+        Ok(_) => Err(format!("a run has 0 ..= {max} frames (as sim.frames)")),
+        Err(_) => Err(format!("{text:?} is not a frame count: give 0 ..= {max}")),
+    }
 }
 
 /// `--max-memory`'s value.
@@ -134,8 +150,9 @@ enum Command {
     },
     /// Run verification cases against analytic and published references.
     Validate {
-        /// Case name; all cases when omitted or with --all.
-        case: Option<String>,
+        /// Cases to run, by name; every case when none is named or with --all.
+        #[arg(value_parser = clap::builder::PossibleValuesParser::new(firn::validate::CASES))]
+        cases: Vec<String>,
         /// Run every case.
         #[arg(long)]
         all: bool,
@@ -170,6 +187,7 @@ fn main() -> ExitCode {
         log_json: false,
         parts: false,
         max_memory: None,
+        force: false,
     }));
     // Every subcommand that starts worker threads: refuse a count that would swamp the machine.
     let threads = match &command {
@@ -200,11 +218,12 @@ fn main() -> ExitCode {
                 log_json: a.log_json,
                 parts: a.parts,
                 max_memory: a.max_memory,
+                force: a.force,
                 started: std::time::Instant::now(),
             };
             match firn::run::run_with(&opts, comm) {
                 Ok(s) => {
-                    if !(a.quiet || a.log_json) && rank == 0 {
+                    if rank == 0 {
                         eprintln!(
                             "wrote {} frames of {} particles to {} ({} steps, {:.2}M particle-steps/s)",
                             s.frames_written,
@@ -318,24 +337,28 @@ fn main() -> ExitCode {
             }
         }
         Command::Validate {
-            case,
+            cases,
             all,
             json,
             threads,
         } => {
             let pool = firn::run::pool(threads);
-            let names: Vec<String> = match (case, all) {
-                (Some(c), false) => vec![c],
-                _ => firn::validate::CASES
+            let names: Vec<String> = if cases.is_empty() || all {
+                firn::validate::CASES
                     .iter()
                     .map(|s| s.to_string())
-                    .collect(),
+                    .collect()
+            } else {
+                cases
             };
-            let mut failed = 0;
+            let (mut passed, mut failed) = (0, 0);
+            let count = names.len();
             for name in names {
                 match firn::validate::run_case(&name, pool.clone()) {
                     Ok(r) => {
-                        if !r.pass {
+                        if r.pass {
+                            passed += 1;
+                        } else {
                             failed += 1;
                         }
                         if json {
@@ -348,6 +371,15 @@ fn main() -> ExitCode {
                         failed += 1;
                         eprintln!("error: {name}: {e}");
                     }
+                }
+            }
+            if count > 1 {
+                // JSON lines on stdout stay one report each: the closing count goes to stderr.
+                let summary = format!("{passed} passed, {failed} failed");
+                if json {
+                    eprintln!("{summary}");
+                } else {
+                    println!("{summary}");
                 }
             }
             if failed == 0 {

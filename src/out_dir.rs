@@ -1,16 +1,19 @@
 //! The output directory of `firn run`: created and locked ([`crate::lock`]) before anything
 //! in it is cleaned up or written, and what it holds when a write fails.
 
+use crate::claim::{Claim, claim};
 use crate::lock::{LockError, OutLock};
 use crate::run::RunError;
 use firn_mpi::Comm;
 use std::path::Path;
 
-/// The writer (one process, or rank 0) creates `out` and locks it ([`crate::lock`]) before
-/// anything is cleaned up or written. Collective in a distributed run: when rank 0 is refused,
-/// every rank fails with rank 0's message.
+/// The writer (one process, or rank 0) creates `out`, locks it ([`crate::lock`]) before
+/// anything is cleaned up or written, and claims it for the run's scene ([`crate::claim`]).
+/// Collective in a distributed run: when rank 0 is refused, every
+/// rank fails with rank 0's message.
 pub(crate) fn lock_out(
     out: &Path,
+    how: &Claim,
     comm: Option<&mut (dyn Comm + 'static)>,
 ) -> Result<Option<OutLock>, RunError> {
     let writes = comm.as_ref().is_none_or(|c| c.rank() == 0);
@@ -20,6 +23,7 @@ pub(crate) fn lock_out(
         if let Some(note) = lock.takeover_note() {
             eprintln!("note: {note}");
         }
+        claim(out, how)?;
         Ok(lock)
     });
     let Some(comm) = comm else {

@@ -1,8 +1,10 @@
 //! `firn run`: simulate a scene frame by frame and write particles and previews atomically.
 
 use crate::checkpoint;
+use crate::claim::{Claim, RunManifest};
 use crate::frame::{FrameLayout, write_frame};
 use crate::out_dir::{Unwritten, Written, create_dirs, lock_out};
+use crate::progress::{FrameDone, Progress};
 use crate::stepper::Stepper;
 use firn_io::write_png;
 
@@ -83,6 +85,18 @@ pub enum RunError {
         /// Cause.
         source: std::io::Error,
     },
+    /// The output directory holds the frames of another scene (see [`crate::claim`]).
+    #[error("{} holds {files} output files of {holder}; {hint}", out.display())]
+    OtherRun {
+        /// Output directory.
+        out: PathBuf,
+        /// Output files found there.
+        files: usize,
+        /// Whose they are.
+        holder: String,
+        /// What to do.
+        hint: &'static str,
+    },
     /// The output directory is held by another process, or could not be locked.
     #[error(transparent)]
     Lock(#[from] crate::lock::LockError),
@@ -122,13 +136,14 @@ pub struct RunOptions {
     pub frames: Option<u32>,
     /// Worker threads (0 = all cores).
     pub threads: usize,
-    /// No progress bar.
+    /// No progress display (a bar on a terminal, a line per frame otherwise); the closing
+    /// summary line is still printed.
     pub quiet: bool,
     /// Continue from the newest valid checkpoint in `out` (from frame 0 when there is none).
     pub resume: bool,
     /// Override of the scene's checkpoint interval in frames (0 = only at the end).
     pub checkpoint_every: Option<u32>,
-    /// Print one JSON line per frame on stdout (no progress bar).
+    /// Print one JSON line per frame on stdout (no progress display).
     pub log_json: bool,
     /// In a distributed run, write each frame's particles as one PLY part per rank and a
     /// manifest instead of gathering them onto rank 0 (no volumes or previews then; `firn
@@ -136,8 +151,30 @@ pub struct RunOptions {
     pub parts: bool,
     /// Memory budget in bytes, overriding the scene's `sim.max_memory` (`--max-memory`).
     pub max_memory: Option<f64>,
+    /// Remove the outputs of another scene from `out` instead of refusing it (`--force`).
+    pub force: bool,
     /// When the run started (wall time in `--log-json` lines counts from here).
     pub started: Instant,
+}
+
+impl RunOptions {
+    /// The options of `firn run [SCENE] --out OUT` with every flag at its default.
+    pub fn new(scene: Option<PathBuf>, out: PathBuf) -> Self {
+        RunOptions {
+            scene,
+            out,
+            frames: None,
+            threads: 0,
+            quiet: false,
+            resume: false,
+            checkpoint_every: None,
+            log_json: false,
+            parts: false,
+            max_memory: None,
+            force: false,
+            started: Instant::now(),
+        }
+    }
 }
 
 /// Summary of a finished run.
@@ -218,8 +255,8 @@ fn shared_budget(scene: &mut Scene, comm: &mut dyn Comm) {
     }
 }
 
-/// The most frames a run may have (as `sim.frames`).
-pub const MAX_FRAMES: u32 = 1_000_000;
+pub use crate::info::{SceneInfo, info};
+pub use firn_scene::MAX_FRAMES;
 
 /// Most worker threads per core `--threads` accepts.
 pub const MAX_THREADS_PER_CORE: usize = 4;
@@ -261,8 +298,14 @@ pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSum
     let (mut scene, src, path) = load_scene(opts.scene.as_deref())?;
     override_scene(&mut scene, opts.frames, opts.max_memory)?;
     let mut comm = comm.filter(|c| c.size() > 1);
+    let crc = checkpoint::scene_crc(&src);
     // Held until the run returns, an error included.
-    let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
+    let claim = Claim {
+        mine: RunManifest::new(&path, crc),
+        force: opts.force,
+        resume: opts.resume,
+    };
+    let _lock = lock_out(&opts.out, &claim, comm.as_deref_mut())?;
     if let Some(c) = comm.as_deref_mut() {
         shared_budget(&mut scene, c);
     }
@@ -276,7 +319,6 @@ pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSum
         }
     }
     let pool = pool(opts.threads);
-    let crc = checkpoint::scene_crc(&src);
     // A rank of a distributed run builds only its own particles (see `build_rank`).
     match scene.dimension(&src, &path)? {
         2 => {
@@ -413,17 +455,7 @@ fn run_built<const D: usize>(
             log_frame(opts, (b.sim.time(), total), 0, 0, 0.0, &files);
         }
     }
-    let bar = if opts.quiet || opts.log_json || !writes {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let bar = indicatif::ProgressBar::new(frames as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:30} frame {pos}/{len}  eta {eta}  {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar.set_position(first.saturating_sub(1) as u64);
-        bar
-    };
+    let mut progress = Progress::new(!(opts.quiet || opts.log_json) && writes, first, frames);
     let steps_before = b.sim.steps();
     let mut particle_steps = 0.0;
     let mut sim_seconds = 0.0;
@@ -431,7 +463,7 @@ fn run_built<const D: usize>(
         let t0 = Instant::now();
         let before = b.sim.steps();
         if let Err(source) = stepper.advance_to(&mut b.sim, frame as f64 / b.fps) {
-            bar.abandon();
+            progress.abandon();
             return Err(sim_error(source, frame - 1, out));
         }
         let dt = t0.elapsed().as_secs_f64();
@@ -441,10 +473,6 @@ fn run_built<const D: usize>(
         let work = steps as f64 * total as f64;
         particle_steps += work;
         let rate = work / dt.max(1e-9);
-        bar.set_message(format!(
-            "{:.2}M particle-steps/s, {steps} substeps",
-            rate / 1e6
-        ));
         let checkpoint = (every > 0 && frame % every == 0) || frame == frames;
         let written = if opts.parts && stepper.is_distributed() {
             write_parts(
@@ -474,9 +502,14 @@ fn run_built<const D: usize>(
         }
         on_disk = on_disk.after(frame, checkpoint);
         stepper.rebalance(&mut b.sim);
-        bar.inc(1);
+        progress.frame(&FrameDone {
+            frame,
+            time: b.sim.time(),
+            substeps: steps,
+            rate,
+        });
     }
-    bar.finish();
+    progress.finish();
     Ok(RunSummary {
         frames_written: (frames + 1).saturating_sub(first) + u32::from(resumed_from.is_none()),
         last_frame: frames.max(resumed_from.unwrap_or(0)),
@@ -654,151 +687,6 @@ fn log_frame(
         "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
     });
     println!("{line}");
-}
-
-/// What `firn info` reports about a scene.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct SceneInfo {
-    /// Scene file.
-    pub scene: String,
-    /// Dimension.
-    pub dim: usize,
-    /// Bodies: (name, model, particles).
-    pub bodies: Vec<(String, String, usize)>,
-    /// Total particles.
-    pub particles: usize,
-    /// Active grid blocks of the initial state.
-    pub active_blocks: usize,
-    /// Measured memory of particles, grid and scratch after the build (bytes).
-    pub estimated_bytes: usize,
-    /// Stable time step of the initial state (s).
-    pub stable_dt: f64,
-    /// Fastest wave speed (m/s).
-    pub wave_speed: f32,
-    /// Frames and fps.
-    pub frames: u32,
-    /// Frames per second.
-    pub fps: f64,
-    /// The resource plan made from the scene before building it.
-    pub plan: firn_scene::ResourcePlan,
-}
-
-impl std::fmt::Display for SceneInfo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        use firn_math::{Approx, Num};
-        use firn_scene::fmt_bytes;
-        let p = &self.plan;
-        writeln!(f, "scene         {}", self.scene)?;
-        writeln!(f, "dimension     {}", self.dim)?;
-        for ((name, model, n), u) in self.bodies.iter().zip(&p.bodies) {
-            write!(f, "body          {name}: {model}, {n} particles")?;
-            if u.emitted > 0.0 {
-                write!(f, " + about {} emitted", Approx(u.emitted))?;
-            }
-            writeln!(f)?;
-        }
-        writeln!(f, "particles     {}", self.particles)?;
-        writeln!(f, "active blocks {}", self.active_blocks)?;
-        writeln!(
-            f,
-            "memory        {} now; planned for the whole run {} of {} ({})",
-            fmt_bytes(self.estimated_bytes as f64),
-            fmt_bytes(p.total_bytes),
-            p.budget_bytes.map_or("no limit".to_string(), |b| format!(
-                "{} {}",
-                fmt_bytes(b),
-                match p.budget_source {
-                    firn_scene::BudgetSource::Scene => "allowed (sim.max_memory)",
-                    _ => "available",
-                }
-            )),
-            p.breakdown()
-        )?;
-        writeln!(
-            f,
-            "wave speed    {} m/s",
-            Approx(f64::from(self.wave_speed))
-        )?;
-        match p.fixed_dt {
-            Some(dt) => writeln!(f, "time step     fixed dt {} s", Num(dt))?,
-            None => writeln!(
-                f,
-                "time step     adaptive, stable dt {} s now",
-                Approx(self.stable_dt)
-            )?,
-        }
-        writeln!(
-            f,
-            "steps         at least {} ({} particle-steps) for {} s simulated; limit {}",
-            Approx(p.min_steps),
-            Approx(p.particle_steps),
-            Approx(p.duration),
-            Approx(p.max_steps)
-        )?;
-        for w in p.warnings() {
-            writeln!(f, "warning       {w}")?;
-        }
-        write!(f, "frames        {} at {} fps", self.frames, Num(self.fps))
-    }
-}
-
-/// Validate a scene file and summarise it (`firn info`): its resource plan (refused over
-/// the memory budget `max_memory`, bytes, or the scene's, or the machine's), then the build.
-pub fn info(path: &Path, max_memory: Option<f64>) -> Result<SceneInfo, RunError> {
-    let (mut scene, src, path) = load_scene(Some(path))?;
-    override_scene(&mut scene, None, max_memory)?;
-    let pool = pool(1);
-    match scene.dimension(&src, &path)? {
-        2 => {
-            let plan = scene.plan::<2>(&src, &path)?;
-            Ok(info_built(
-                scene.build::<2>(&src, &path, pool)?,
-                &path,
-                plan,
-            ))
-        }
-        _ => {
-            let plan = scene.plan::<3>(&src, &path)?;
-            Ok(info_built(
-                scene.build::<3>(&src, &path, pool)?,
-                &path,
-                plan,
-            ))
-        }
-    }
-}
-
-fn info_built<const D: usize>(
-    mut b: BuiltScene<D>,
-    path: &Path,
-    plan: firn_scene::ResourcePlan,
-) -> SceneInfo {
-    let blocks = b.sim.bin();
-    let tile_bytes = b.sim.config().transfer.channels(D).count() * firn_grid::nodes_per_tile(D) * 4;
-    let particle_blocks: usize = b
-        .sim
-        .bodies()
-        .iter()
-        .map(|x| x.particle_blocks().len())
-        .sum();
-    SceneInfo {
-        scene: path.display().to_string(),
-        dim: D,
-        bodies: b
-            .sim
-            .bodies()
-            .iter()
-            .map(|x| (x.name().to_string(), x.model_name().to_string(), x.len()))
-            .collect(),
-        particles: b.sim.num_particles(),
-        active_blocks: blocks,
-        estimated_bytes: b.sim.heap_bytes() + particle_blocks * tile_bytes,
-        stable_dt: b.sim.stable_dt(),
-        wave_speed: b.sim.wave_speed(),
-        frames: b.frames,
-        fps: b.fps,
-        plan,
-    }
 }
 
 /// `firn partition`: plan `scene` on `ranks` ranks (see [`crate::plan`]). With

@@ -357,7 +357,7 @@ fn a_corrupt_newest_checkpoint_is_named_and_the_previous_one_used() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("nothing to do"));
     assert!(ply(&out, 6) == ply(&reference, 6));
 
-    // A different scene is refused, naming the checkpoint.
+    // A different scene is refused, naming the scene the directory holds (run.toml).
     let edited = dir.join("edited.toml");
     std::fs::write(&edited, DAM.replace("fps = 400", "fps = 200")).unwrap();
     let o = firn()
@@ -373,7 +373,7 @@ fn a_corrupt_newest_checkpoint_is_named_and_the_previous_one_used() {
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
-        e.contains("checkpoint_0006") && e.contains("different scene"),
+        e.contains("dam.toml") && e.contains("resume it with its own scene"),
         "{e}"
     );
 }

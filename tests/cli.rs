@@ -188,3 +188,116 @@ fn partition_plans_a_scene_and_refuses_zero_ranks() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least one rank"));
 }
+
+#[test]
+fn a_run_without_a_terminal_prints_a_line_per_frame_and_quiet_keeps_the_summary() {
+    let dir = tempdir("progress");
+    let scene = dir.join("small.toml");
+    std::fs::write(&scene, SMALL).unwrap();
+    let run = |quiet: bool| {
+        let mut c = firn();
+        c.args(["run", scene.to_str().unwrap(), "--out"])
+            .arg(dir.join("out"))
+            .args(["--threads", "2"]);
+        if quiet {
+            c.arg("--quiet");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stderr).unwrap()
+    };
+    // stderr is a pipe here, as under nohup or a render farm's log.
+    let log = run(false);
+    let frames: Vec<&str> = log.lines().filter(|l| l.starts_with("frame ")).collect();
+    assert_eq!(frames.len(), 3, "{log}");
+    for (k, line) in frames.iter().enumerate() {
+        assert!(
+            line.starts_with(&format!("frame {}/3  t = ", k + 1)),
+            "{line}"
+        );
+        for word in ["substeps", "particle-steps/s", "elapsed", "eta"] {
+            assert!(line.contains(word), "{line}");
+        }
+    }
+    let quiet = run(true);
+    assert!(!quiet.contains("frame "), "{quiet}");
+    assert_eq!(quiet.lines().count(), 1, "{quiet}");
+    assert!(quiet.starts_with("wrote 4 frames of "), "{quiet}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_into_another_scenes_frames_is_refused_unless_forced() {
+    let dir = tempdir("other-scene");
+    let (a, b) = (dir.join("a.toml"), dir.join("b.toml"));
+    std::fs::write(&a, SMALL).unwrap();
+    std::fs::write(&b, SMALL.replace("radius = 0.15", "radius = 0.1")).unwrap();
+    let out = dir.join("out");
+    run(&a, &out, &["--frames", "1"]);
+    // The same scene again (a rerun) is welcome.
+    run(&a, &out, &["--frames", "2"]);
+    let o = firn()
+        .args(["run", b.to_str().unwrap(), "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(e.contains("a.toml") && e.contains("--force"), "{e}");
+    let before = std::fs::read(out.join("particles_0001.ply")).unwrap();
+    run(&b, &out, &["--frames", "1", "--force"]);
+    assert!(
+        !out.join("particles_0002.ply").exists(),
+        "frame 2 of the other scene is removed"
+    );
+    assert!(std::fs::read(out.join("particles_0001.ply")).unwrap() != before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn frames_on_the_command_line_follow_the_scenes_rule() {
+    for bad in ["-1", "2000000"] {
+        let o = firn().args(["run", "--frames", bad]).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success());
+        assert!(e.contains("0 ..= 1000000 frames (as sim.frames)"), "{e}");
+        assert!(!e.contains("-- -1"), "no hint that does not work: {e}");
+    }
+}
+
+#[test]
+fn validate_lists_its_cases_and_counts_several() {
+    let o = firn().args(["validate", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    for case in firn::validate::CASES {
+        assert!(help.contains(case), "{case} missing from: {help}");
+    }
+    let o = firn()
+        .args(["validate", "zero-stress-at-rest", "rigid-translation"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}");
+    assert_eq!(out.lines().last(), Some("2 passed, 0 failed"), "{out}");
+}
+
+#[test]
+fn info_reports_what_an_emitter_adds() {
+    let o = firn()
+        .args([
+            "info",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/sand_pour_2d.toml"),
+        ])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}");
+    let line = out.lines().find(|l| l.starts_with("emitter 0")).unwrap();
+    assert!(
+        line.contains("fills `sand`") && line.contains("m^2/s"),
+        "{line}"
+    );
+    assert!(line.contains("particles ("), "{line}");
+    let p = out.lines().find(|l| l.starts_with("particles")).unwrap();
+    assert!(p.contains("once the emitters stop"), "{p}");
+}

@@ -377,17 +377,12 @@ mod common;
 
 fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::RunOptions {
     firn::run::RunOptions {
-        scene: Some(scene.to_path_buf()),
-        out: out.to_path_buf(),
         frames: Some(frames),
         threads: 1,
         quiet: true,
         resume,
         checkpoint_every: Some(1),
-        log_json: false,
-        parts: false,
-        max_memory: None,
-        started: std::time::Instant::now(),
+        ..firn::run::RunOptions::new(Some(scene.to_path_buf()), out.to_path_buf())
     }
 }
 

@@ -154,17 +154,9 @@ fn distributed_ranks_all_fail_with_rank_0s_message_in_a_held_directory() {
     // A lock of this process's own: the in-process ranks open the file anew and are refused.
     let held = firn::lock::OutLock::acquire(&out).unwrap();
     let opts = firn::run::RunOptions {
-        scene: Some(scene),
-        out: out.clone(),
-        frames: None,
         threads: 1,
         quiet: true,
-        resume: false,
-        checkpoint_every: None,
-        log_json: false,
-        parts: false,
-        max_memory: None,
-        started: Instant::now(),
+        ..firn::run::RunOptions::new(Some(scene), out.clone())
     };
     let results = firn::mpi::local::run(3, |c| {
         firn::run::run_with(&opts, Some(Box::new(c))).map(|_| ())

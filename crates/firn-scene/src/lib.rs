@@ -31,10 +31,13 @@ pub use format::{
 pub use mesh::{MAX_MESH_BYTES, TriangleMesh};
 pub use presets::{PRESETS, preset};
 pub use resources::{
-    BodyUse, BudgetSource, DEFAULT_MAX_STEPS, ResourcePlan, available_memory, fmt_bytes,
-    parse_bytes,
+    BodyUse, BudgetSource, DEFAULT_MAX_STEPS, EmitterUse, ResourcePlan, available_memory,
+    fmt_bytes, parse_bytes,
 };
 pub use sampler::{Sampling, Shape, sample};
+
+/// The most frames a scene may have (`sim.frames`, and `firn run --frames`).
+pub const MAX_FRAMES: u32 = 1_000_000;
 
 /// The built-in default scene of `firn run`: a snowball thrown down at a wall breaks on impact.
 pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");

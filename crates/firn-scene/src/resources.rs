@@ -45,6 +45,25 @@ pub struct BodyUse {
     pub bytes: f64,
 }
 
+/// What one emitter adds.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EmitterUse {
+    /// Name of the body it fills.
+    pub body: String,
+    /// Volume per second (m^3/s; m^2/s in 2D).
+    pub flow: f64,
+    /// Start time (s).
+    pub start: f64,
+    /// Stop time as written (s; infinite when it never stops).
+    pub stop: f64,
+    /// When it stops emitting within the run (s): `stop`, or the end of the run.
+    pub end: f64,
+    /// Particles it adds over the run.
+    pub particles: f64,
+    /// Bytes of those particles.
+    pub bytes: f64,
+}
+
 /// Where the memory budget comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum BudgetSource {
@@ -61,6 +80,8 @@ pub enum BudgetSource {
 pub struct ResourcePlan {
     /// Per body.
     pub bodies: Vec<BodyUse>,
+    /// Per emitter, in scene order.
+    pub emitters: Vec<EmitterUse>,
     /// Particles at the end of the run (sampled and emitted).
     pub particles: f64,
     /// Active grid blocks (estimate).
@@ -191,6 +212,26 @@ where
     let cells_per_block = nodes_per_block(D) as f64;
     let domain_blocks = box_blocks(&set.min, &set.max, 0.0, set);
     let (mut uses, mut particle_blocks, mut grid_blocks) = (Vec::new(), 0.0, 0.0);
+    let emitted_by = |e: &EmitterPlan<D>, ppc: u32| {
+        let active = (e.stop.min(duration) - e.start).max(0.0);
+        e.flow * active / cell * ppc as f64
+    };
+    let emitter_uses = emitters
+        .iter()
+        .filter_map(|e| {
+            let b = bodies.iter().find(|b| b.index == e.body)?;
+            let particles = emitted_by(e, b.ppc);
+            Some(EmitterUse {
+                body: b.name.clone(),
+                flow: e.flow,
+                start: e.start,
+                stop: e.stop,
+                end: e.stop.min(duration).max(e.start),
+                particles,
+                bytes: particles * b.model.bytes_per_particle() as f64,
+            })
+        })
+        .collect();
     for b in bodies {
         let sampled = b.shape.as_ref().map_or(0.0, |s| {
             let (lo, hi) = s.bounds();
@@ -203,10 +244,7 @@ where
         let emitted: f64 = emitters
             .iter()
             .filter(|e| e.body == b.index)
-            .map(|e| {
-                let active = (e.stop.min(duration) - e.start).max(0.0);
-                e.flow * active / cell * b.ppc as f64
-            })
+            .map(|e| emitted_by(e, b.ppc))
             .sum();
         // Poured material lies loosely: twice the blocks it would fill packed.
         let loose = 2.0 * emitted / (b.ppc as f64 * cells_per_block);
@@ -269,6 +307,7 @@ where
     };
     ResourcePlan {
         bodies: uses,
+        emitters: emitter_uses,
         particles,
         grid_blocks,
         grid_bytes,

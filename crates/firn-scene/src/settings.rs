@@ -133,7 +133,12 @@ pub(crate) fn settings<const D: usize>(
         Some(f) => cx.positive(f, "sim.fps").map(|_| *f.get_ref())?,
         None => 24.0,
     };
-    let frames = cx.ranged(&s.frames, "sim.frames", 0..=1_000_000, 48)? as u32;
+    let frames = cx.ranged(
+        &s.frames,
+        "sim.frames",
+        0..=i64::from(crate::MAX_FRAMES),
+        48,
+    )? as u32;
     let kernel = cx.choice(
         &s.kernel,
         "sim.kernel",
