@@ -29,6 +29,58 @@ pub struct SceneInfo {
     pub fps: f64,
     /// The resource plan made from the scene before building it.
     pub plan: firn_scene::ResourcePlan,
+    /// The run's wall time, estimated from a few timed steps of the built scene.
+    pub estimate: Option<Estimate>,
+}
+
+/// The wall time of a whole run, estimated by timing a few steps of the scene as built: the
+/// least number of steps of the plan times the particles at the end of the run, at the
+/// throughput measured on this machine. A lower bound, roughly: the run may take more steps
+/// (material faster than its wave speed) and its particles spread over more blocks.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Estimate {
+    /// Worker threads the steps were timed on (a run's default: one per core).
+    pub threads: usize,
+    /// Steps timed (after one untimed warm-up step).
+    pub steps: u32,
+    /// Particle-steps per second measured.
+    pub particle_steps_per_s: f64,
+    /// Estimated wall time of the simulation (s), output writing not included.
+    pub wall_s: f64,
+}
+
+/// Most steps [`estimate`] times, and the wall time it stops after (s).
+const ESTIMATE_STEPS: u32 = 10;
+const ESTIMATE_WALL_S: f64 = 0.2;
+
+/// Time up to [`ESTIMATE_STEPS`] steps of `sim` (after a warm-up step), stopping early after
+/// [`ESTIMATE_WALL_S`]; `None` without particles or when a step fails.
+fn estimate<const D: usize>(
+    sim: &mut firn_sim::Simulation<D>,
+    plan: &firn_scene::ResourcePlan,
+    threads: usize,
+) -> Option<Estimate> {
+    let particles = sim.num_particles();
+    if particles == 0 || plan.particle_steps <= 0.0 {
+        return None;
+    }
+    let dt = sim.stable_dt().min(plan.max_dt);
+    sim.step(dt).ok()?;
+    let start = std::time::Instant::now();
+    let mut steps = 0;
+    while steps < ESTIMATE_STEPS && (steps == 0 || start.elapsed().as_secs_f64() < ESTIMATE_WALL_S)
+    {
+        let dt = sim.stable_dt().min(plan.max_dt);
+        sim.step(dt).ok()?;
+        steps += 1;
+    }
+    let rate = f64::from(steps) * particles as f64 / start.elapsed().as_secs_f64().max(1e-9);
+    Some(Estimate {
+        threads,
+        steps,
+        particle_steps_per_s: rate,
+        wall_s: plan.particle_steps / rate,
+    })
 }
 
 impl std::fmt::Display for SceneInfo {
@@ -115,6 +167,17 @@ impl std::fmt::Display for SceneInfo {
             Approx(p.duration),
             Approx(p.max_steps)
         )?;
+        if let Some(e) = &self.estimate {
+            writeln!(
+                f,
+                "run time      at least about {} on {} threads ({}M particle-steps/s measured \
+                 over {} steps of this scene; output writing not counted)",
+                crate::progress::clock(std::time::Duration::from_secs_f64(e.wall_s.min(1e9))),
+                e.threads,
+                Approx(e.particle_steps_per_s / 1e6),
+                e.steps
+            )?;
+        }
         for w in p.warnings() {
             writeln!(f, "warning       {w}")?;
         }
@@ -127,23 +190,19 @@ impl std::fmt::Display for SceneInfo {
 pub fn info(path: &Path, max_memory: Option<f64>) -> Result<SceneInfo, RunError> {
     let (mut scene, src, path) = load_scene(Some(path))?;
     override_scene(&mut scene, None, max_memory)?;
-    let pool = pool(1);
+    // The threads a run takes by default: the estimate times its steps on them.
+    let pool = pool(0);
+    let threads = pool.current_num_threads();
     match scene.dimension(&src, &path)? {
         2 => {
             let plan = scene.plan::<2>(&src, &path)?;
-            Ok(info_built(
-                scene.build::<2>(&src, &path, pool)?,
-                &path,
-                plan,
-            ))
+            let b = scene.build::<2>(&src, &path, pool)?;
+            Ok(info_built(b, &path, plan, threads))
         }
         _ => {
             let plan = scene.plan::<3>(&src, &path)?;
-            Ok(info_built(
-                scene.build::<3>(&src, &path, pool)?,
-                &path,
-                plan,
-            ))
+            let b = scene.build::<3>(&src, &path, pool)?;
+            Ok(info_built(b, &path, plan, threads))
         }
     }
 }
@@ -152,6 +211,7 @@ fn info_built<const D: usize>(
     mut b: BuiltScene<D>,
     path: &Path,
     plan: firn_scene::ResourcePlan,
+    threads: usize,
 ) -> SceneInfo {
     let blocks = b.sim.bin();
     let tile_bytes = b.sim.config().transfer.channels(D).count() * firn_grid::nodes_per_tile(D) * 4;
@@ -177,6 +237,7 @@ fn info_built<const D: usize>(
         wave_speed: b.sim.wave_speed(),
         frames: b.frames,
         fps: b.fps,
+        estimate: estimate(&mut b.sim, &plan, threads),
         plan,
     }
 }

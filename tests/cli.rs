@@ -102,6 +102,13 @@ fn info_summarises_a_scene_as_json() {
     assert!(v["active_blocks"].as_u64().unwrap() > 0);
     assert!(v["stable_dt"].as_f64().unwrap() > 0.0);
     assert!(v["estimated_bytes"].as_u64().unwrap() > 0);
+    // The run time from timed steps of this scene: the plan's particle-steps at that rate.
+    let e = &v["estimate"];
+    let rate = e["particle_steps_per_s"].as_f64().unwrap();
+    assert!(rate > 0.0 && e["steps"].as_u64().unwrap() >= 1, "{e}");
+    let work = v["plan"]["particle_steps"].as_f64().unwrap();
+    let wall = e["wall_s"].as_f64().unwrap();
+    assert!((wall * rate / work - 1.0).abs() < 1e-9, "{e}");
 }
 
 #[test]

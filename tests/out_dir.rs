@@ -118,7 +118,12 @@ fn a_lock_file_left_by_a_dead_process_is_taken_over() {
     let err = stderr(&o);
     assert!(err.contains("taking over"), "{err}");
     assert!(err.contains("pid 4000000 on host deadhost"), "{err}");
-    assert_eq!(err.lines().count(), 1, "{err}");
+    // The note, then the closing summary that --quiet keeps.
+    assert_eq!(err.lines().count(), 2, "{err}");
+    assert!(
+        err.lines().nth(1).unwrap().starts_with("wrote 4 frames"),
+        "{err}"
+    );
     assert_frames_intact(&out, 3);
     assert!(!out.join(LOCK).exists());
 }

@@ -115,11 +115,23 @@ fn shipped_scenes_parse_and_build() {
     for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes")).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
-            let (scene, src) = Scene::load(&path).unwrap();
+            let (mut scene, src) = Scene::load(&path).unwrap();
+            // Planned against a budget no machine refuses; built when it fits in 2 GiB (the
+            // 1e8-particle dam break is planned only: its build needs 18 GiB).
+            firn::run::override_scene(&mut scene, None, Some(1e15)).unwrap();
             let pool = firn::run::pool(1);
+            let fits = |bytes: f64| bytes <= 2.0 * (1u64 << 30) as f64;
             match scene.dimension(&src, &path).unwrap() {
-                2 => drop(scene.build::<2>(&src, &path, pool).unwrap()),
-                _ => drop(scene.build::<3>(&src, &path, pool).unwrap()),
+                2 => {
+                    if fits(scene.plan::<2>(&src, &path).unwrap().total_bytes) {
+                        drop(scene.build::<2>(&src, &path, pool).unwrap());
+                    }
+                }
+                _ => {
+                    if fits(scene.plan::<3>(&src, &path).unwrap().total_bytes) {
+                        drop(scene.build::<3>(&src, &path, pool).unwrap());
+                    }
+                }
             }
         }
     }
