@@ -9,6 +9,9 @@
 //!   and vec3s grids, zlib or no compression) that Houdini, Blender and OpenVDB's tools read.
 //! * [`rasterise`]: particles to `density` (kg/m^3), `v` (m/s), a `surface` level set and
 //!   mass-weighted extras, as grids for [`write_vdb`].
+//! * [`write_vtu`] / [`write_pvd`]: VTK XML unstructured grids of particles (binary point
+//!   data, tensors included) and the `.pvd` collection that makes them a time series in
+//!   ParaView.
 //! * [`render_preview`] / [`write_png`] / [`contact_sheet`]: a shaded, z-buffered PNG render
 //!   of the particles that a person can glance at while a simulation runs.
 //!
@@ -21,6 +24,7 @@ pub mod ply;
 pub mod preview;
 pub mod vdb;
 pub mod volume;
+pub mod vtk;
 
 #[cfg(test)]
 mod test_util;
@@ -35,4 +39,7 @@ pub use vdb::{
     AnyGrid, GridClass, LeafBlock, LeafMask, Tile, TileSpan, VdbCompression, VdbGrid, VdbTransform,
     VdbValue, VectorType, encode_vdb, write_vdb,
 };
-pub use volume::{ParticleVolume, VolumeSettings, Volumes, rasterise};
+pub use volume::{ParticleVolume, VELOCITY_GRID, VolumeSettings, Volumes, rasterise};
+pub use vtk::{
+    PvdEntry, VtkArray, VtkPoints, VtkValues, encode_pvd, encode_vtu, write_pvd, write_vtu,
+};

@@ -84,6 +84,10 @@ impl Constitutive<2> for FixedCorotated {
         det(f)
     }
 
+    fn strain(&self, f: &Matrix2) -> Matrix2 {
+        crate::hencky_strain(f)
+    }
+
     #[inline(always)]
     fn check(&self, f: &Matrix2) -> Result<(), Failure> {
         admissible(finite(f), det(f))
@@ -131,6 +135,10 @@ impl Constitutive<3> for FixedCorotated {
 
     fn volume_ratio(&self, s: &Corotated3) -> Real {
         det(&s.f)
+    }
+
+    fn strain(&self, s: &Corotated3) -> Matrix3 {
+        crate::hencky_strain(&s.f)
     }
 
     #[inline(always)]

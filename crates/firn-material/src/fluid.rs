@@ -72,6 +72,10 @@ impl<const D: usize> Constitutive<D> for Fluid {
         *j
     }
 
+    fn strain(&self, j: &Real) -> Matrix<D> {
+        crate::volumetric_strain(*j)
+    }
+
     #[inline(always)]
     fn check(&self, j: &Real) -> Result<(), Failure> {
         admissible(j.is_finite(), *j)

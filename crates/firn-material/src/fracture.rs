@@ -198,6 +198,11 @@ impl<const D: usize> Constitutive<D> for Fracture {
         det(&s.f)
     }
 
+    /// Of the whole `F`: damage softens the stress, it splits off no plastic deformation.
+    fn strain(&self, s: &FractureState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.f)
+    }
+
     #[inline(always)]
     fn check(&self, s: &FractureState<D>) -> Result<(), Failure> {
         admissible(finite(&s.f) && s.kappa.is_finite(), det(&s.f))

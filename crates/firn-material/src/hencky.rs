@@ -1,7 +1,7 @@
 //! Kirchhoff stress of isotropic energies written in principal Hencky (log) strain, made safe
 //! for near-degenerate and inverted elements.
 
-use firn_math::{Matrix, Real, Svd, Vector};
+use firn_math::{Matrix, Real, Svd, Vector, svd};
 
 /// Smallest principal stretch at which a Hencky energy is evaluated. Below it, and for an
 /// inverted element (negative last singular value), the energy continues with its slope at
@@ -24,4 +24,116 @@ pub(crate) fn kirchhoff<const D: usize>(
         scaled[i] = t[i] * d.sigma[i] / s[i];
     }
     d.u * Matrix::<D>::from_diagonal(&scaled) * d.u.transpose()
+}
+
+/// Smallest stretch whose logarithm [`hencky_strain`] takes: a degenerate `F` gives a large
+/// finite strain (`ln 1e-6 = -13.8`), never `-inf`.
+const STRETCH_FLOOR: Real = 1e-6;
+
+/// Hencky strain `ln V = U diag(ln |sigma_i|) U^T` of `f = U diag(sigma) V^T`, the left
+/// stretch's logarithm (dimensionless; stretches floored at `1e-6`). Zero for a rotation.
+pub fn hencky_strain<const D: usize>(f: &Matrix<D>) -> Matrix<D> {
+    let d = svd(f);
+    let ln = d.sigma.map(|x| x.abs().max(STRETCH_FLOOR).ln());
+    d.u * Matrix::<D>::from_diagonal(&ln) * d.u.transpose()
+}
+
+/// Hencky strain of a pure volume change `J`: `(ln J / D) I`, what a model that stores only
+/// the volume ratio (a fluid) knows of its deformation.
+pub fn volumetric_strain<const D: usize>(j: Real) -> Matrix<D> {
+    Matrix::<D>::identity() * (j.max(STRETCH_FLOOR).ln() / D as Real)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{
+        Constitutive, CorrectedSand, FixedCorotated, Fluid, Fracture, NeoHookean, Sand, Snow,
+        VariedSnow, ViscousFluid, VonMises,
+    };
+    use firn_math::{Matrix3, Vector3, quat_to_matrix};
+
+    /// A rotation about (1, 2, 3) by 0.7 rad.
+    fn rotation() -> Matrix3 {
+        let axis = Vector3::new(1.0, 2.0, 3.0).normalize() * (0.35 as Real).sin();
+        quat_to_matrix(&[(0.35 as Real).cos(), axis[0], axis[1], axis[2]])
+    }
+
+    fn close(a: &Matrix3, b: &Matrix3) {
+        assert!((a - b).norm() < 2e-5, "{a} vs {b}");
+    }
+
+    #[test]
+    fn hencky_strain_is_the_log_of_the_left_stretch() {
+        let r = rotation();
+        let stretch = Vector3::new(1.2, 0.9, 1.05);
+        // F = V R with V = R diag R^T: ln V = R diag(ln s) R^T, whatever R F's own rotation is.
+        let v = r * Matrix3::from_diagonal(&stretch) * r.transpose();
+        let f = v * rotation().transpose();
+        let expect = r * Matrix3::from_diagonal(&stretch.map(|s| s.ln())) * r.transpose();
+        close(&hencky_strain(&f), &expect);
+        close(&hencky_strain(&r), &Matrix3::zeros());
+        let j: Real = 0.9;
+        close(
+            &volumetric_strain::<3>(j),
+            &(Matrix3::identity() * (j.ln() / 3.0)),
+        );
+        assert!(
+            hencky_strain(&Matrix3::zeros())
+                .iter()
+                .all(|x| x.is_finite())
+        );
+    }
+
+    #[test]
+    fn every_model_reports_the_strain_of_what_it_stores() {
+        let r = rotation();
+        let fe = r * Matrix3::from_diagonal(&Vector3::new(1.01, 0.98, 1.0));
+        let want = hencky_strain(&fe);
+        let fluid = Fluid::new(1e5, 7.0, 1000.0).unwrap();
+        close(
+            &Constitutive::<3>::strain(&fluid, &0.97),
+            &volumetric_strain(0.97),
+        );
+        let honey = ViscousFluid::new(fluid, 5.0, 0.01).unwrap();
+        let mut vs = <ViscousFluid as Constitutive<3>>::rest_state(&honey);
+        vs.j = 0.97;
+        close(&honey.strain(&vs), &volumetric_strain(0.97));
+        let nh = NeoHookean::new(1e4, 0.3, 1000.0).unwrap();
+        close(&Constitutive::<3>::strain(&nh, &fe), &want);
+        let fc = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+        let mut cs = <FixedCorotated as Constitutive<3>>::rest_state(&fc);
+        cs.f = fe;
+        close(&fc.strain(&cs), &want);
+        let fr = Fracture::new(1e6, 0.2, 2000.0, 1e4, 10.0, 0.01).unwrap();
+        let mut frs = <Fracture as Constitutive<3>>::rest_state(&fr);
+        frs.f = fe;
+        close(&fr.strain(&frs), &want);
+        // Plastic models: the elastic part only, whatever the plastic state says.
+        let snow = Snow::new(1.4e5, 0.2, 400.0, 2.5e-2, 7.5e-3, 10.0).unwrap();
+        let mut ss = <Snow as Constitutive<3>>::rest_state(&snow);
+        ss.fe = fe;
+        ss.jp = 0.8;
+        close(&snow.strain(&ss), &want);
+        let varied = VariedSnow::new(snow, 2.0).unwrap();
+        let mut vss = varied.rest_state_with::<3>(1.5).unwrap();
+        vss.fe = fe;
+        vss.jp = 0.8;
+        close(&varied.strain(&vss), &want);
+        let sand = Sand::new(3.5e5, 0.3, 2200.0, [35.0, 9.0, 0.2, 10.0], 0.0).unwrap();
+        let mut sd = <Sand as Constitutive<3>>::rest_state(&sand);
+        sd.fe = fe;
+        sd.q = 0.3;
+        close(&sand.strain(&sd), &want);
+        let corrected = CorrectedSand(sand);
+        let mut cd = <CorrectedSand as Constitutive<3>>::rest_state(&corrected);
+        cd.fe = fe;
+        cd.vc = 0.1;
+        close(&corrected.strain(&cd), &want);
+        let vm = VonMises::new(2e11, 0.3, 7800.0, 2.5e8, 0.0).unwrap();
+        let mut vms = <VonMises as Constitutive<3>>::rest_state(&vm);
+        vms.fe = fe;
+        vms.alpha = 0.01;
+        close(&vm.strain(&vms), &want);
+    }
 }

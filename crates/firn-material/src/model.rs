@@ -81,6 +81,14 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
     fn cauchy(&self, s: &Self::State) -> Matrix<D> {
         self.kirchhoff(s) / self.volume_ratio(s)
     }
+
+    /// Hencky (logarithmic) strain `ln V` of the deformation the state stores, for output:
+    /// `V` is the left stretch of the polar decomposition `F = V R`. Which deformation that is
+    /// depends on the model and is part of its contract: the whole `F` of an elastic model
+    /// ([`crate::hencky_strain`]), the elastic `F_E` of a plastic one (the stress-producing
+    /// part; the plastic part is not stored), and `(ln J / D) I` for a fluid, which stores only
+    /// `J` ([`crate::volumetric_strain`]).
+    fn strain(&self, s: &Self::State) -> Matrix<D>;
 }
 
 /// `(I + dt grad_v) F`, the explicit update of the deformation gradient (Jiang et al. 2016, eq. 181).

@@ -66,6 +66,10 @@ impl<const D: usize> Constitutive<D> for NeoHookean {
         det(f)
     }
 
+    fn strain(&self, f: &Matrix<D>) -> Matrix<D> {
+        crate::hencky_strain(f)
+    }
+
     #[inline(always)]
     fn check(&self, f: &Matrix<D>) -> Result<(), Failure> {
         admissible(finite(f), det(f))

@@ -321,6 +321,11 @@ impl<const D: usize> Constitutive<D> for Sand {
         det(&s.fe)
     }
 
+    /// Of the elastic `F_E`.
+    fn strain(&self, s: &SandState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.fe)
+    }
+
     #[inline(always)]
     fn check(&self, s: &SandState<D>) -> Result<(), Failure> {
         admissible(finite(&s.fe) && s.q.is_finite(), det(&s.fe))
@@ -389,6 +394,11 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
 
     fn volume_ratio(&self, s: &CorrectedSandState<D>) -> Real {
         det(&s.fe)
+    }
+
+    /// Of the elastic `F_E`.
+    fn strain(&self, s: &CorrectedSandState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.fe)
     }
 
     #[inline(always)]

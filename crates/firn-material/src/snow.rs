@@ -203,6 +203,11 @@ impl<const D: usize> Constitutive<D> for Snow {
         det(&s.fe) * s.jp
     }
 
+    /// Of the elastic `F_E` (the plastic part is stored only as `J_P`).
+    fn strain(&self, s: &SnowState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.fe)
+    }
+
     #[inline(always)]
     fn check(&self, s: &SnowState<D>) -> Result<(), Failure> {
         check_snow(&s.fe, s.jp)
@@ -293,6 +298,11 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {
         det(&s.fe) * s.jp
+    }
+
+    /// Of the elastic `F_E` (the plastic part is stored only as `J_P`).
+    fn strain(&self, s: &VariedSnowState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.fe)
     }
 
     #[inline(always)]

@@ -90,6 +90,10 @@ impl<const D: usize> Constitutive<D> for ViscousFluid {
         s.j
     }
 
+    fn strain(&self, s: &ViscousState<D>) -> Matrix<D> {
+        crate::volumetric_strain(s.j)
+    }
+
     #[inline(always)]
     fn check(&self, s: &ViscousState<D>) -> Result<(), Failure> {
         admissible(s.j.is_finite() && finite(&s.tau_v), s.j)

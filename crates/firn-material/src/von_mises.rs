@@ -126,6 +126,11 @@ impl<const D: usize> Constitutive<D> for VonMises {
         det(&s.fe)
     }
 
+    /// Of the elastic `F_E`.
+    fn strain(&self, s: &VonMisesState<D>) -> Matrix<D> {
+        crate::hencky_strain(&s.fe)
+    }
+
     #[inline(always)]
     fn check(&self, s: &VonMisesState<D>) -> Result<(), Failure> {
         admissible(finite(&s.fe) && s.alpha.is_finite(), det(&s.fe))

@@ -41,6 +41,15 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
 /// A body of any material, as the simulation holds it.
 pub type AnyBody<const D: usize> = Box<dyn BodyDyn<D>>;
 
+/// A per-particle tensor a body reports for output ([`BodyDyn::tensors`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParticleTensor {
+    /// Cauchy stress `sigma` (Pa), [`Constitutive::cauchy`].
+    CauchyStress,
+    /// Hencky strain of the stored deformation (dimensionless), [`Constitutive::strain`].
+    HenckyStrain,
+}
+
 impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     /// Bytes per particle of the arrays that [`BodyDyn::heap_bytes`] counts (positions,
     /// velocities, `C`, states and ids, each with its G2P double buffer, the move code and
@@ -304,6 +313,10 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn volume_ratio(&self, i: usize) -> Real;
     /// Cauchy stress of particle `i` (Pa).
     fn cauchy(&self, i: usize) -> Matrix<D>;
+    /// Hencky strain of particle `i` (see [`Constitutive::strain`] for which deformation).
+    fn strain(&self, i: usize) -> Matrix<D>;
+    /// Append `kind` of every particle, in stored order (in parallel on the current pool).
+    fn tensors(&self, kind: ParticleTensor, out: &mut Vec<Matrix<D>>);
     /// Fastest particle speed (m/s).
     fn max_speed(&self) -> Real;
     /// Bytes of particle storage (for memory reports).
@@ -430,6 +443,17 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     }
     fn cauchy(&self, i: usize) -> Matrix<D> {
         self.material.cauchy(&self.s[i])
+    }
+    fn strain(&self, i: usize) -> Matrix<D> {
+        self.material.strain(&self.s[i])
+    }
+    fn tensors(&self, kind: ParticleTensor, out: &mut Vec<Matrix<D>>) {
+        let m = &self.material;
+        let of = |s: &M::State| match kind {
+            ParticleTensor::CauchyStress => m.cauchy(s),
+            ParticleTensor::HenckyStrain => m.strain(s),
+        };
+        out.par_extend(self.s.par_iter().map(of));
     }
     fn max_speed(&self) -> Real {
         self.v

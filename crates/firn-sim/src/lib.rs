@@ -30,7 +30,7 @@ mod stencil;
 mod step;
 pub mod transfer;
 
-pub use body::{AnyBody, Body, BodyDyn};
+pub use body::{AnyBody, Body, BodyDyn, ParticleTensor};
 pub use collider::{Collider, ColliderShape, ContactKind};
 pub use config::{DEFAULT_MIN_VOLUME_RATIO, Face, SimConfig, Transfer, WallKind, Walls};
 pub use diagnostics::Diagnostics;

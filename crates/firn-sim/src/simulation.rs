@@ -1,12 +1,12 @@
 //! The simulation: bodies, the shared sparse grid, time, and the step loop.
 
-use crate::body::AnyBody;
+use crate::body::{AnyBody, ParticleTensor};
 use crate::config::{SimConfig, Transfer};
 use crate::error::SimError;
 use crate::snapshot::{StateReader, StateWriter};
 use crate::transfer::StepCtx;
 use firn_grid::SparseGrid;
-use firn_math::{Real, Vector};
+use firn_math::{Matrix, Real, Vector};
 use std::sync::Arc;
 
 /// What one step did.
@@ -192,6 +192,18 @@ impl<const D: usize> Simulation<D> {
     /// Speed (m/s) above which a particle is called runaway by the divergence guard.
     pub fn runaway_speed(&self) -> Real {
         self.runaway
+    }
+
+    /// `kind` of every particle, body by body in stored order (the rows of the output files),
+    /// computed on the simulation's pool.
+    pub fn particle_tensors(&self, kind: ParticleTensor) -> Vec<Matrix<D>> {
+        let mut out = Vec::with_capacity(self.num_particles());
+        self.pool.install(|| {
+            for b in &self.bodies {
+                b.tensors(kind, &mut out);
+            }
+        });
+        out
     }
 
     /// The per-particle scalars the bodies' models export beyond `J`, each once, in body
