@@ -1,12 +1,16 @@
-//! The files of one frame: PLY particles, the OpenVDB volume and the PNG preview, written
-//! from a simulation that holds the whole scene (one process, or rank 0 of a distributed run
-//! after gathering), plus one rank's PLY part (`--parts`).
+//! The files of one frame: PLY particles, the OpenVDB volume, the VTK grid (and its `.pvd`
+//! collection) and the PNG preview, written from a simulation that holds the whole scene (one
+//! process, or rank 0 of a distributed run after gathering), plus one rank's PLY part
+//! (`--parts`).
 
 use crate::run::RunError;
-use firn_io::{PlyParticles, PreviewSettings, ScalarColumn, render_preview, write_ply, write_png};
-use firn_math::{Real, Vector};
-use firn_scene::BuiltScene;
-use firn_sim::{ColliderShape, Simulation};
+use firn_io::{
+    PlyParticles, PreviewSettings, PvdEntry, ScalarColumn, VtkArray, VtkPoints, VtkValues,
+    render_preview, write_ply, write_png,
+};
+use firn_math::{Matrix, Real, Vector};
+use firn_scene::{BuiltScene, PlyField, Profile};
+use firn_sim::{ColliderShape, ParticleTensor, Simulation};
 use std::path::{Path, PathBuf};
 
 /// Colour of a body in previews, by material (water blue, solids warm, others by index).
@@ -25,14 +29,17 @@ fn body_colour(model: &str, index: usize) -> [u8; 3] {
     }
 }
 
-/// What every frame's files hold, fixed for the run: body colours, material names and the
-/// per-particle columns of the scene's models.
+/// What every frame's files hold, fixed for the run: body colours, material names, the
+/// per-particle columns of the scene's models, the opt-in PLY fields and the file naming.
 pub(crate) struct FrameLayout {
     colours: Vec<[u8; 3]>,
     materials: Vec<&'static str>,
     /// Material index of each body.
     body_material: Vec<u8>,
     columns: Vec<firn_material::Column>,
+    ply_fields: Vec<PlyField>,
+    /// How files are named and which conventions they follow.
+    pub(crate) profile: Profile,
 }
 
 impl FrameLayout {
@@ -60,9 +67,19 @@ impl FrameLayout {
             materials,
             body_material,
             columns: b.sim.output_columns(),
+            ply_fields: b.ply_fields.clone(),
+            profile: b.profile,
         }
     }
+
+    /// The name of `frame`'s file `STEM_NNNN.EXT`, numbered as the profile says.
+    pub(crate) fn file(&self, stem: &str, frame: u32, ext: &str) -> String {
+        format!("{stem}_{:04}.{ext}", self.profile.file_number(frame))
+    }
 }
+
+/// Name of the VTK collection of a run's frames.
+pub(crate) const PVD_NAME: &str = "particles.pvd";
 
 /// Positions, velocities and body ids of all particles as 3D arrays (z = 0 in 2D).
 pub(crate) fn flatten<const D: usize>(
@@ -86,25 +103,145 @@ pub(crate) fn flatten<const D: usize>(
     (x, v, id)
 }
 
+/// A named per-particle column of floats.
+type Column = (String, Vec<f32>);
+
 /// Per-particle columns of all bodies: `J` first, then the scene's model columns.
 fn particle_columns<const D: usize>(
     sim: &Simulation<D>,
     cols: &[firn_material::Column],
-) -> Vec<(&'static str, Vec<f32>)> {
+) -> Vec<Column> {
     let n = sim.num_particles();
     let mut j = Vec::with_capacity(n);
     for body in sim.bodies() {
         j.extend((0..body.len()).map(|i| body.volume_ratio(i)));
     }
-    let mut out = vec![("J", j)];
+    let mut out = vec![("J".to_string(), j)];
     for c in cols {
         let mut v = Vec::with_capacity(n);
         for body in sim.bodies() {
             body.column(c, &mut v);
         }
-        out.push((c.name, v));
+        out.push((c.name.to_string(), v));
     }
     out
+}
+
+/// `kind` of every particle as a 3x3 tensor, row by row (2D: zero z row and column).
+fn tensors_3x3<const D: usize>(sim: &Simulation<D>, kind: ParticleTensor) -> Vec<[f32; 9]> {
+    let embed = |m: &Matrix<D>| {
+        let mut t = [0.0; 9];
+        for r in 0..D {
+            for c in 0..D {
+                t[3 * r + c] = m[(r, c)];
+            }
+        }
+        t
+    };
+    sim.particle_tensors(kind).iter().map(embed).collect()
+}
+
+/// The stress and strain tensors a frame's files need, each computed at most once.
+struct Tensors {
+    stress: Option<Vec<[f32; 9]>>,
+    strain: Option<Vec<[f32; 9]>>,
+}
+
+impl Tensors {
+    /// The tensors `ply_fields` (in the PLY, when `ply`) and the VTK grid (when `vtk`) use.
+    fn of<const D: usize>(sim: &Simulation<D>, fields: &[PlyField], ply: bool, vtk: bool) -> Self {
+        let wants = |f: &[PlyField]| vtk || ply && fields.iter().any(|x| f.contains(x));
+        let stress = [
+            PlyField::Stress,
+            PlyField::Pressure,
+            PlyField::VonMisesStress,
+        ];
+        Tensors {
+            stress: wants(&stress).then(|| tensors_3x3(sim, ParticleTensor::CauchyStress)),
+            strain: wants(&[PlyField::Strain])
+                .then(|| tensors_3x3(sim, ParticleTensor::HenckyStrain)),
+        }
+    }
+}
+
+/// Row-major indices of the six components of a symmetric 3x3 tensor, with their suffixes.
+const SYMMETRIC: [(&str, usize); 6] = [
+    ("xx", 0),
+    ("yy", 4),
+    ("zz", 8),
+    ("xy", 1),
+    ("yz", 5),
+    ("xz", 2),
+];
+
+/// The PLY's columns beyond `J` and the model scalars: `pscale` (Houdini profile), then the
+/// scene's opt-in fields in its order.
+fn extra_ply_columns<const D: usize>(
+    sim: &Simulation<D>,
+    layout: &FrameLayout,
+    (v, j): (&[[f32; 3]], &[f32]),
+    t: &Tensors,
+) -> Vec<Column> {
+    let mut out = Vec::new();
+    if layout.profile.pscale() {
+        let mut r = Vec::with_capacity(j.len());
+        for body in sim.bodies() {
+            let v0 = body.particle_volume();
+            let k = r.len();
+            r.extend(j[k..k + body.len()].iter().map(|&jp| radius::<D>(jp * v0)));
+        }
+        out.push(("pscale".to_string(), r));
+    }
+    let stress = t.stress.as_deref().unwrap_or(&[]);
+    for f in &layout.ply_fields {
+        match f {
+            PlyField::Stress | PlyField::Strain => {
+                let src = match f {
+                    PlyField::Stress => stress,
+                    _ => t.strain.as_deref().unwrap_or(&[]),
+                };
+                for (suffix, k) in SYMMETRIC {
+                    let name = format!("{}_{suffix}", f.name());
+                    out.push((name, src.iter().map(|m| m[k]).collect()));
+                }
+            }
+            PlyField::Pressure => {
+                let p = stress.iter().map(|m| -(m[0] + m[4] + m[8]) / D as f32);
+                out.push((f.name().to_string(), p.collect()));
+            }
+            PlyField::VonMisesStress => {
+                out.push((f.name().to_string(), stress.iter().map(von_mises).collect()));
+            }
+            PlyField::Speed => {
+                let speed = v
+                    .iter()
+                    .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt());
+                out.push((f.name().to_string(), speed.collect()));
+            }
+        }
+    }
+    out
+}
+
+/// Radius (m) of a sphere (disc in 2D) of volume (area) `volume`.
+fn radius<const D: usize>(volume: f32) -> f32 {
+    if D == 2 {
+        (volume / std::f32::consts::PI).sqrt()
+    } else {
+        (3.0 * volume / (4.0 * std::f32::consts::PI)).cbrt()
+    }
+}
+
+/// Von Mises equivalent stress `sqrt(3/2 s:s)` of a 3x3 stress `m` (row-major), `s` its
+/// deviator.
+fn von_mises(m: &[f32; 9]) -> f32 {
+    let mean = (m[0] + m[4] + m[8]) / 3.0;
+    let mut ss = 0.0;
+    for (k, x) in m.iter().enumerate() {
+        let d = if k % 4 == 0 { x - mean } else { *x };
+        ss += d * d;
+    }
+    (1.5 * ss).sqrt()
 }
 
 /// Write the outputs of `frame`; returns the files written.
@@ -115,23 +252,43 @@ pub(crate) fn write_frame<const D: usize>(
     layout: &FrameLayout,
 ) -> Result<Vec<PathBuf>, RunError> {
     let mut files = Vec::new();
-    if !(b.ply || b.preview || b.vdb) {
+    if !(b.ply || b.preview || b.vdb || b.vtk) {
         return Ok(files);
     }
     let (x, v, id) = flatten(&b.sim);
-    let cols = if b.ply || !b.vdb_extras.is_empty() {
+    let cols = if b.ply || b.vtk || !b.vdb_extras.is_empty() {
         particle_columns(&b.sim, &layout.columns)
     } else {
         Vec::new()
     };
+    let tensors = Tensors::of(&b.sim, &layout.ply_fields, b.ply, b.vtk);
     if b.ply {
-        let path = out.join(format!("particles_{frame:04}.ply"));
-        write_particles(&b.sim, layout, &path, (&x, &v, &id), &cols)?;
+        let path = out.join(layout.file("particles", frame, "ply"));
+        write_particles(&b.sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
+        files.push(path);
+    }
+    if b.vtk {
+        let path = out.join(layout.file("particles", frame, "vtu"));
+        write_grid(&b.sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
+        files.push(path);
+        let names: Vec<String> = (0..=frame)
+            .map(|k| layout.file("particles", k, "vtu"))
+            .collect();
+        let entries: Vec<PvdEntry> = names
+            .iter()
+            .enumerate()
+            .map(|(k, file)| PvdEntry {
+                time: k as f64 / b.fps,
+                file,
+            })
+            .collect();
+        let path = out.join(PVD_NAME);
+        firn_io::write_pvd(&path, &entries)?;
         files.push(path);
     }
     if b.vdb {
-        let path = out.join(format!("volume_{frame:04}.vdb"));
-        write_volume(b, &path, &x, &v, &id, &cols)?;
+        let path = out.join(layout.file("volume", frame, "vdb"));
+        write_volume(b, layout.profile, &path, (&x, &v, &id), &cols)?;
         files.push(path);
     }
     if b.preview {
@@ -157,35 +314,43 @@ pub(crate) fn write_frame<const D: usize>(
             ([x, cx].concat(), [id, cid].concat())
         };
         let img = render_preview(&settings, &px, &pid, &colours, 0.5 * cfg.dx);
-        let path = out.join(format!("preview_{frame:04}.png"));
+        let path = out.join(layout.file("preview", frame, "png"));
         write_png(&path, &img)?;
         files.push(path);
     }
     Ok(files)
 }
 
+/// Material index and stable id of every particle, in file order (`body` from [`flatten`]).
+fn materials_and_ids<const D: usize>(
+    sim: &Simulation<D>,
+    layout: &FrameLayout,
+    body: &[u32],
+) -> (Vec<u8>, Vec<u32>) {
+    let material = body
+        .iter()
+        .map(|&i| layout.body_material[i as usize])
+        .collect();
+    let ids = sim.bodies().iter().flat_map(|b| b.ids()).copied().collect();
+    (material, ids)
+}
+
 /// Write the PLY of `sim`'s particles (`x`, `v`, body ids and the columns as from
-/// [`flatten`] and [`particle_columns`]) to `path`.
+/// [`flatten`] and [`particle_columns`], the tensors of the opt-in fields) to `path`.
 fn write_particles<const D: usize>(
     sim: &Simulation<D>,
     layout: &FrameLayout,
     path: &Path,
     (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
-    cols: &[(&'static str, Vec<f32>)],
+    cols: &[Column],
+    tensors: &Tensors,
 ) -> Result<(), RunError> {
-    let material: Vec<u8> = id
-        .iter()
-        .map(|&i| layout.body_material[i as usize])
-        .collect();
+    let (material, particle_id) = materials_and_ids(sim, layout, id);
+    let extra = extra_ply_columns(sim, layout, (v, &cols[0].1), tensors);
     let scalars: Vec<ScalarColumn> = cols
         .iter()
+        .chain(&extra)
         .map(|(name, values)| ScalarColumn { name, values })
-        .collect();
-    let particle_id: Vec<u32> = sim
-        .bodies()
-        .iter()
-        .flat_map(|body| body.ids())
-        .copied()
         .collect();
     let ply = PlyParticles {
         positions: x,
@@ -197,6 +362,60 @@ fn write_particles<const D: usize>(
         scalars: &scalars,
     };
     write_ply(path, &ply)?;
+    Ok(())
+}
+
+/// Write the `.vtu` of `sim`'s particles (as [`write_particles`]) with the full stress and
+/// strain tensors.
+fn write_grid<const D: usize>(
+    sim: &Simulation<D>,
+    layout: &FrameLayout,
+    path: &Path,
+    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
+    cols: &[Column],
+    tensors: &Tensors,
+) -> Result<(), RunError> {
+    let (material, particle_id) = materials_and_ids(sim, layout, id);
+    let velocity: Vec<f32> = v.iter().flatten().copied().collect();
+    let flat =
+        |t: &Option<Vec<[f32; 9]>>| -> Vec<f32> { t.iter().flatten().flatten().copied().collect() };
+    let (stress, strain) = (flat(&tensors.stress), flat(&tensors.strain));
+    let float = |components, values| VtkValues::Float { components, values };
+    let mut arrays = vec![
+        VtkArray {
+            name: "velocity",
+            values: float(3, &velocity),
+        },
+        VtkArray {
+            name: "body",
+            values: VtkValues::UInt(id),
+        },
+        VtkArray {
+            name: "id",
+            values: VtkValues::UInt(&particle_id),
+        },
+        VtkArray {
+            name: "material",
+            values: VtkValues::UChar(&material),
+        },
+    ];
+    arrays.extend(cols.iter().map(|(name, values)| VtkArray {
+        name,
+        values: float(1, values),
+    }));
+    arrays.push(VtkArray {
+        name: "stress",
+        values: float(9, &stress),
+    });
+    arrays.push(VtkArray {
+        name: "strain",
+        values: float(9, &strain),
+    });
+    let points = VtkPoints {
+        positions: x,
+        arrays: &arrays,
+    };
+    firn_io::write_vtu(path, &points)?;
     Ok(())
 }
 
@@ -212,8 +431,10 @@ pub(crate) fn write_part<const D: usize>(
     sim.sort_particles();
     let (x, v, id) = flatten(sim);
     let cols = particle_columns(sim, &layout.columns);
-    let path = out.join(crate::parts::part_name(frame, rank));
-    write_particles(sim, layout, &path, (&x, &v, &id), &cols)?;
+    let tensors = Tensors::of(sim, &layout.ply_fields, true, false);
+    let number = layout.profile.file_number(frame);
+    let path = out.join(crate::parts::part_name(number, rank));
+    write_particles(sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
     Ok(path)
 }
 
@@ -285,16 +506,15 @@ fn collider_points<const D: usize>(sim: &Simulation<D>, first: u32) -> (Vec<[f32
     (pts, ids)
 }
 
-/// `volume_NNNN.vdb`: density, velocity, the surface level set and the scene's extra grids,
+/// `volume_NNNN.vdb`: density, velocity (named as `profile` says), the surface level set and the scene's extra grids,
 /// on voxels of `b.voxel_size` whose (0, 0, 0) centre is the domain's lower corner, so the
 /// volume lines up with the PLY particles in world space.
 fn write_volume<const D: usize>(
     b: &BuiltScene<D>,
+    profile: Profile,
     path: &Path,
-    x: &[[f32; 3]],
-    v: &[[f32; 3]],
-    id: &[u32],
-    cols: &[(&'static str, Vec<f32>)],
+    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
+    cols: &[Column],
 ) -> Result<(), RunError> {
     let bodies = b.sim.bodies();
     let masses: Vec<f32> = id
@@ -330,7 +550,10 @@ fn write_volume<const D: usize>(
         velocities: v,
         extras: &extras,
     };
-    let volumes = firn_io::rasterise(&particles, &settings)?;
+    let mut volumes = firn_io::rasterise(&particles, &settings)?;
+    if let Some(name) = profile.velocity_grid() {
+        volumes.velocity.name = name.to_string();
+    }
     firn_io::write_vdb(path, &volumes.grids(), firn_io::VdbCompression::Zip)?;
     Ok(())
 }

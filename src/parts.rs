@@ -2,7 +2,8 @@
 //! its own PLY part, rank 0 a manifest, and `firn merge` turns the parts into the very file a
 //! one-process run writes.
 //!
-//! A part `particles_NNNN.part_RRRR.ply` holds rank `R`'s particles in binned order, body by
+//! `NNNN` is the frame's file number (the frame itself, or frame + 1 under the Houdini
+//! profile: [`firn_scene::Profile::file_number`]). A part `particles_NNNN.part_RRRR.ply` holds rank `R`'s particles in binned order, body by
 //! body, under the same header as the whole file but for its vertex count. The manifest
 //! `particles_NNNN.parts` (JSON) names the parts and how many particles of each body each
 //! holds. The whole file lists body 0's particles of rank 0, 1, ..., then body 1's, and so on
@@ -12,14 +13,14 @@ use crate::run::RunError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The name of rank `rank`'s part of `frame`.
-pub fn part_name(frame: u32, rank: usize) -> String {
-    format!("particles_{frame:04}.part_{rank:04}.ply")
+/// The name of rank `rank`'s part of the frame whose files are numbered `number`.
+pub fn part_name(number: u32, rank: usize) -> String {
+    format!("particles_{number:04}.part_{rank:04}.ply")
 }
 
-/// The name of the manifest of `frame`.
-pub fn manifest_name(frame: u32) -> String {
-    format!("particles_{frame:04}.parts")
+/// The name of the manifest of the frame whose files are numbered `number`.
+pub fn manifest_name(number: u32) -> String {
+    format!("particles_{number:04}.parts")
 }
 
 /// What the manifest of one frame records.
@@ -27,20 +28,29 @@ pub fn manifest_name(frame: u32) -> String {
 pub struct Manifest {
     /// The frame.
     pub frame: u32,
+    /// The merged file's name, `particles_NNNN.ply` (relative to the manifest's directory).
+    pub file: String,
     /// Part files, in rank order (names relative to the manifest's directory).
     pub parts: Vec<String>,
     /// `counts[rank][body]`: particles of each body in each part.
     pub counts: Vec<Vec<u64>>,
 }
 
-/// Write the manifest of `frame` atomically into `out`.
-pub fn write_manifest(out: &Path, frame: u32, counts: Vec<Vec<u64>>) -> Result<PathBuf, RunError> {
+/// Write the manifest of `frame` atomically into `out`, its files numbered as `profile` says.
+pub fn write_manifest(
+    out: &Path,
+    frame: u32,
+    profile: firn_scene::Profile,
+    counts: Vec<Vec<u64>>,
+) -> Result<PathBuf, RunError> {
+    let number = profile.file_number(frame);
     let m = Manifest {
         frame,
-        parts: (0..counts.len()).map(|r| part_name(frame, r)).collect(),
+        file: format!("particles_{number:04}.ply"),
+        parts: (0..counts.len()).map(|r| part_name(number, r)).collect(),
         counts,
     };
-    let path = out.join(manifest_name(frame));
+    let path = out.join(manifest_name(number));
     let text = serde_json::to_vec_pretty(&m).unwrap_or_default();
     firn_io::write_atomic(&path, &text)?;
     Ok(path)
@@ -138,6 +148,12 @@ pub fn merge(dir: &Path, keep: bool) -> Result<MergeSummary, RunError> {
         if m.parts.len() != m.counts.len() || m.parts.is_empty() {
             return Err(bad(&mpath, "parts and counts do not match"));
         }
+        if Path::new(&m.file).file_name() != Some(m.file.as_ref()) {
+            return Err(bad(
+                &mpath,
+                format!("file {:?} is not a plain file name", m.file),
+            ));
+        }
         let parts: Vec<Part> = m
             .parts
             .iter()
@@ -170,7 +186,7 @@ pub fn merge(dir: &Path, keep: bool) -> Result<MergeSummary, RunError> {
                 bytes.extend_from_slice(&p.rows[lo..hi]);
             }
         }
-        let out = dir.join(format!("particles_{:04}.ply", m.frame));
+        let out = dir.join(&m.file);
         firn_io::write_atomic(&out, &bytes)?;
         if !keep {
             for p in &m.parts {

@@ -96,6 +96,17 @@ pub enum RunError {
         /// Output directory.
         out: PathBuf,
     },
+    /// `--parts` was asked for a scene with VTK output, which only gathered frames write.
+    #[error(
+        "--parts cannot be used with output.vtk = true of {}: VTK frames are written only \
+         from particles gathered onto rank 0 (per-rank .pvtu pieces are not built); leave out \
+         --parts, or set vtk = false and use the PLY parts",
+        scene.display()
+    )]
+    PartsWithVtk {
+        /// The scene file.
+        scene: PathBuf,
+    },
     /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
     #[error(
         "--threads {requested} is too many: {cores} cores found, at most {max} threads \
@@ -260,6 +271,9 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
     let (mut scene, src, path) = load_scene(opts.scene.as_deref())?;
     override_scene(&mut scene, opts.frames, opts.max_memory)?;
+    if opts.parts && scene.output.vtk {
+        return Err(RunError::PartsWithVtk { scene: path });
+    }
     let mut comm = comm.filter(|c| c.size() > 1);
     // Held until the run returns, an error included.
     let _lock = lock_out(&opts.out, comm.as_deref_mut())?;
@@ -561,7 +575,10 @@ fn write_parts<const D: usize>(
     let finish = || -> Result<(), Unwritten> {
         part.map_err(Unwritten::Frame)?;
         if rank == 0 && b.ply && !any_part_failed {
-            files.push(crate::parts::write_manifest(out, frame, counts).map_err(Unwritten::Frame)?);
+            files.push(
+                crate::parts::write_manifest(out, frame, layout.profile, counts)
+                    .map_err(Unwritten::Frame)?,
+            );
         }
         if let Some(ck) = ck {
             files.push(ck.map_err(Unwritten::Checkpoint)?);

@@ -231,6 +231,33 @@ fn bad_output_settings_name_the_field_and_value() {
 }
 
 #[test]
+fn bad_profiles_and_ply_fields_name_file_field_value_and_the_known_ones() {
+    let with = |extra: &str| format!("{GOOD}\n[output]\n{extra}\n");
+    let msg = message(&with("profile = \"maya\""));
+    assert!(msg.contains("scenes/test.toml:22:"), "{msg}");
+    assert!(
+        msg.contains("output.profile") && msg.contains("\"maya\"") && msg.contains("firn, houdini"),
+        "{msg}"
+    );
+    let msg = message(&with("ply_fields = [\"stress\", \"nope\"]"));
+    assert!(msg.contains("scenes/test.toml:22:"), "{msg}");
+    assert!(
+        msg.contains("output.ply_fields")
+            && msg.contains("\"nope\"")
+            && msg.contains("known: stress, strain, pressure, von_mises_stress, speed"),
+        "{msg}"
+    );
+    let msg = message(&with("ply_fields = [\"speed\", \"speed\"]"));
+    assert!(msg.contains("listed twice"), "{msg}");
+    let msg = message(&with("vtk = \"yes\""));
+    assert!(msg.contains("vtk"), "{msg}");
+    build(&with(
+        "profile = \"houdini\"\nvtk = true\nply_fields = [\"stress\", \"strain\", \"pressure\", \"von_mises_stress\", \"speed\"]",
+    ))
+    .unwrap();
+}
+
+#[test]
 fn bad_snow_hardness_settings_name_the_field_and_value() {
     let snow = |extra: &str| {
         GOOD.replace(

@@ -7,7 +7,7 @@ use crate::ctx::Ctx;
 use crate::emitters::{EmitterPlan, prepare_emitters};
 use crate::error::SceneError;
 use crate::format::{ColliderShapeSpec, Scene, ShapeSpec};
-use crate::output::{OutputSettings, output};
+use crate::output::{OutputSettings, PlyField, Profile, output};
 use crate::resources::{ResourcePlan, check_fields, plan};
 use crate::sampler::Shape;
 use crate::settings::{Settings, settings};
@@ -40,6 +40,12 @@ pub struct BuiltScene<const D: usize> {
     pub vdb_extras: Vec<String>,
     /// Checkpoint every this many frames (0 = only at the end).
     pub checkpoint_every: u32,
+    /// Write VTK (`.vtu` per frame, the `.pvd` collection).
+    pub vtk: bool,
+    /// Opt-in PLY columns, in the scene's order.
+    pub ply_fields: Vec<PlyField>,
+    /// Naming conventions of the files.
+    pub profile: Profile,
 }
 
 /// A scene read and checked, before any particle is sampled.
@@ -248,6 +254,9 @@ impl Scene {
             voxel_size: out.voxel_size,
             vdb_extras: out.vdb_extras,
             checkpoint_every: out.checkpoint_every,
+            vtk: out.vtk,
+            ply_fields: out.ply_fields,
+            profile: out.profile,
         })
     }
 }

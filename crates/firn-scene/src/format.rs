@@ -397,6 +397,17 @@ pub struct OutputSpec {
     /// Write a checkpoint every this many frames (default 10; 0 = only at the end of the run).
     #[serde(default)]
     pub checkpoint_every: Option<Spanned<i64>>,
+    /// Write `particles_NNNN.vtu` and the `particles.pvd` collection for ParaView (default
+    /// false).
+    #[serde(default)]
+    pub vtk: bool,
+    /// Opt-in PLY columns: any of "stress", "strain", "pressure", "von_mises_stress", "speed"
+    /// (default none).
+    #[serde(default)]
+    pub ply_fields: Option<Spanned<Vec<String>>>,
+    /// Naming conventions of the files: "firn" (default) or "houdini".
+    #[serde(default)]
+    pub profile: Option<Spanned<String>>,
 }
 
 fn yes() -> bool {
@@ -413,6 +424,9 @@ impl Default for OutputSpec {
             voxel_size: None,
             vdb_extras: None,
             checkpoint_every: None,
+            vtk: false,
+            ply_fields: None,
+            profile: None,
         }
     }
 }

@@ -29,6 +29,7 @@ pub use format::{
     MaterialSpec, MemorySpec, OutputSpec, Scene, ShapeSpec, SimSpec, WallKindsSpec,
 };
 pub use mesh::{MAX_MESH_BYTES, TriangleMesh};
+pub use output::{PlyField, Profile};
 pub use presets::{PRESETS, preset};
 pub use resources::{
     BodyUse, BudgetSource, DEFAULT_MAX_STEPS, ResourcePlan, available_memory, fmt_bytes,

@@ -13,7 +13,7 @@ use crate::ctx::Ctx;
 use crate::emitters::EmitterPlan;
 use crate::error::SceneError;
 use crate::format::{MemorySpec, Scene};
-use crate::output::OutputSettings;
+use crate::output::{OutputSettings, PlyField};
 use crate::settings::Settings;
 use firn_grid::{BLOCK_SIDE, nodes_per_block, nodes_per_tile};
 use firn_material::{FixedCorotated, Snapshot};
@@ -26,6 +26,10 @@ pub const DEFAULT_MAX_STEPS: f64 = 1e9;
 /// Bytes a grid block costs besides its channels: key, coordinates, hash slot, the sources
 /// and targets of its tile sum.
 const BLOCK_OVERHEAD: usize = 8 + 12 + 16 + 8 * 16 + 4 * 8;
+/// Bytes per particle while a `.vtu` frame is written: about 140 of arrays (position,
+/// velocity, ids, material, J, model scalars, two 3x3 tensors, the vertex cell) held three
+/// times (firn's arrays, vtkio's copy, the base64 text).
+const VTU_BYTES_PER_PARTICLE: f64 = 3.0 * 140.0;
 /// Voxels along a VDB leaf's side.
 const LEAF_SIDE: f64 = 8.0;
 /// Bytes per VDB leaf voxel while a frame is written: the splat's mass and momentum, the
@@ -232,9 +236,22 @@ where
         0.0
     };
     // Positions, velocities, J, ids and the extra columns of the PLY; the preview's pixels.
-    let columns = (2 * D + 3 + out.vdb_extras.len()) as f64;
+    let opt_in: usize = out
+        .ply_fields
+        .iter()
+        .map(|f| match f {
+            PlyField::Stress | PlyField::Strain => 6,
+            PlyField::Pressure | PlyField::VonMisesStress | PlyField::Speed => 1,
+        })
+        .sum();
+    let columns = (2 * D + 3 + out.vdb_extras.len() + opt_in) as f64;
     let ply = if out.ply {
         particles * 4.0 * columns
+    } else {
+        0.0
+    };
+    let vtk = if out.vtk {
+        particles * VTU_BYTES_PER_PARTICLE
     } else {
         0.0
     };
@@ -243,7 +260,7 @@ where
     } else {
         0.0
     };
-    let frame_bytes = ply + preview;
+    let frame_bytes = ply + vtk + preview;
     let body_bytes: f64 = uses.iter().map(|u| u.bytes).sum();
     let total_bytes = body_bytes + grid_bytes + vdb_bytes.max(frame_bytes);
     let wave = bodies
