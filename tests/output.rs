@@ -219,3 +219,280 @@ print(json.dumps(dict(n=len(m.points), keys=sorted(d.keys()),
             .any(|c| c == "material 0 snow" || c == "material 1 snow")
     );
 }
+
+/// A settled 3D water column (4864... particles: 10 x 10 x 9.6 cells of 8) for the VTK checks.
+/// The water starts where it rests: firn's slip walls stop particles about two cells from the
+/// domain's faces (the outer wall nodes), so a column started at the wall thickness (three
+/// cells) would spread sideways and slosh instead of settling.
+const COLUMN: &str = r#"
+dim = 3
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.4375, 0.5, 0.4375]
+dx = 0.03125
+walls = "slip"
+[sim]
+fps = 2
+frames = 4
+transfer = "pic"
+[output]
+preview = false
+vdb = false
+[[body]]
+name = "water"
+particles_per_cell = 8
+sampling = "lattice"
+[body.material]
+model = "fluid"
+bulk_modulus = 2e5
+gamma = 7.0
+density = 1000.0
+[body.shape]
+type = "box"
+min = [0.0625, 0.0625, 0.0625]
+max = [0.375, 0.3625, 0.375]
+"#;
+
+/// The opt-in PLY fields of the column's second run.
+const FIELDS: &str = r#"vtk = true
+ply_fields = ["stress", "strain", "pressure", "von_mises_stress", "speed"]
+"#;
+
+/// `text` with `extra` lines at the end of its `[output]` table.
+fn with_output(text: &str, extra: &str) -> String {
+    text.replace("[output]\n", &format!("[output]\n{extra}"))
+}
+
+/// The VTU `path` and the PVD collection beside it, read by meshio and Python's XML parser
+/// (meshio reads no `.pvd`).
+fn read_vtk(path: &Path) -> serde_json::Value {
+    let pvd = path.with_file_name("particles.pvd");
+    python(&format!(
+        r#"
+import json, meshio, xml.etree.ElementTree as ET
+m = meshio.read({path:?})
+d = m.point_data
+cells = [(c.type, len(c.data)) for c in m.cells]
+sets = [dict(t=float(e.get("timestep")), file=e.get("file"))
+        for e in ET.parse({pvd:?}).getroot().iter("DataSet")]
+print(json.dumps(dict(points=m.points.tolist(), stress=d["stress"].tolist(),
+    strain=d["strain"].tolist(), id=d["id"].tolist(), J=d["J"].tolist(),
+    velocity=d["velocity"].tolist(), keys=sorted(d.keys()), cells=cells, pvd=sets)))
+"#,
+        path = path.display().to_string(),
+        pvd = pvd.display().to_string(),
+    ))
+}
+
+/// A JSON list of `f32` values (serde_json parses decimals to within an ulp of `f64`, exactly
+/// enough to give back each `f32`).
+fn floats(v: &serde_json::Value) -> Vec<f32> {
+    let x: Vec<f64> = serde_json::from_value(v.clone()).unwrap();
+    x.into_iter().map(|x| x as f32).collect()
+}
+
+/// A JSON list of lists of `f32` values.
+fn rows(v: &serde_json::Value) -> Vec<Vec<f32>> {
+    v.as_array().unwrap().iter().map(floats).collect()
+}
+
+/// A PLY column as `f32` (firn writes them as `f32`).
+fn column(ply: &firn::io::PlyData, name: &str) -> Vec<f32> {
+    let c = ply
+        .column(name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    c.iter().map(|&x| x as f32).collect()
+}
+
+#[test]
+fn a_settled_water_column_reads_back_hydrostatic_from_vtk() {
+    let dir = tempdir("output-column");
+    let scene = dir.join("column.toml");
+    let src = with_output(COLUMN, FIELDS);
+    std::fs::write(&scene, &src).unwrap();
+    let out = dir.join("out");
+    run(&scene, &out, &[]);
+    let g = read_vtk(&out.join("particles_0004.vtu"));
+
+    // The collection lists every frame with its time, in order.
+    let sets = g["pvd"].as_array().unwrap();
+    assert_eq!(sets.len(), 5, "{sets:?}");
+    for (k, s) in sets.iter().enumerate() {
+        assert_eq!(s["file"], format!("particles_{k:04}.vtu"));
+        assert_eq!(s["t"].as_f64().unwrap(), k as f64 / 2.0);
+        assert!(out.join(format!("particles_{k:04}.vtu")).exists());
+    }
+    let keys: Vec<String> = serde_json::from_value(g["keys"].clone()).unwrap();
+    assert_eq!(
+        keys,
+        [
+            "J", "body", "id", "material", "strain", "stress", "velocity"
+        ]
+    );
+    let pts = rows(&g["points"]);
+    let n = pts.len();
+    assert_eq!(g["cells"], serde_json::json!([["vertex", n]]));
+
+    // The PLY of the same frame lists the same particles in the same rows.
+    let ply = firn::io::read_ply(&out.join("particles_0004.ply")).unwrap();
+    assert_eq!(ply.count, n);
+    let ids: Vec<u64> = serde_json::from_value(g["id"].clone()).unwrap();
+    let ply_ids = ply.column("id").unwrap();
+    assert!((0..n).all(|i| ids[i] as f64 == ply_ids[i]), "ids differ");
+    let j = floats(&g["J"]);
+    assert_eq!(j, column(&ply, "J"));
+    for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+        let col = column(&ply, axis);
+        assert!((0..n).all(|i| pts[i][a] == col[i]), "{axis} differs");
+    }
+    // The PLY's stress and strain columns are the VTU's tensors' components.
+    let stress = rows(&g["stress"]);
+    let strain = rows(&g["strain"]);
+    for (suffix, k) in [
+        ("xx", 0),
+        ("yy", 4),
+        ("zz", 8),
+        ("xy", 1),
+        ("yz", 5),
+        ("xz", 2),
+    ] {
+        let s = column(&ply, &format!("stress_{suffix}"));
+        let e = column(&ply, &format!("strain_{suffix}"));
+        assert!((0..n).all(|i| s[i] == stress[i][k] && e[i] == strain[i][k]));
+    }
+    let pressure = column(&ply, "pressure");
+    let speed = column(&ply, "speed");
+    let velocity = rows(&g["velocity"]);
+    for i in 0..n {
+        let t = &stress[i];
+        let p = -(t[0] + t[4] + t[8]) / 3.0;
+        assert!(
+            (pressure[i] - p).abs() <= 1e-5 * (1.0 + p.abs()),
+            "{} vs {p}",
+            pressure[i]
+        );
+        let v = (velocity[i].iter().map(|c| c * c).sum::<f32>()).sqrt();
+        assert!((speed[i] - v).abs() <= 1e-6 * (1.0 + v));
+        // A fluid's strain is (ln J / 3) I.
+        assert!((strain[i][0] - j[i].ln() / 3.0).abs() < 1e-6 && strain[i][1] == 0.0);
+    }
+
+    // Settled: slower than 5 cm/s everywhere.
+    let vmax = speed.iter().copied().fold(0.0, f32::max);
+    assert!(vmax < 0.05, "the column still moves at {vmax} m/s");
+    // Pressure -tr(sigma)/3 against rho g depth, the depth measured by the water above each
+    // particle (its weight per unit area, so a compressed or uneven top changes nothing), in
+    // layers one cell thick from the floor, skipping the two at the floor and the three at
+    // the free surface.
+    let dx = 0.03125;
+    let (g_acc, m) = (9.8, 1000.0 * (dx / 2.0f64).powi(3));
+    let extent = |a: usize| {
+        let (lo, hi) = pts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+            (lo.min(f64::from(p[a])), hi.max(f64::from(p[a])))
+        });
+        (lo, hi - lo + dx / 2.0)
+    };
+    let area = extent(0).1 * extent(2).1;
+    let floor = extent(1).0;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| pts[b][1].total_cmp(&pts[a][1]));
+    let layers = 16;
+    let (mut p_sum, mut ref_sum, mut count) =
+        (vec![0.0; layers], vec![0.0; layers], vec![0; layers]);
+    let mut per_particle = Vec::new();
+    for (above, &i) in order.iter().enumerate() {
+        let t = &stress[i];
+        let p = -f64::from(t[0] + t[4] + t[8]) / 3.0;
+        let rho_g_depth = (above as f64 + 0.5) * m * g_acc / area;
+        let l = ((f64::from(pts[i][1]) - floor) / dx) as usize;
+        p_sum[l] += p;
+        ref_sum[l] += rho_g_depth;
+        count[l] += 1;
+        per_particle.push((l, (p - rho_g_depth).abs() / rho_g_depth));
+    }
+    let top = count.iter().rposition(|&c| c > 0).unwrap();
+    let mut worst: f64 = 0.0;
+    for l in 2..top - 2 {
+        let (p, r) = (p_sum[l] / count[l] as f64, ref_sum[l] / count[l] as f64);
+        let err = (p - r).abs() / r;
+        eprintln!(
+            "layer {l}: {} particles, pressure {p:.1} Pa, rho g depth {r:.1} Pa, {:.2}%",
+            count[l],
+            100.0 * err
+        );
+        worst = worst.max(err);
+    }
+    let mut errs: Vec<f64> = per_particle
+        .iter()
+        .filter(|(l, _)| (2..top - 2).contains(l))
+        .map(|&(_, e)| e)
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    eprintln!(
+        "worst layer {:.2}%; single particles: median {:.1}%, 90th percentile {:.1}%",
+        100.0 * worst,
+        100.0 * errs[errs.len() / 2],
+        100.0 * errs[errs.len() * 9 / 10]
+    );
+    assert!(
+        worst < 0.05,
+        "a layer's pressure is {:.1}% off rho g depth",
+        100.0 * worst
+    );
+
+    // Without the opt-in fields (and without VTK) the PLY is the same bytes but for the
+    // appended columns: the default file is exactly what it was before they existed.
+    let plain_scene = dir.join("plain.toml");
+    std::fs::write(&plain_scene, COLUMN).unwrap();
+    let plain = dir.join("plain");
+    run(&plain_scene, &plain, &[]);
+    assert!(!plain.join("particles_0004.vtu").exists() && !plain.join("particles.pvd").exists());
+    let with = std::fs::read(out.join("particles_0004.ply")).unwrap();
+    let without = std::fs::read(plain.join("particles_0004.ply")).unwrap();
+    assert_eq!(strip_columns(&with, 15), without);
+}
+
+/// A firn PLY image without its last `k` float columns.
+fn strip_columns(bytes: &[u8], k: usize) -> Vec<u8> {
+    let end = b"end_header\n";
+    let at = bytes.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+    let header = std::str::from_utf8(&bytes[..at]).unwrap();
+    let mut lines: Vec<&str> = header.lines().collect();
+    let props: Vec<usize> = (0..lines.len())
+        .filter(|&i| lines[i].starts_with("property float"))
+        .collect();
+    for &i in props[props.len() - k..].iter().rev() {
+        lines.remove(i);
+    }
+    let count: usize = lines
+        .iter()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let mut out = (lines.join("\n") + "\n").into_bytes();
+    let row = (bytes.len() - at) / count;
+    for r in bytes[at..].chunks_exact(row) {
+        out.extend_from_slice(&r[..row - 4 * k]);
+    }
+    out
+}
+
+#[test]
+fn vtk_with_parts_is_refused_naming_the_field() {
+    let dir = tempdir("output-vtk-parts");
+    let scene = dir.join("column.toml");
+    std::fs::write(&scene, with_output(COLUMN, "vtk = true\n")).unwrap();
+    let o = common::firn()
+        .args(["run", scene.to_str().unwrap(), "--out"])
+        .arg(dir.join("out"))
+        .args(["--quiet", "--parts"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("--parts") && err.contains("output.vtk = true") && err.contains("column.toml"),
+        "{err}"
+    );
+}
