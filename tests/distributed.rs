@@ -546,6 +546,45 @@ fn per_rank_parts_merge_into_the_one_process_files() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn houdini_parts_with_opt_in_columns_merge_into_the_one_process_files() {
+    let dir = common::tempdir("distributed-houdini-parts");
+    let scene = dir.join("pour.toml");
+    let output = "[output]\nprofile = \"houdini\"\nply_fields = [\"stress\", \"speed\"]\n";
+    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n{output}")).unwrap();
+    let one = dir.join("one");
+    firn::run::run(&options(&scene, &one, 2, false)).unwrap();
+    let out = dir.join("parts");
+    run_ranks_with(
+        2,
+        firn::run::RunOptions {
+            parts: true,
+            ..options(&scene, &out, 2, false)
+        },
+    );
+    // Frame 2's parts and manifest carry its file number, 3.
+    assert!(out.join("particles_0003.part_0001.ply").exists());
+    assert!(out.join("particles_0003.parts").exists());
+    let merged = firn::parts::merge(&out, false).unwrap();
+    assert_eq!(merged.frames, vec![1, 2]);
+    assert_eq!(
+        merged.files,
+        vec![
+            out.join("particles_0002.ply"),
+            out.join("particles_0003.ply")
+        ]
+    );
+    for f in 1..=3 {
+        let name = format!("particles_{f:04}.ply");
+        let (a, b) = (
+            std::fs::read(one.join(&name)).unwrap(),
+            std::fs::read(out.join(&name)).unwrap(),
+        );
+        assert!(a == b, "{name} differs after merging");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small box of every preset (every material model and state layout: fluid, viscous,
 /// elastic, snow, sand, von Mises, fracture), plus sand with the volume correction and snow
 /// of varied hardness (one more state word each), thrown at each other.

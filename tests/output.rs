@@ -496,3 +496,112 @@ fn vtk_with_parts_is_refused_naming_the_field() {
         "{err}"
     );
 }
+
+#[test]
+fn the_houdini_profile_numbers_files_from_one_names_vel_and_adds_pscale() {
+    let dir = tempdir("output-houdini");
+    let scene = dir.join("jelly.toml");
+    let src = format!(
+        "{}[output]\nprofile = \"houdini\"\nvtk = true\ncheckpoint_every = 1\n",
+        common::SMALL
+    );
+    std::fs::write(&scene, &src).unwrap();
+    let out = dir.join("out");
+    run(&scene, &out, &[]);
+    // Frames 0..=3 in files 0001..=0004 ($F4 from 1); nothing numbered 0000.
+    for stem in ["particles", "volume", "preview"] {
+        assert!(!out.join(format!("{stem}_0000.ply")).exists());
+    }
+    for k in 1..=4 {
+        for name in [
+            "particles_{k}.ply",
+            "particles_{k}.vtu",
+            "volume_{k}.vdb",
+            "preview_{k}.png",
+        ] {
+            let name = name.replace("{k}", &format!("{k:04}"));
+            assert!(out.join(&name).exists(), "{name} missing");
+        }
+    }
+    assert!(!out.join("particles_0000.vtu").exists() && !out.join("volume_0000.vdb").exists());
+    let g = read_vtk(&out.join("particles_0004.vtu"));
+    let sets: Vec<(f64, String)> = g["pvd"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["t"].as_f64().unwrap(),
+                s["file"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let want: Vec<(f64, String)> = (0..4)
+        .map(|f| (f as f64 / 24.0, format!("particles_{:04}.vtu", f + 1)))
+        .collect();
+    assert_eq!(sets, want, "file N + 1 holds frame N, at time N / fps");
+    // 2D: the tensors' z rows and columns are zero.
+    for t in rows(&g["stress"]).iter().chain(&rows(&g["strain"])) {
+        assert!(t[2] == 0.0 && t[5] == 0.0 && t[6] == 0.0 && t[7] == 0.0 && t[8] == 0.0);
+    }
+
+    // The VDB's velocity grid is `vel` (and no `v`), read by OpenVDB itself.
+    let path = out.join("volume_0004.vdb");
+    let printed = Command::new("vdb_print")
+        .arg("-l")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        !text.contains("ERROR") && text.contains("Name: vel"),
+        "{text}"
+    );
+    let names = python(&format!(
+        "import json, pyopenvdb as vdb\nprint(json.dumps(sorted(g.name for g in vdb.readAll({:?})[0])))",
+        path.display().to_string()
+    ));
+    assert_eq!(names, serde_json::json!(["density", "surface", "vel"]));
+
+    // pscale: the radius of a disc of the particle's current area (J V0).
+    let pool = firn::run::pool(1);
+    let built = firn::scene::Scene::parse(&src, &scene)
+        .unwrap()
+        .build::<2>(&src, &scene, pool)
+        .unwrap();
+    let v0 = f64::from(built.sim.bodies()[0].particle_volume());
+    let ply = firn::io::read_ply(&out.join("particles_0004.ply")).unwrap();
+    let (j, pscale) = (ply.column("J").unwrap(), ply.column("pscale").unwrap());
+    for i in 0..ply.count {
+        let r = (j[i] * v0 / std::f64::consts::PI).sqrt();
+        assert!((pscale[i] - r).abs() <= 1e-6 * r, "{} vs {r}", pscale[i]);
+    }
+
+    // `firn render` finds the four previews; a resumed run continues under the same names and
+    // writes the bytes of the run that never stopped.
+    let sheet = common::firn().arg("render").arg(&out).output().unwrap();
+    let said = String::from_utf8_lossy(&sheet.stderr);
+    assert!(
+        sheet.status.success() && said.contains("(4 frames)"),
+        "{said}"
+    );
+    let again = dir.join("again");
+    run(&scene, &again, &["--frames", "2"]);
+    assert!(
+        again.join("particles_0003.ply").exists() && !again.join("particles_0004.ply").exists()
+    );
+    let o = run(&scene, &again, &["--resume"]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(said.contains("frame 2"), "{said}");
+    for name in [
+        "particles_0004.ply",
+        "particles_0004.vtu",
+        "particles.pvd",
+        "volume_0004.vdb",
+    ] {
+        assert!(
+            std::fs::read(out.join(name)).unwrap() == std::fs::read(again.join(name)).unwrap(),
+            "{name} differs after --resume"
+        );
+    }
+}
