@@ -220,7 +220,7 @@ print(json.dumps(dict(n=len(m.points), keys=sorted(d.keys()),
     );
 }
 
-/// A settled 3D water column (4864... particles: 10 x 10 x 9.6 cells of 8) for the VTK checks.
+/// A settled 3D water column (7600 particles: 10 x 10 x 9.6 cells of 8) for the VTK checks.
 /// The water starts where it rests: firn's slip walls stop particles about two cells from the
 /// domain's faces (the outer wall nodes), so a column started at the wall thickness (three
 /// cells) would spread sideways and slosh instead of settling.
