@@ -450,6 +450,7 @@ fn a_settled_water_column_reads_back_hydrostatic_from_vtk() {
     let with = std::fs::read(out.join("particles_0004.ply")).unwrap();
     let without = std::fs::read(plain.join("particles_0004.ply")).unwrap();
     assert_eq!(strip_columns(&with, 15), without);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A firn PLY image without its last `k` float columns.
@@ -495,6 +496,8 @@ fn vtk_with_parts_is_refused_naming_the_field() {
         err.contains("--parts") && err.contains("output.vtk = true") && err.contains("column.toml"),
         "{err}"
     );
+    assert!(!dir.join("out").exists(), "nothing is written");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -604,4 +607,5 @@ fn the_houdini_profile_numbers_files_from_one_names_vel_and_adds_pscale() {
             "{name} differs after --resume"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
