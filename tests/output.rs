@@ -1,6 +1,6 @@
 //! What `firn run` writes per frame, read back by the tools users have: OpenVDB itself
 //! (pyopenvdb and `vdb_print` from Debian's `python3-openvdb` / `libopenvdb-tools`) for the
-//! volumes, meshio (`python3-meshio`) for the particles. Both run under Debian's
+//! volumes, meshio (`python3-meshio`) and VTK (`python3-vtk9`) for the particles. All run under Debian's
 //! `/usr/bin/python3`, where those modules live.
 
 use std::path::{Path, PathBuf};
@@ -47,7 +47,7 @@ fn python(script: &str) -> serde_json::Value {
     let o = Command::new(py).arg("-c").arg(script).output().unwrap();
     assert!(
         o.status.success(),
-        "python failed (apt install python3-openvdb python3-meshio libopenvdb-tools): {}",
+        "python failed (apt install python3-openvdb python3-meshio python3-vtk9 libopenvdb-tools): {}",
         String::from_utf8_lossy(&o.stderr)
     );
     serde_json::from_slice(&o.stdout).unwrap()
@@ -264,20 +264,35 @@ fn with_output(text: &str, extra: &str) -> String {
 }
 
 /// The VTU `path` and the PVD collection beside it, read by meshio and Python's XML parser
-/// (meshio reads no `.pvd`).
+/// (meshio reads no `.pvd`), and the VTU again by VTK's own XML reader (`python3-vtk9`), the
+/// one ParaView uses: `vtk` says whether it agrees with meshio on every point and array.
 fn read_vtk(path: &Path) -> serde_json::Value {
     let pvd = path.with_file_name("particles.pvd");
     python(&format!(
         r#"
-import json, meshio, xml.etree.ElementTree as ET
+import json, meshio, numpy, xml.etree.ElementTree as ET
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+from vtkmodules.util.numpy_support import vtk_to_numpy
 m = meshio.read({path:?})
 d = m.point_data
 cells = [(c.type, len(c.data)) for c in m.cells]
 sets = [dict(t=float(e.get("timestep")), file=e.get("file"))
         for e in ET.parse({pvd:?}).getroot().iter("DataSet")]
+r = vtkXMLUnstructuredGridReader()
+r.SetFileName({path:?})
+r.Update()
+u = r.GetOutput()
+pd = u.GetPointData()
+names = sorted(pd.GetArrayName(k) for k in range(pd.GetNumberOfArrays()))
+same = all(numpy.array_equal(vtk_to_numpy(pd.GetArray(k)).reshape(d[k].shape), d[k]) for k in names)
+vtk = dict(error=r.GetErrorCode(), points=u.GetNumberOfPoints(), cells=u.GetNumberOfCells(),
+    vertex_cells=all(u.GetCellType(c) == 1 for c in range(u.GetNumberOfCells())),
+    positions=bool(numpy.array_equal(vtk_to_numpy(u.GetPoints().GetData()), m.points)),
+    arrays=names, stress_components=pd.GetArray("stress").GetNumberOfComponents(),
+    same_arrays=bool(same))
 print(json.dumps(dict(points=m.points.tolist(), stress=d["stress"].tolist(),
     strain=d["strain"].tolist(), id=d["id"].tolist(), J=d["J"].tolist(),
-    velocity=d["velocity"].tolist(), keys=sorted(d.keys()), cells=cells, pvd=sets)))
+    velocity=d["velocity"].tolist(), keys=sorted(d.keys()), cells=cells, pvd=sets, vtk=vtk)))
 "#,
         path = path.display().to_string(),
         pvd = pvd.display().to_string(),
@@ -332,6 +347,18 @@ fn a_settled_water_column_reads_back_hydrostatic_from_vtk() {
     let pts = rows(&g["points"]);
     let n = pts.len();
     assert_eq!(g["cells"], serde_json::json!([["vertex", n]]));
+    // VTK's own reader (ParaView's) reads the same points, vertices and arrays as meshio.
+    let v = &g["vtk"];
+    assert_eq!(v["error"], 0, "{v}");
+    assert_eq!(
+        (v["points"].as_u64(), v["cells"].as_u64()),
+        (Some(n as u64), Some(n as u64))
+    );
+    assert_eq!(v["arrays"], serde_json::json!(keys), "{v}");
+    assert_eq!(v["stress_components"], 9, "{v}");
+    for check in ["vertex_cells", "positions", "same_arrays"] {
+        assert_eq!(v[check], true, "{check}: {v}");
+    }
 
     // The PLY of the same frame lists the same particles in the same rows.
     let ply = firn::io::read_ply(&out.join("particles_0004.ply")).unwrap();
