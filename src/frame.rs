@@ -3,26 +3,33 @@
 //! after gathering), plus one rank's PLY part (`--parts`).
 
 use crate::run::RunError;
-use firn_io::{PlyParticles, PreviewSettings, ScalarColumn, render_preview, write_ply, write_png};
+use firn_io::{
+    ColourScale, FrameStamp, PlyParticles, PreviewScene, PreviewSettings, ScalarColumn,
+    render_preview, write_ply, write_png_with_text,
+};
 use firn_math::{Real, Vector};
 use firn_scene::BuiltScene;
 use firn_sim::{ColliderShape, Simulation};
 use std::path::{Path, PathBuf};
 
-/// Colour of a body in previews, by material (water blue, solids warm, others by index).
-fn body_colour(model: &str, index: usize) -> [u8; 3] {
-    match model {
+/// Colour of a body in previews, by material (water blue, snow white, sand tan, solids pink,
+/// ...); the `nth` body of a material (counting from 0) after the first is tinted towards the
+/// `nth - 1`-th categorical colour, so two bodies of one material differ.
+fn body_colour(model: &str, nth: usize) -> [u8; 3] {
+    let base: [u8; 3] = match model {
         "fluid" => [60, 130, 220],
         "snow" => [240, 244, 250],
         "sand" => [214, 180, 122],
         "von-mises" => [170, 175, 185],
         "fracture" => [150, 210, 225],
-        "fixed-corotated" | "neo-hookean" => {
-            const SOLIDS: [[u8; 3]; 3] = [[230, 90, 120], [120, 200, 90], [240, 180, 60]];
-            SOLIDS[index % SOLIDS.len()]
-        }
+        "fixed-corotated" | "neo-hookean" => [230, 90, 120],
         _ => [200, 200, 200],
+    };
+    if nth == 0 {
+        return base;
     }
+    let tint = firn_io::categorical(nth - 1);
+    std::array::from_fn(|k| ((u16::from(base[k]) * 2 + u16::from(tint[k]) * 3) / 5) as u8)
 }
 
 /// What every frame's files hold, fixed for the run: body colours, material names and the
@@ -51,12 +58,17 @@ impl FrameLayout {
             };
             body_material.push(k as u8);
         }
+        let colours = bodies
+            .iter()
+            .enumerate()
+            .map(|(i, body)| {
+                let m = body.model_name();
+                let nth = bodies[..i].iter().filter(|o| o.model_name() == m).count();
+                body_colour(m, nth)
+            })
+            .collect();
         FrameLayout {
-            colours: bodies
-                .iter()
-                .enumerate()
-                .map(|(i, body)| body_colour(body.model_name(), i))
-                .collect(),
+            colours,
             materials,
             body_material,
             columns: b.sim.output_columns(),
@@ -119,7 +131,8 @@ pub(crate) fn write_frame<const D: usize>(
         return Ok(files);
     }
     let (x, v, id) = flatten(&b.sim);
-    let cols = if b.ply || !b.vdb_extras.is_empty() {
+    let scalar_preview = b.preview && b.preview_colour.as_deref().is_some_and(|c| c != "speed");
+    let cols = if b.ply || !b.vdb_extras.is_empty() || scalar_preview {
         particle_columns(&b.sim, &layout.columns)
     } else {
         Vec::new()
@@ -135,33 +148,74 @@ pub(crate) fn write_frame<const D: usize>(
         files.push(path);
     }
     if b.preview {
-        let cfg = b.sim.config();
-        let mut lo = [0.0; 3];
-        let mut hi = [0.0; 3];
-        lo[..D].copy_from_slice(&cfg.domain_min);
-        hi[..D].copy_from_slice(&cfg.domain_max);
-        let settings = PreviewSettings {
-            width: b.preview_size[0],
-            height: b.preview_size[1],
-            bounds_min: lo,
-            bounds_max: hi,
-            dim: D,
-        };
-        // Colliders are drawn as grey shells of points just inside their surfaces.
-        let (cx, cid) = collider_points(&b.sim, layout.colours.len() as u32);
-        let mut colours = layout.colours.clone();
-        colours.extend(std::iter::repeat_n(COLLIDER_COLOUR, cfg.colliders.len()));
-        let (px, pid) = if cx.is_empty() {
-            (x, id)
-        } else {
-            ([x, cx].concat(), [id, cid].concat())
-        };
-        let img = render_preview(&settings, &px, &pid, &colours, 0.5 * cfg.dx);
         let path = out.join(format!("preview_{frame:04}.png"));
-        write_png(&path, &img)?;
+        write_preview(b, layout, &path, frame, (&x, &v, &id), &cols)?;
         files.push(path);
     }
     Ok(files)
+}
+
+/// `preview_NNNN.png`: the particles coloured by body or by `b.preview_colour` (with its
+/// legend), the colliders in grey at their current position, and the frame stamp (drawn, and
+/// recorded as PNG text for `firn render`).
+fn write_preview<const D: usize>(
+    b: &BuiltScene<D>,
+    layout: &FrameLayout,
+    path: &Path,
+    frame: u32,
+    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
+    cols: &[(&'static str, Vec<f32>)],
+) -> Result<(), RunError> {
+    let cfg = b.sim.config();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    lo[..D].copy_from_slice(&cfg.domain_min);
+    hi[..D].copy_from_slice(&cfg.domain_max);
+    let settings = PreviewSettings {
+        width: b.preview_size[0],
+        height: b.preview_size[1],
+        bounds_min: lo,
+        bounds_max: hi,
+        dim: D,
+    };
+    let scale = b.preview_colour.as_deref().map(|name| {
+        if name == "speed" {
+            let speed: Vec<f32> = v
+                .iter()
+                .map(|q| q.iter().map(|c| c * c).sum::<f32>().sqrt())
+                .collect();
+            (ColourScale::fit(name, "m/s", &speed), speed)
+        } else {
+            let values = cols
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, values)| values.clone())
+                .unwrap_or_default();
+            (ColourScale::fit(name, "", &values), values)
+        }
+    });
+    let colours: Vec<[u8; 3]> = match &scale {
+        Some((scale, values)) => values.iter().map(|&q| scale.colour(q)).collect(),
+        None => id.iter().map(|&i| layout.colours[i as usize]).collect(),
+    };
+    let colliders = collider_points(&b.sim).concat();
+    let scene = PreviewScene {
+        positions: x,
+        colours: &colours,
+        colliders: &colliders,
+        radius: 0.5 * cfg.dx,
+    };
+    let mut img = render_preview(&settings, &scene);
+    if let Some((scale, _)) = &scale {
+        scale.draw_legend(&mut img);
+    }
+    let stamp = FrameStamp {
+        frame,
+        time: Some(b.sim.time()),
+    };
+    stamp.draw(&mut img);
+    write_png_with_text(path, &img, &stamp.to_png_text())?;
+    Ok(())
 }
 
 /// Write the PLY of `sim`'s particles (`x`, `v`, body ids and the columns as from
@@ -217,19 +271,18 @@ pub(crate) fn write_part<const D: usize>(
     Ok(path)
 }
 
-/// Colour of colliders in previews.
-const COLLIDER_COLOUR: [u8; 3] = [120, 124, 132];
 /// Most lattice points examined per collider when drawing it.
 const COLLIDER_LATTICE_MAX: f64 = 4e6;
 
-/// Points on a lattice of spacing about dx/2 lying in a one-spacing shell just inside each
-/// collider's surface (at the current time), clipped to the domain, with id `first + k` for
-/// collider `k`: what a preview draws for the walls and spheres material hits.
-fn collider_points<const D: usize>(sim: &Simulation<D>, first: u32) -> (Vec<[f32; 3]>, Vec<u32>) {
+/// Per collider, the points on a lattice of spacing about dx/2 lying in a one-spacing shell
+/// just inside its surface (at the current time), clipped to the domain: what a preview draws
+/// for the walls and spheres material hits.
+fn collider_points<const D: usize>(sim: &Simulation<D>) -> Vec<Vec<[f32; 3]>> {
     let cfg = sim.config();
     let t = sim.time() as Real;
-    let (mut pts, mut ids) = (Vec::new(), Vec::new());
-    for (k, c) in cfg.colliders.iter().enumerate() {
+    let mut all = Vec::with_capacity(cfg.colliders.len());
+    for c in &cfg.colliders {
+        let mut pts = Vec::new();
         // Lattice over the collider's bounds (planes: the whole domain), clipped to the domain.
         let shift = Vector::<D>::from(c.velocity) * t;
         let (mut lo, mut hi) = (
@@ -251,6 +304,7 @@ fn collider_points<const D: usize>(sim: &Simulation<D>, first: u32) -> (Vec<[f32
             }
         }
         if (0..D).any(|ax| hi[ax] <= lo[ax]) {
+            all.push(pts);
             continue;
         }
         let mut h = 0.5 * cfg.dx;
@@ -278,11 +332,11 @@ fn collider_points<const D: usize>(sim: &Simulation<D>, first: u32) -> (Vec<[f32
                 let mut p = [0.0; 3];
                 p[..D].copy_from_slice(x.as_slice());
                 pts.push(p);
-                ids.push(first + k as u32);
             }
         }
+        all.push(pts);
     }
-    (pts, ids)
+    all
 }
 
 /// `volume_NNNN.vdb`: density, velocity, the surface level set and the scene's extra grids,
@@ -372,22 +426,21 @@ radius = 0.05
         let scene = Scene::parse(src, path).unwrap();
         let mut b = scene.build::<2>(src, path, pool(1)).unwrap();
         b.sim.advance_to(0.1).unwrap();
-        let (pts, ids) = collider_points(&b.sim, 1);
+        let pts = collider_points(&b.sim);
+        assert_eq!(pts.len(), 2);
         let h = 0.5 * 0.03125;
-        let (mut boxed, mut round) = (0, 0);
-        for (p, &id) in pts.iter().zip(&ids) {
-            let x = Vector::<2>::new(p[0], p[1]);
-            let c = &b.sim.config().colliders[id as usize - 1];
-            let (d, _) = c.sdf(&x, 0.1);
-            assert!(d <= 0.0 && d > -h, "point {p:?} at distance {d}");
-            if id == 1 {
-                boxed += 1;
-            } else {
-                round += 1;
-                // The sphere moved 0.1 m along x.
-                assert!((x - Vector::<2>::new(0.3, 0.7)).norm() <= 0.05 + 1e-6);
+        for (k, points) in pts.iter().enumerate() {
+            for p in points {
+                let x = Vector::<2>::new(p[0], p[1]);
+                let (d, _) = b.sim.config().colliders[k].sdf(&x, 0.1);
+                assert!(d <= 0.0 && d > -h, "point {p:?} at distance {d}");
+                if k == 1 {
+                    // The sphere moved 0.1 m along x.
+                    assert!((x - Vector::<2>::new(0.3, 0.7)).norm() <= 0.05 + 1e-6);
+                }
             }
         }
+        let (boxed, round) = (pts[0].len(), pts[1].len());
         // About one point per spacing along each outline.
         let perimeter = 2.0 * (0.4 + 0.2) / h;
         assert!(

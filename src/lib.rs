@@ -1,7 +1,8 @@
 //! firn: Material Point Method simulation of snow, sand, elastic solids and fluids.
 //!
 //! This facade re-exports the crates of the workspace and holds the drivers behind the `firn`
-//! command line: [`run`] (simulate a scene and write frames), [`bench`] (throughput cases) and
+//! command line: [`run`] (simulate a scene and write frames), [`render`] (contact sheets and
+//! animations of a run's previews), [`bench`] (throughput cases) and
 //! the verification cases of [`validate`].
 //!
 //! ```no_run
@@ -20,6 +21,7 @@ pub mod lock;
 pub mod out_dir;
 pub mod parts;
 pub mod plan;
+pub mod render;
 pub mod run;
 pub mod stepper;
 

@@ -70,7 +70,7 @@ enum Command {
         #[arg(long)]
         keep_parts: bool,
     },
-    /// Turn a finished run's previews into one contact sheet PNG.
+    /// Turn a run's previews into one contact sheet PNG, or (--animate) an animated PNG.
     Render {
         /// Output directory of a run (holds preview_NNNN.png).
         dir: PathBuf,
@@ -83,7 +83,13 @@ enum Command {
         /// Width of each frame on the sheet (pixels).
         #[arg(long, default_value_t = 320)]
         width: u32,
-        /// Output file (default DIR/contact_sheet.png).
+        /// Write an animation (APNG) of every frame instead of a contact sheet.
+        #[arg(long)]
+        animate: bool,
+        /// Frames per second of the animation.
+        #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u16).range(1..))]
+        fps: u16,
+        /// Output file (default DIR/contact_sheet.png, or DIR/animation.png with --animate).
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -239,10 +245,22 @@ fn main() -> ExitCode {
             count,
             columns,
             width,
+            animate,
+            fps,
             out,
         } => {
-            let out = out.unwrap_or_else(|| dir.join("contact_sheet.png"));
-            match firn::run::render(&dir, &out, count, columns, width) {
+            let name = if animate {
+                "animation.png"
+            } else {
+                "contact_sheet.png"
+            };
+            let out = out.unwrap_or_else(|| dir.join(name));
+            let done = if animate {
+                firn::render::animate(&dir, &out, fps)
+            } else {
+                firn::render::render(&dir, &out, count, columns, width)
+            };
+            match done {
                 Ok(n) => {
                     eprintln!("wrote {} ({n} frames)", out.display());
                     ExitCode::SUCCESS

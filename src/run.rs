@@ -4,7 +4,6 @@ use crate::checkpoint;
 use crate::frame::{FrameLayout, write_frame};
 use crate::out_dir::{Unwritten, Written, create_dirs, lock_out};
 use crate::stepper::Stepper;
-use firn_io::write_png;
 
 use firn_grid::BlockKey;
 use firn_mpi::{Comm, Partition};
@@ -41,12 +40,6 @@ pub enum RunError {
         path: PathBuf,
         /// Why.
         reason: String,
-    },
-    /// `firn render` found nothing to render.
-    #[error("no preview_NNNN.png files in {dir}: run `firn run` with previews on first")]
-    NoPreviews {
-        /// The directory searched.
-        dir: PathBuf,
     },
     /// Another rank of a distributed run failed (rank 0 names the cause).
     #[error("stopped after frame {frame}: another rank failed (rank 0 printed why)")]
@@ -841,53 +834,4 @@ pub fn partition(
         }
     };
     planned.map_err(|e| RunError::Plan(e.to_string()))
-}
-
-/// `firn render`: a contact sheet of up to `count` previews of the run in `dir`, evenly spaced
-/// from the first frame to the last, each shrunk to `width` pixels, `columns` per row; written
-/// atomically to `out`. Returns the number of frames on the sheet.
-pub fn render(
-    dir: &Path,
-    out: &Path,
-    count: usize,
-    columns: u32,
-    width: u32,
-) -> Result<usize, RunError> {
-    let rd = std::fs::read_dir(dir).map_err(|source| firn_io::IoError::Read {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    let mut previews: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok())
-        .map(|e| e.path())
-        .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("preview_") && n.ends_with(".png"))
-        })
-        .collect();
-    previews.sort();
-    if previews.is_empty() {
-        return Err(RunError::NoPreviews {
-            dir: dir.to_path_buf(),
-        });
-    }
-    let count = count.clamp(1, previews.len());
-    // Evenly spaced picks that always include the first and the last frame.
-    let picks: Vec<&PathBuf> = (0..count)
-        .map(|k| {
-            let i = if count == 1 {
-                previews.len() - 1
-            } else {
-                k * (previews.len() - 1) / (count - 1)
-            };
-            &previews[i]
-        })
-        .collect();
-    let mut images = Vec::with_capacity(picks.len());
-    for p in picks {
-        images.push(firn_io::read_png(p)?.shrunk_to(width));
-    }
-    write_png(out, &firn_io::contact_sheet(&images, columns))?;
-    Ok(images.len())
 }

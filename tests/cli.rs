@@ -188,3 +188,116 @@ fn partition_plans_a_scene_and_refuses_zero_ranks() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least one rank"));
 }
+
+/// A run coloured by speed, with its previews turned into an animation and a contact sheet.
+#[test]
+fn render_animates_every_preview_in_frame_order_and_stamps_the_sheet() {
+    use firn::io::{FrameStamp, Rgb8Image, read_png_with_text};
+    let dir = tempdir("render-animate");
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        format!("{SMALL}\n[output]\npreview_colour = \"speed\"\n"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    run(&scene, &out, &[]);
+    let previews: Vec<(Rgb8Image, Option<FrameStamp>)> = (0..=3)
+        .map(|f| {
+            let (img, text) = read_png_with_text(&out.join(format!("preview_{f:04}.png"))).unwrap();
+            (img, FrameStamp::from_png_text(&text))
+        })
+        .collect();
+    for (f, (img, stamp)) in previews.iter().enumerate() {
+        let stamp = stamp.expect("the preview records its frame and time");
+        assert_eq!(stamp.frame, f as u32);
+        assert!(
+            (stamp.time.unwrap() - f as f64 / 24.0).abs() < 1e-9,
+            "{stamp:?}"
+        );
+        // The speed legend's colour bar: both ends of viridis, bottom right.
+        let has = |c: [u8; 3]| {
+            (img.height / 2..img.height)
+                .any(|y| (img.width / 2..img.width).any(|x| img.pixel(x, y) == c))
+        };
+        assert!(
+            has(firn::io::viridis(0.0)) && has(firn::io::viridis(1.0)),
+            "frame {f}: no legend"
+        );
+    }
+
+    let o = firn()
+        .args(["render", out.to_str().unwrap(), "--animate", "--fps", "10"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(out.join("animation.png")).unwrap();
+    let mut reader = png::Decoder::new(std::io::Cursor::new(&bytes))
+        .read_info()
+        .unwrap();
+    assert_eq!(reader.info().animation_control.unwrap().num_frames, 4);
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let mut decoded = 0;
+    while let Ok(info) = reader.next_frame(&mut buf) {
+        let (img, _) = &previews[decoded];
+        assert_eq!((info.width, info.height), (img.width, img.height));
+        assert_eq!(
+            &buf[..info.buffer_size()],
+            &img.pixels[..],
+            "frame {decoded}"
+        );
+        decoded += 1;
+    }
+    assert_eq!(decoded, 4);
+
+    // Every tile of the contact sheet is its preview, shrunk, with its frame and time stamped.
+    let sheet_path = dir.join("sheet.png");
+    let st = firn()
+        .args([
+            "render",
+            out.to_str().unwrap(),
+            "--width",
+            "160",
+            "--columns",
+            "4",
+        ])
+        .args(["--out", sheet_path.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let sheet = firn::io::read_png(&sheet_path).unwrap();
+    for (f, (img, stamp)) in previews.iter().enumerate() {
+        let mut tile = img.shrunk_to(160);
+        stamp.unwrap().draw(&mut tile);
+        assert_ne!(tile, img.shrunk_to(160));
+        for y in 0..tile.height {
+            for x in 0..tile.width {
+                assert_eq!(
+                    sheet.pixel(f as u32 * 160 + x, y),
+                    tile.pixel(x, y),
+                    "tile {f}"
+                );
+            }
+        }
+    }
+
+    // A frame missing in the middle, or one that is no PNG, is named.
+    let fail = |what: &str| {
+        let o = firn()
+            .args(["render", out.to_str().unwrap(), "--animate"])
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{what}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let p2 = out.join("preview_0002.png");
+    std::fs::write(&p2, b"not a png").unwrap();
+    let e = fail("garbage");
+    assert!(e.contains("preview_0002.png"), "{e}");
+    std::fs::remove_file(&p2).unwrap();
+    let e = fail("missing");
+    assert!(
+        e.contains("preview_0002.png is missing") && e.contains("from 0 to 3"),
+        "{e}"
+    );
+}

@@ -231,6 +231,25 @@ fn bad_output_settings_name_the_field_and_value() {
 }
 
 #[test]
+fn a_preview_colour_that_is_no_field_of_the_scene_is_refused_with_the_known_ones() {
+    let with = |v: &str| format!("{GOOD}\n[output]\npreview_colour = \"{v}\"\n");
+    // The good scene's jelly carries no damage.
+    for bad in ["damage", "velocity"] {
+        let msg = message(&with(bad));
+        assert!(
+            msg.contains("scenes/test.toml")
+                && msg.contains("output.preview_colour")
+                && msg.contains(&format!("\"{bad}\""))
+                && msg.contains("known: body, speed, J"),
+            "{msg}"
+        );
+    }
+    for good in ["body", "speed", "J"] {
+        build(&with(good)).unwrap();
+    }
+}
+
+#[test]
 fn bad_snow_hardness_settings_name_the_field_and_value() {
     let snow = |extra: &str| {
         GOOD.replace(

@@ -24,8 +24,9 @@ pub enum IoError {
         /// The underlying OS error.
         source: std::io::Error,
     },
-    /// PNG encoding failed (bad image dimensions or an encoder error).
-    #[error("failed to encode PNG {}: {reason}", path.display())]
+    /// PNG encoding or decoding failed (bad image dimensions, a file that is no PNG, an
+    /// encoder error, frames of an animation that differ in size).
+    #[error("PNG {}: {reason}", path.display())]
     Png {
         /// The destination file, or `<in-memory>` for [`crate::encode_png`].
         path: PathBuf,

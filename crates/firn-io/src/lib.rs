@@ -9,8 +9,10 @@
 //!   and vec3s grids, zlib or no compression) that Houdini, Blender and OpenVDB's tools read.
 //! * [`rasterise`]: particles to `density` (kg/m^3), `v` (m/s), a `surface` level set and
 //!   mass-weighted extras, as grids for [`write_vdb`].
-//! * [`render_preview`] / [`write_png`] / [`contact_sheet`]: a shaded, z-buffered PNG render
-//!   of the particles that a person can glance at while a simulation runs.
+//! * [`render_preview`] / [`write_png`] / [`contact_sheet`] / [`write_animation`]: a shaded,
+//!   z-buffered PNG render of the particles that a person can glance at while a simulation
+//!   runs, coloured by body or by a field ([`ColourScale`]) and stamped with its frame and time
+//!   ([`FrameStamp`]); contact sheets and APNG animations of many previews.
 //!
 //! The crate deliberately depends on no other firn crate: it takes plain slices
 //! (`&[[f32; 3]]`, `&[u32]`, ...) so every simulator crate can call it.
@@ -29,7 +31,9 @@ pub use atomic::{remove_stale_temps, write_atomic, write_atomic_with};
 pub use error::{IoError, Result};
 pub use ply::{PlyData, PlyParticles, ScalarColumn, decode_ply, encode_ply, read_ply, write_ply};
 pub use preview::{
-    PreviewSettings, Rgb8Image, contact_sheet, encode_png, read_png, render_preview, write_png,
+    COLLIDER_COLOUR, ColourScale, FrameStamp, PngText, PreviewScene, PreviewSettings, Rgb8Image,
+    categorical, contact_sheet, encode_animation, encode_png, read_png, read_png_with_text,
+    render_preview, viridis, write_animation, write_png, write_png_with_text,
 };
 pub use vdb::{
     AnyGrid, GridClass, LeafBlock, LeafMask, Tile, TileSpan, VdbCompression, VdbGrid, VdbTransform,

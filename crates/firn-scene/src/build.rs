@@ -32,6 +32,9 @@ pub struct BuiltScene<const D: usize> {
     pub preview: bool,
     /// Preview size (pixels).
     pub preview_size: [u32; 2],
+    /// What colours the previews: `None` by body, else the field `speed` or a per-particle
+    /// scalar (`J` or a column of the scene's models).
+    pub preview_colour: Option<String>,
     /// Write VDB volumes per frame.
     pub vdb: bool,
     /// VDB voxel size (m).
@@ -244,6 +247,7 @@ impl Scene {
             ply: out.ply,
             preview: out.preview,
             preview_size: out.preview_size,
+            preview_colour: out.preview_colour,
             vdb: out.vdb,
             voxel_size: out.voxel_size,
             vdb_extras: out.vdb_extras,

@@ -385,6 +385,10 @@ pub struct OutputSpec {
     /// Preview size in pixels (default [640, 480]).
     #[serde(default)]
     pub preview_size: Option<Spanned<[u32; 2]>>,
+    /// What colours the previews: "body" (default) or a field, "speed" or a per-particle
+    /// scalar of the scene's models ("J", "jp", "damage", "plastic_strain").
+    #[serde(default)]
+    pub preview_colour: Option<Spanned<String>>,
     /// Write `volume_NNNN.vdb` (density, velocity, surface level set; default true).
     #[serde(default = "yes")]
     pub vdb: bool,
@@ -409,6 +413,7 @@ impl Default for OutputSpec {
             ply: true,
             preview: true,
             preview_size: None,
+            preview_colour: None,
             vdb: true,
             voxel_size: None,
             vdb_extras: None,

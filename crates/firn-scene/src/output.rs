@@ -13,13 +13,15 @@ pub(crate) struct OutputSettings {
     pub ply: bool,
     pub preview: bool,
     pub preview_size: [u32; 2],
+    pub preview_colour: Option<String>,
     pub vdb: bool,
     pub voxel_size: Real,
     pub vdb_extras: Vec<String>,
     pub checkpoint_every: u32,
 }
 
-/// Read and check `[output]`; `vdb_extras` must name distinct scalars of the scene's models.
+/// Read and check `[output]`; `vdb_extras` must name distinct scalars of the scene's models,
+/// `preview_colour` "body", "speed" or one of those scalars.
 pub(crate) fn output<const D: usize>(
     cx: &Ctx<'_>,
     scene: &Scene,
@@ -63,14 +65,32 @@ where
             ),
         ));
     }
+    let mut known = vec!["J"];
+    for c in bodies.iter().flat_map(|b| b.model.columns()) {
+        if !known.contains(&c.name) {
+            known.push(c.name);
+        }
+    }
+    let preview_colour = match &out.preview_colour {
+        None => None,
+        Some(v) if v.get_ref() == "body" => None,
+        Some(v) if v.get_ref() == "speed" || known.contains(&v.get_ref().as_str()) => {
+            Some(v.get_ref().clone())
+        }
+        Some(v) => {
+            return Err(cx.invalid(
+                v.span(),
+                "output.preview_colour",
+                format!("{:?}", v.get_ref()),
+                format!(
+                    "is neither \"body\" nor a field of this scene (known: body, speed, {})",
+                    known.join(", ")
+                ),
+            ));
+        }
+    };
     let mut vdb_extras: Vec<String> = Vec::new();
     if let Some(list) = &out.vdb_extras {
-        let mut known = vec!["J"];
-        for c in bodies.iter().flat_map(|b| b.model.columns()) {
-            if !known.contains(&c.name) {
-                known.push(c.name);
-            }
-        }
         for name in list.get_ref() {
             if !known.contains(&name.as_str()) {
                 return Err(cx.invalid(
@@ -104,6 +124,7 @@ where
         ply: out.ply,
         preview: out.preview,
         preview_size,
+        preview_colour,
         vdb: out.vdb,
         voxel_size,
         vdb_extras,
