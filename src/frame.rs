@@ -13,22 +13,24 @@ use firn_sim::{ColliderShape, Simulation};
 use std::path::{Path, PathBuf};
 
 /// Colour of a body in previews, by material (water blue, snow white, sand tan, solids pink,
-/// ...); the `nth` body of a material (counting from 0) after the first is tinted towards the
-/// `nth - 1`-th categorical colour, so two bodies of one material differ.
+/// green and orange, ...): the `nth` body of a material (counting from 0) takes the
+/// material's `nth` colour, and past those a tint of one towards a categorical colour, so two
+/// bodies of one material differ.
 fn body_colour(model: &str, nth: usize) -> [u8; 3] {
-    let base: [u8; 3] = match model {
-        "fluid" => [60, 130, 220],
-        "snow" => [240, 244, 250],
-        "sand" => [214, 180, 122],
-        "von-mises" => [170, 175, 185],
-        "fracture" => [150, 210, 225],
-        "fixed-corotated" | "neo-hookean" => [230, 90, 120],
-        _ => [200, 200, 200],
+    let palette: &[[u8; 3]] = match model {
+        "fluid" => &[[60, 130, 220]],
+        "snow" => &[[240, 244, 250]],
+        "sand" => &[[214, 180, 122]],
+        "von-mises" => &[[170, 175, 185]],
+        "fracture" => &[[150, 210, 225]],
+        "fixed-corotated" | "neo-hookean" => &[[230, 90, 120], [120, 200, 90], [240, 180, 60]],
+        _ => &[[200, 200, 200]],
     };
-    if nth == 0 {
+    let base = palette[nth % palette.len()];
+    if nth < palette.len() {
         return base;
     }
-    let tint = firn_io::categorical(nth - 1);
+    let tint = firn_io::categorical(nth - palette.len());
     std::array::from_fn(|k| ((u16::from(base[k]) * 2 + u16::from(tint[k]) * 3) / 5) as u8)
 }
 
@@ -448,5 +450,44 @@ radius = 0.05
             "{boxed}"
         );
         assert!(round > 10, "{round}");
+    }
+
+    #[test]
+    fn every_body_has_its_own_colour_even_two_of_one_material() {
+        let body = |name: &str, model: &str, x: f32| {
+            format!(
+                "[[body]]\nname = \"{name}\"\n[body.material]\nmodel = \"{model}\"\n\
+                 youngs_modulus = 1e4\npoisson_ratio = 0.3\ndensity = 400.0\n\
+                 [body.shape]\ntype = \"sphere\"\ncentre = [{x}, 0.5]\nradius = 0.05\n"
+            )
+        };
+        let src = format!(
+            "dim = 2\n[domain]\nmin = [0.0, 0.0]\nmax = [1.0, 1.0]\ndx = 0.03125\n{}{}{}{}",
+            body("a", "snow", 0.2),
+            body("b", "snow", 0.4),
+            body("c", "fixed-corotated", 0.6),
+            body("d", "fixed-corotated", 0.8),
+        ) + &body("e", "snow", 0.2).replace("0.5]", "0.8]")
+            + &body("f", "snow", 0.4).replace("0.5]", "0.8]");
+        let path = Path::new("bodies.toml");
+        let scene = Scene::parse(&src, path).unwrap();
+        let b = scene.build::<2>(&src, path, pool(1)).unwrap();
+        let colours = FrameLayout::of(&b).colours;
+        assert_eq!(colours.len(), 6);
+        // The first body of a material keeps the material's colour.
+        assert_eq!(colours[0], body_colour("snow", 0));
+        for i in 0..6 {
+            for j in i + 1..6 {
+                let diff: i32 = (0..3)
+                    .map(|k| (i32::from(colours[i][k]) - i32::from(colours[j][k])).abs())
+                    .sum();
+                assert!(
+                    diff > 60,
+                    "bodies {i} and {j}: {:?} {:?}",
+                    colours[i],
+                    colours[j]
+                );
+            }
+        }
     }
 }

@@ -9,8 +9,8 @@
 //! a faint metric grid. The key light comes from behind the viewer, raised, and moved to the
 //! side on which the material lies relative to the colliders ([`camera`]'s `key_light`), so
 //! the faces that material strikes are lit and shadows fall behind what casts them. Every
-//! piece's silhouette against what lies behind it is darkened, so fragments of one body read
-//! as separate pieces. The domain box is outlined faintly and the background is a dark grey
+//! piece's silhouette against what lies behind it is darkened (3D), so fragments of one body
+//! read as separate pieces. The domain box is outlined faintly and the background is a dark grey
 //! gradient.
 //!
 //! 2D: an orthographic x-y view with y up; particles are shaded discs on a faint domain
@@ -145,8 +145,11 @@ pub fn render_preview(settings: &PreviewSettings, scene: &PreviewScene<'_>) -> R
     for &p in scene.colliders.iter().filter(|p| finite(**p)) {
         splatter.splat(&mut canvas, flat(p), COLLIDER_COLOUR);
     }
-    let r_world = splatter.radius_px(&canvas) / cam.scale;
-    canvas.outline_silhouettes(silhouette_gap(r_world));
+    if !dim2 {
+        // (In 2D every disc lies in one plane: outlines would only speckle the gaps.)
+        let r_world = splatter.radius_px(&canvas) / cam.scale;
+        canvas.outline_silhouettes(silhouette_gap(r_world));
+    }
     let eps = 1e-4 * (dmax - dmin).max(1e-9);
     shade::draw_domain_outline(&mut canvas, &cam, lo, hi, dim2, eps);
     canvas.into_image()
