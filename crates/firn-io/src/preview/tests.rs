@@ -1,6 +1,6 @@
 //! Tests of the preview renderer, its overlays, PNG files, contact sheets and animations.
 
-use super::camera::{PITCH_DEG, YAW_DEG};
+use super::camera::{Camera, PITCH_DEG, YAW_DEG};
 use super::*;
 use crate::error::IoError;
 use crate::test_util::TempDir;
@@ -182,7 +182,8 @@ fn a_body_against_a_wall_is_lit_whichever_side_it_strikes() {
             colliders: &wall,
             radius: 0.5 * h,
         };
-        let (red, n) = red_body_brightness(&render_preview(&s, &scene));
+        let img = render_preview(&s, &scene);
+        let (red, n) = red_body_brightness(&img);
         let no_wall = PreviewScene {
             colliders: &[],
             ..scene
@@ -193,6 +194,25 @@ fn a_body_against_a_wall_is_lit_whichever_side_it_strikes() {
         assert!(
             red > 0.85 * free && red > 120.0,
             "face {face}: body in shadow, mean red {red} (without the wall {free})"
+        );
+        // The struck face itself is lit, above the body: brighter than the ambient part of
+        // the light alone (about 0.3) would make the collider grey.
+        let mut above = [0.0; 3];
+        (above[normal], above[1], above[across]) = (0.25, 0.75, 0.5);
+        let cam = Camera::view(false, [0.0; 3], [1.0; 3], 240.0, 180.0);
+        let (px, py, _) = cam.project(above);
+        let mean: f32 = (-1..=1)
+            .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+            .map(|(dx, dy)| {
+                let p = img.pixel((px as i32 + dx) as u32, (py as i32 + dy) as u32);
+                p.iter().map(|&c| f32::from(c)).sum::<f32>() / 3.0
+            })
+            .sum::<f32>()
+            / 9.0;
+        let grey = COLLIDER_COLOUR.iter().map(|&c| f32::from(c)).sum::<f32>() / 3.0;
+        assert!(
+            mean > 0.55 * grey,
+            "face {face}: the wall's face is dark ({mean})"
         );
     }
 }
