@@ -12,7 +12,13 @@ pub const RUN_MANIFEST: &str = "run.toml";
 
 /// Name prefixes of the files a run writes into its output directory (frames, their parts
 /// and manifests, contact sheets, animations); `checkpoint/` holds the checkpoints.
-pub const OUTPUT_PREFIXES: &[&str] = &["particles", "volume", "preview", "contact_sheet"];
+pub const OUTPUT_PREFIXES: &[&str] = &[
+    "particles",
+    "volume",
+    "preview",
+    "contact_sheet",
+    "animation",
+];
 
 /// What `run.toml` records.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

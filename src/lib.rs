@@ -2,7 +2,8 @@
 //!
 //! This facade re-exports the crates of the workspace, each as a module with its own pages, and
 //! holds the drivers behind the `firn` command line: [`run`](mod@run) (simulate a scene and
-//! write frames), [`bench`](mod@bench) (throughput cases) and the verification cases of
+//! write frames), [`render`](mod@render) (contact sheets and animations of a run's previews),
+//! [`bench`](mod@bench) (throughput cases) and the verification cases of
 //! [`validate`](mod@validate).
 //!
 //! | module | what | start at |
@@ -45,6 +46,7 @@ pub mod out_dir;
 pub mod parts;
 pub mod plan;
 mod progress;
+pub mod render;
 pub mod run;
 pub mod stepper;
 
