@@ -283,20 +283,7 @@ pub(crate) fn write_frame<const D: usize>(
         let path = out.join(layout.file("particles", frame, "vtu"));
         write_grid(&b.sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
         files.push(path);
-        let names: Vec<String> = (0..=frame)
-            .map(|k| layout.file("particles", k, "vtu"))
-            .collect();
-        let entries: Vec<PvdEntry> = names
-            .iter()
-            .enumerate()
-            .map(|(k, file)| PvdEntry {
-                time: k as f64 / b.fps,
-                file,
-            })
-            .collect();
-        let path = out.join(PVD_NAME);
-        firn_io::write_pvd(&path, &entries)?;
-        files.push(path);
+        files.push(write_collection(out, layout, (frame, None), b.fps)?);
     }
     if b.vdb {
         let path = out.join(layout.file("volume", frame, "vdb"));
@@ -480,14 +467,63 @@ pub(crate) fn write_part<const D: usize>(
     out: &Path,
     frame: u32,
     rank: usize,
-) -> Result<PathBuf, RunError> {
+    (ply, vtk): (bool, bool),
+) -> Result<Vec<PathBuf>, RunError> {
     sim.sort_particles();
     let (x, v, id) = flatten(sim);
     let cols = particle_columns(sim, &layout.columns);
-    let tensors = Tensors::of(sim, &layout.ply_fields, true, false);
+    let tensors = Tensors::of(sim, &layout.ply_fields, ply, vtk);
     let number = layout.profile.file_number(frame);
-    let path = out.join(crate::parts::part_name(number, rank));
-    write_particles(sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
+    let mut files = Vec::new();
+    if ply {
+        let path = out.join(crate::parts::part_name(number, rank));
+        write_particles(sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
+        files.push(path);
+    }
+    if vtk {
+        let path = out.join(crate::parts::vtu_part_name(number, rank));
+        write_grid(sim, layout, &path, (&x, &v, &id), &cols, &tensors)?;
+        files.push(path);
+    }
+    Ok(files)
+}
+
+/// Rewrite `particles.pvd` for frames `0..=frame`: `frame` itself as written now (whole, or
+/// `pieces` per-rank pieces of a `--parts` run), the frames before it from what is on disk:
+/// a whole `.vtu` as part 0, or else its per-rank pieces as parts `0..ranks`, so a run that
+/// mixes both (frame 0 is always whole) or was resumed on another rank count opens as one
+/// time series. Returns the collection's path.
+pub(crate) fn write_collection(
+    out: &Path,
+    layout: &FrameLayout,
+    (frame, pieces): (u32, Option<usize>),
+    fps: f64,
+) -> Result<PathBuf, RunError> {
+    let mut files: Vec<(f64, String, u32)> = Vec::new();
+    for k in 0..=frame {
+        let time = f64::from(k) / fps;
+        let number = layout.profile.file_number(k);
+        let piece = |rank: usize| crate::parts::vtu_part_name(number, rank);
+        let whole = layout.file("particles", k, "vtu");
+        match pieces.filter(|_| k == frame) {
+            Some(ranks) => files.extend((0..ranks).map(|r| (time, piece(r), r as u32))),
+            None if k == frame || out.join(&whole).is_file() => files.push((time, whole, 0)),
+            None => {
+                let on_disk = (0..).take_while(|&r| out.join(piece(r)).is_file());
+                files.extend(on_disk.map(|r| (time, piece(r), r as u32)));
+            }
+        }
+    }
+    let entries: Vec<PvdEntry> = files
+        .iter()
+        .map(|(time, file, part)| PvdEntry {
+            time: *time,
+            file,
+            part: *part,
+        })
+        .collect();
+    let path = out.join(PVD_NAME);
+    firn_io::write_pvd(&path, &entries)?;
     Ok(path)
 }
 

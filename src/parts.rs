@@ -18,6 +18,13 @@ pub fn part_name(number: u32, rank: usize) -> String {
     format!("particles_{number:04}.part_{rank:04}.ply")
 }
 
+/// The name of rank `rank`'s VTK piece of the frame whose files are numbered `number`: a
+/// piece of `particles.pvd` (part `rank` at the frame's time), which `firn merge` leaves as it
+/// is (ParaView reads the pieces as one multiblock data set).
+pub fn vtu_part_name(number: u32, rank: usize) -> String {
+    format!("particles_{number:04}.part_{rank:04}.vtu")
+}
+
 /// The name of the manifest of the frame whose files are numbered `number`.
 pub fn manifest_name(number: u32) -> String {
     format!("particles_{number:04}.parts")

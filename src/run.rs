@@ -103,17 +103,6 @@ pub enum RunError {
         /// Output directory.
         out: PathBuf,
     },
-    /// `--parts` was asked for a scene with VTK output, which only gathered frames write.
-    #[error(
-        "--parts cannot be used with output.vtk = true of {}: VTK frames are written only \
-         from particles gathered onto rank 0 (per-rank .pvtu pieces are not built); leave out \
-         --parts, or set vtk = false and use the PLY parts",
-        scene.display()
-    )]
-    PartsWithVtk {
-        /// The scene file.
-        scene: PathBuf,
-    },
     /// More worker threads than [`MAX_THREADS_PER_CORE`] per core were asked for.
     #[error(
         "--threads {requested} is too many: {cores} cores found, at most {max} threads \
@@ -301,9 +290,6 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary, RunError> {
 pub fn run_with(opts: &RunOptions, comm: Option<Box<dyn Comm>>) -> Result<RunSummary, RunError> {
     let (mut scene, src, path) = load_scene(opts.scene.as_deref())?;
     override_scene(&mut scene, opts.frames, opts.max_memory)?;
-    if opts.parts && scene.output.vtk {
-        return Err(RunError::PartsWithVtk { scene: path });
-    }
     let mut comm = comm.filter(|c| c.size() > 1);
     let crc = checkpoint::scene_crc(&src);
     // Held until the run returns, an error included.
@@ -584,13 +570,15 @@ fn write_parts<const D: usize>(
 ) -> Result<Option<Result<Vec<PathBuf>, Unwritten>>, SimError> {
     let rank = stepper.rank();
     let mut files = Vec::new();
-    let part = if b.ply {
-        crate::frame::write_part(&mut b.sim, layout, out, frame, rank).map(|p| files.push(p))
+    let part = if b.ply || b.vtk {
+        crate::frame::write_part(&mut b.sim, layout, out, frame, rank, (b.ply, b.vtk))
+            .map(|p| files.extend(p))
     } else {
         Ok(())
     };
     let any_part_failed = stepper.any_failed(part.is_err());
     let counts = stepper.all_counts(&b.sim);
+    let ranks = counts.len();
     let ck = if checkpoint {
         stepper
             .gathered(b)?
@@ -603,6 +591,12 @@ fn write_parts<const D: usize>(
         if rank == 0 && b.ply && !any_part_failed {
             files.push(
                 crate::parts::write_manifest(out, frame, layout.profile, counts)
+                    .map_err(Unwritten::Frame)?,
+            );
+        }
+        if rank == 0 && b.vtk && !any_part_failed {
+            files.push(
+                crate::frame::write_collection(out, layout, (frame, Some(ranks)), b.fps)
                     .map_err(Unwritten::Frame)?,
             );
         }

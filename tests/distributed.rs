@@ -580,6 +580,75 @@ fn houdini_parts_with_opt_in_columns_merge_into_the_one_process_files() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn per_rank_vtk_pieces_hold_the_one_process_particles_and_the_collection_lists_them() {
+    let dir = common::tempdir("distributed-vtk-parts");
+    let scene = dir.join("pour.toml");
+    let output = "[output]\nvtk = true\n";
+    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n{output}")).unwrap();
+    let one = dir.join("one");
+    firn::run::run(&options(&scene, &one, 2, false)).unwrap();
+    let out = dir.join("parts");
+    run_ranks_with(
+        3,
+        firn::run::RunOptions {
+            parts: true,
+            ..options(&scene, &out, 2, false)
+        },
+    );
+    // Frame 0 is gathered (whole), frames 1 and 2 are three pieces each; merging the PLY
+    // parts leaves the pieces, which the collection names.
+    firn::parts::merge(&out, false).unwrap();
+    assert!(out.join("particles_0000.vtu").exists() && !out.join("particles_0001.vtu").exists());
+    let script = format!(
+        r#"
+import json, numpy, meshio, xml.etree.ElementTree as ET
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+out, one = {out:?}, {one:?}
+sets = [(float(e.get("timestep")), int(e.get("part")), e.get("file"))
+        for e in ET.parse(out + "/particles.pvd").getroot().iter("DataSet")]
+def read(path):
+    r = vtkXMLUnstructuredGridReader()
+    r.SetFileName(path)
+    r.Update()
+    m = meshio.read(path)
+    return r.GetErrorCode(), r.GetOutput().GetNumberOfPoints(), m
+same = []
+for f in range(3):
+    pieces = [read(out + "/" + name) for (_, _, name) in sets if name.startswith("particles_%04d" % f)]
+    whole = meshio.read(one + "/particles_%04d.vtu" % f)
+    points = numpy.concatenate([m.points for (_, _, m) in pieces])
+    ok = all(e == 0 and n == len(m.points) for (e, n, m) in pieces)
+    ok = ok and numpy.array_equal(points, whole.points) and all(
+        numpy.array_equal(numpy.concatenate([m.point_data[k] for (_, _, m) in pieces]), v)
+        for k, v in whole.point_data.items())
+    same.append(bool(ok))
+print(json.dumps(dict(sets=sets, same=same)))
+"#,
+        out = out.display().to_string(),
+        one = one.display().to_string(),
+    );
+    let o = std::process::Command::new("/usr/bin/python3")
+        .args(["-c", &script])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let expect = serde_json::json!([
+        [0.0, 0, "particles_0000.vtu"],
+        [1.0 / 48.0, 0, "particles_0001.part_0000.vtu"],
+        [1.0 / 48.0, 1, "particles_0001.part_0001.vtu"],
+        [1.0 / 48.0, 2, "particles_0001.part_0002.vtu"],
+        [2.0 / 48.0, 0, "particles_0002.part_0000.vtu"],
+        [2.0 / 48.0, 1, "particles_0002.part_0001.vtu"],
+        [2.0 / 48.0, 2, "particles_0002.part_0002.vtu"],
+    ]);
+    assert_eq!(v["sets"], expect);
+    // Rank by rank, the pieces are the one-process frame: the same rows and values.
+    assert_eq!(v["same"], serde_json::json!([true, true, true]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small box of every preset (every material model and state layout: fluid, viscous,
 /// elastic, snow, sand, von Mises, fracture), plus sand with the volume correction and snow
 /// of varied hardness (one more state word each), thrown at each other.

@@ -507,27 +507,6 @@ fn strip_columns(bytes: &[u8], k: usize) -> Vec<u8> {
 }
 
 #[test]
-fn vtk_with_parts_is_refused_naming_the_field() {
-    let dir = tempdir("output-vtk-parts");
-    let scene = dir.join("column.toml");
-    std::fs::write(&scene, with_output(COLUMN, "vtk = true\n")).unwrap();
-    let o = common::firn()
-        .args(["run", scene.to_str().unwrap(), "--out"])
-        .arg(dir.join("out"))
-        .args(["--quiet", "--parts"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(
-        err.contains("--parts") && err.contains("output.vtk = true") && err.contains("column.toml"),
-        "{err}"
-    );
-    assert!(!dir.join("out").exists(), "nothing is written");
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
 fn the_houdini_profile_numbers_files_from_one_names_vel_and_adds_pscale() {
     let dir = tempdir("output-houdini");
     let scene = dir.join("jelly.toml");

@@ -155,6 +155,9 @@ pub struct PvdEntry<'a> {
     pub time: f64,
     /// File name relative to the collection's directory, `[A-Za-z0-9_.-]` only.
     pub file: &'a str,
+    /// Piece of the data set at this time (0 for a whole frame; a distributed run's per-rank
+    /// pieces are parts `0..ranks` of one time, which ParaView shows as one multiblock).
+    pub part: u32,
 }
 
 /// Encodes a ParaView collection (`.pvd`) of `entries`; errors name a bad file name or time.
@@ -176,8 +179,8 @@ pub fn encode_pvd(entries: &[PvdEntry]) -> std::result::Result<Vec<u8>, String> 
         // `{:?}` of an f64 is its shortest exact decimal, which XML readers parse back exactly.
         let _ = writeln!(
             s,
-            "    <DataSet timestep=\"{:?}\" group=\"\" part=\"0\" file=\"{}\"/>",
-            e.time, e.file
+            "    <DataSet timestep=\"{:?}\" group=\"\" part=\"{}\" file=\"{}\"/>",
+            e.time, e.part, e.file
         );
     }
     s.push_str("  </Collection>\n</VTKFile>\n");
@@ -344,10 +347,12 @@ mod tests {
             PvdEntry {
                 time: 0.0,
                 file: "particles_0000.vtu",
+                part: 0,
             },
             PvdEntry {
                 time: 1.0 / 24.0,
                 file: "particles_0001.vtu",
+                part: 0,
             },
         ];
         let text = String::from_utf8(encode_pvd(&entries).unwrap()).unwrap();
@@ -366,11 +371,13 @@ mod tests {
         let bad = [PvdEntry {
             time: 0.0,
             file: "a\"b.vtu",
+            part: 0,
         }];
         assert!(encode_pvd(&bad).unwrap_err().contains("a\\\"b.vtu"));
         let nan = [PvdEntry {
             time: f64::NAN,
             file: "a.vtu",
+            part: 0,
         }];
         assert!(encode_pvd(&nan).is_err());
     }
