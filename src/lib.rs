@@ -16,6 +16,7 @@
 //! | [`math`] | kernels, SVD, the `Vector`/`Matrix` aliases | [`math::Vector`], [`math::KernelKind`] |
 //! | [`mpi`] | domain decomposition: transports, partition, halo | [`mpi::Comm`] |
 //! | [`validate`](mod@validate) | verification cases against analytic and published results | [`validate::run_case`] |
+//! | [`study`] | studies of numerical settings: error against dx, cost, fitted orders | [`study::run_study`] |
 //!
 //! [`prelude`] holds what most programs need, [`rayon`] included (the caller owns the thread
 //! pool). A whole scene from its TOML text:
@@ -49,6 +50,7 @@ mod progress;
 pub mod render;
 pub mod run;
 pub mod stepper;
+pub mod study;
 
 #[doc(inline)]
 pub use firn_grid as grid;

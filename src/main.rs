@@ -1,4 +1,4 @@
-//! The `firn` command line: run, render, info, bench, validate. Thin: all work lives in the library.
+//! The `firn` command line: run, render, info, bench, validate, study. Thin: all work lives in the library.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -169,6 +169,29 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+    /// Run a study of numerical settings on problems with known answers and write its points
+    /// (CSV, JSON), charts (PNG, SVG) and summary.md.
+    Study {
+        /// Study to run (see --list).
+        #[arg(required_unless_present = "list",
+              value_parser = clap::builder::PossibleValuesParser::new(firn::study::study_names()))]
+        name: Option<String>,
+        /// List the studies and exit.
+        #[arg(long)]
+        list: bool,
+        /// The reduced sweep (seconds to a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Output directory (default: study_NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Print one JSON summary line on stdout (for convergence, the fitted orders).
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The communicator of a distributed run (`None` in one process), or the exit status of a
@@ -198,7 +221,9 @@ fn main() -> ExitCode {
     // Every subcommand that starts worker threads: refuse a count that would swamp the machine.
     let threads = match &command {
         Command::Run(a) => Some(a.threads),
-        Command::Bench { threads, .. } | Command::Validate { threads, .. } => Some(*threads),
+        Command::Bench { threads, .. }
+        | Command::Validate { threads, .. }
+        | Command::Study { threads, .. } => Some(*threads),
         _ => None,
     };
     if let Some(Err(e)) = threads.map(firn::run::check_threads) {
@@ -405,6 +430,53 @@ fn main() -> ExitCode {
             } else {
                 ExitCode::FAILURE
             }
+        }
+        Command::Study {
+            name,
+            list,
+            quick,
+            out,
+            threads,
+            json,
+        } => study(name, list, quick, out, threads, json),
+    }
+}
+
+/// `firn study`.
+fn study(
+    name: Option<String>,
+    list: bool,
+    quick: bool,
+    out: Option<PathBuf>,
+    threads: usize,
+    json: bool,
+) -> ExitCode {
+    let name = match name {
+        Some(n) if !list => n,
+        _ => {
+            for s in firn::study::STUDIES {
+                println!("{:<12} {}", s.name, s.about);
+            }
+            return ExitCode::SUCCESS;
+        }
+    };
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("study_{name}")));
+    match firn::study::run_and_write(&name, quick, &out, threads) {
+        Ok((report, files)) => {
+            if json {
+                println!("{}", report.summary);
+            }
+            eprintln!(
+                "wrote {} points of study {name} to {} ({} files)",
+                report.points.len(),
+                out.display(),
+                files.len()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -2,12 +2,9 @@
 
 use crate::report::{CaseReport, ValidateError, Worst, rel};
 use firn_material::{Constitutive, FixedCorotated, Fluid, NeoHookean, Sand, Snapshot};
-use firn_math::{Matrix2, Matrix3, Real, Vector, Vector2, Vector3};
+use firn_math::{Matrix2, Matrix3, Real, Vector2, Vector3};
 use firn_scene::{Sampling, Shape, sample};
-use firn_sim::{
-    AnyBody, Body, Collider, ColliderShape, ContactKind, Emitter, SimConfig, Simulation, Transfer,
-    WallKind,
-};
+use firn_sim::{AnyBody, Body, Emitter, SimConfig, Simulation, Transfer, WallKind};
 use std::sync::Arc;
 
 /// Names of all cases, in the order `firn validate --all` runs them.
@@ -47,7 +44,7 @@ pub fn run_case(name: &str, pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, 
         "angular-momentum-pic" => angular_momentum(pool, Transfer::Pic, name),
         "rigid-translation" => rigid_translation(pool),
         "hydrostatic-column" => hydrostatic_column(pool),
-        "vibrating-bar" => vibrating_bar(pool),
+        "vibrating-bar" => crate::bar::vibrating_bar(pool),
         "thread-determinism" => thread_determinism(),
         "sparse-domain" => sparse_domain(pool),
         "column-collapse" => column_collapse(pool),
@@ -342,92 +339,6 @@ fn hydrostatic_column(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, Valida
         0.02,
         format!("{samples} snapshots; measured/reference at the deepest compared layer (Pa)"),
     ))
-}
-
-/// Axial vibration of a fixed-free bar in its first mode (E = 100, rho = 1, L = 25, v0 = 0.1):
-/// `v_cm(t) = v0 / (beta L) cos(omega t)`, `beta = pi / (2 L)`, `omega = beta sqrt(E / rho)`.
-fn vibrating_bar(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
-    let (e, rho, l, v0) = (100.0f64, 1.0f64, 25.0f64, 0.1f64);
-    let beta = std::f64::consts::PI / (2.0 * l);
-    let omega = beta * (e / rho).sqrt();
-    let period = 2.0 * std::f64::consts::PI / omega;
-    let amplitude = v0 / (beta * l);
-    let dx = 0.25;
-    let x0 = 2.0;
-    let mut cfg = SimConfig::<2> {
-        domain_min: [0.0, 0.0],
-        domain_max: [x0 as Real + l as Real + 3.0, 4.0],
-        gravity: [0.0, 0.0],
-        transfer: Transfer::Mls,
-        ..SimConfig::<2>::unit_box(dx)
-    };
-    cfg.colliders.push(Collider {
-        shape: ColliderShape::Plane {
-            point: [x0 as Real, 0.0],
-            normal: [1.0, 0.0],
-        },
-        kind: ContactKind::Sticky,
-        friction: 0.0,
-        velocity: [0.0, 0.0],
-    });
-    let shape = Shape::Box {
-        min: Vector2::new(x0 as Real, 1.5),
-        max: Vector2::new((x0 + l) as Real, 2.5),
-    };
-    let (x, vol) = sample(&shape, dx, 4, Sampling::Lattice, 0);
-    let v: Vec<Vector<2>> = x
-        .iter()
-        .map(|p| Vector2::new((v0 * (beta * (p.x as f64 - x0)).sin()) as Real, 0.0))
-        .collect();
-    // Poisson's ratio 0: plane strain is then exactly the 1D bar.
-    let m = FixedCorotated::new(e as Real, 0.0, rho as Real).expect("valid constants");
-    let body: AnyBody<2> = Box::new(Body::new("bar", m, x, v, vol));
-    let mut sim = Simulation::new(cfg, vec![body], pool)?;
-    let vcm = |sim: &Simulation<2>| {
-        let b = &sim.bodies()[0];
-        b.velocities().iter().map(|v| v.x as f64).sum::<f64>() / b.len() as f64
-    };
-    let mut t_prev = 0.0;
-    let mut v_prev = vcm(&sim);
-    let mut crossings = Vec::new();
-    // Amplitude from the extrema after the first quarter period (t = 0 is the initial condition).
-    let mut peak: f64 = 0.0;
-    let end = 2.0 * period;
-    while sim.time() < end {
-        let dt = sim.stable_dt();
-        sim.step(dt)?;
-        let (t, v) = (sim.time(), vcm(&sim));
-        if t >= 0.25 * period {
-            peak = peak.max(v.abs());
-        }
-        if v_prev.signum() != v.signum() && v_prev != 0.0 {
-            crossings.push(t_prev + (t - t_prev) * v_prev.abs() / (v_prev.abs() + v.abs()));
-        }
-        (t_prev, v_prev) = (t, v);
-    }
-    // Crossings at T/4, 3T/4, 5T/4, 7T/4: period from first to last (1.5 periods).
-    let measured = if crossings.len() >= 4 {
-        (crossings[3] - crossings[0]) / 1.5
-    } else {
-        f64::NAN
-    };
-    let period_err = rel(measured, period);
-    let amp_err = rel(peak, amplitude);
-    // The extremum over [T/4, 2T]: attained at T/2, T, 3T/2, 2T; damping would lower it.
-    let mut r = CaseReport::new(
-        "vibrating-bar",
-        "period (s); amplitude of v_cm checked too",
-        measured,
-        period,
-        period_err,
-        0.01,
-        format!(
-            "v_cm amplitude {peak:.5} vs {amplitude:.5} (rel. error {amp_err:.2e}, tol 2e-2); {} zero crossings",
-            crossings.len()
-        ),
-    );
-    r.pass = r.pass && amp_err <= 0.02;
-    Ok(r)
 }
 
 /// The same scene on 1 and 2 threads gives the same bits.

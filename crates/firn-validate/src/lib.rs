@@ -2,12 +2,14 @@
 //! it with an analytic or published reference. `firn validate` prints them; the tests in
 //! `tests/` assert them.
 
+mod bar;
 mod cases;
 pub mod fracture;
 mod granular;
 mod report;
 mod viscous;
 
+pub use bar::{BAR_E, BAR_LENGTH, BAR_RHO, BAR_V0, BarMeasure, BarSettings, vibrating_bar_run};
 pub use cases::{CASES, FlankAngles, column_runout, lube_2005_runout, repose_angles, run_case};
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,

@@ -1,0 +1,64 @@
+//! What can go wrong in a study, one variant per operation.
+
+use std::path::PathBuf;
+
+/// The error of running a study or writing its outputs.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// No study has this name.
+    #[error("unknown study `{0}`; known: {known}", known = crate::study_names().join(", "))]
+    UnknownStudy(String),
+    /// A point's simulation could not be set up or failed.
+    #[error("{problem} at {settings}: {source}")]
+    Point {
+        /// The problem the point runs.
+        problem: String,
+        /// The point's settings, in words.
+        settings: String,
+        /// What failed.
+        source: firn_validate::ValidateError,
+    },
+    /// The output directory could not be created.
+    #[error("cannot create the output directory {}: {source}", path.display())]
+    OutDir {
+        /// The directory.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The points could not be written as CSV.
+    #[error("cannot write the points as CSV for {}: {source}", path.display())]
+    Csv {
+        /// The CSV file.
+        path: PathBuf,
+        /// The CSV writer's error.
+        source: csv::Error,
+    },
+    /// The points or the summary could not be written as JSON.
+    #[error("cannot write JSON for {}: {source}", path.display())]
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// The serialiser's error.
+        source: serde_json::Error,
+    },
+    /// The font for the charts' text could not be read or is not a TrueType font.
+    #[error("cannot use the chart font {}: {reason} (Debian: apt-get install fonts-dejavu-core)", path.display())]
+    Font {
+        /// The font file.
+        path: PathBuf,
+        /// Why it cannot be used.
+        reason: String,
+    },
+    /// A chart could not be drawn.
+    #[error("cannot draw the chart {}: {reason}", path.display())]
+    Chart {
+        /// The chart's file.
+        path: PathBuf,
+        /// The plotting library's error.
+        reason: String,
+    },
+    /// An output file could not be written.
+    #[error(transparent)]
+    Write(#[from] firn_io::IoError),
+}

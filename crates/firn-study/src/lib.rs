@@ -1,0 +1,124 @@
+//! Studies of firn's numerical settings. A study is a named sweep of settings (dx, particles
+//! per cell, kernel, transfer, CFL) over problems with known answers: every point records its
+//! settings, its errors, its wall time, particle-steps, substeps and peak memory. `firn study`
+//! runs one and writes `points.csv`, `points.json`, charts (PNG and SVG) and `summary.md`.
+
+mod chart;
+pub mod convergence;
+mod error;
+mod fit;
+mod point;
+
+pub use chart::{Chart, FONT_PATH, Series, write_chart};
+pub use error::StudyError;
+pub use fit::fitted_order;
+pub use point::Point;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// A study's name and what it measures.
+#[derive(Clone, Copy, Debug)]
+pub struct StudyInfo {
+    /// Name on the command line.
+    pub name: &'static str,
+    /// One line on what it measures.
+    pub about: &'static str,
+}
+
+/// Every study, in the order `firn study --list` prints them.
+pub const STUDIES: &[StudyInfo] = &[StudyInfo {
+    name: convergence::NAME,
+    about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
+            fitted orders; error against particles per cell and CFL at one dx",
+}];
+
+/// The names of [`STUDIES`].
+pub fn study_names() -> Vec<&'static str> {
+    STUDIES.iter().map(|s| s.name).collect()
+}
+
+/// How to run a study.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// The reduced sweep (seconds to a minute), as the tests run it.
+    pub quick: bool,
+    /// The worker threads of every point.
+    pub pool: Arc<rayon::ThreadPool>,
+}
+
+/// A finished point, as reported while a study runs.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress<'a> {
+    /// Points finished, this one included.
+    pub done: usize,
+    /// Points of the study.
+    pub total: usize,
+    /// The point.
+    pub point: &'a Point,
+}
+
+/// What a study produced, before it is written.
+pub struct StudyReport {
+    /// The study's name.
+    pub study: String,
+    /// Every point, in the order run.
+    pub points: Vec<Point>,
+    /// The one-line JSON summary for scripts (`firn study --json`).
+    pub summary: String,
+    /// `summary.md`.
+    pub markdown: String,
+    /// The charts.
+    pub charts: Vec<Chart>,
+}
+
+/// Runs the study called `name`, reporting each finished point to `progress`.
+pub fn run_study(
+    name: &str,
+    opts: &StudyOptions,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<StudyReport, StudyError> {
+    match name {
+        convergence::NAME => convergence::run(opts, progress),
+        other => Err(StudyError::UnknownStudy(other.to_string())),
+    }
+}
+
+/// `points` as CSV: a header of the [`Point`] fields, then one row per point.
+pub fn points_csv(points: &[Point], path: &Path) -> Result<Vec<u8>, StudyError> {
+    let failed = |source| StudyError::Csv {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for p in points {
+        w.serialize(p).map_err(failed)?;
+    }
+    w.into_inner()
+        .map_err(|e| failed(csv::Error::from(e.into_error())))
+}
+
+/// Writes `report` into `dir` (created if missing), every file atomically: `points.csv`,
+/// `points.json`, each chart as PNG and SVG, and `summary.md`. Returns the paths written.
+pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
+    std::fs::create_dir_all(dir).map_err(|source| StudyError::OutDir {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let csv_path = dir.join("points.csv");
+    firn_io::write_atomic(&csv_path, &points_csv(&report.points, &csv_path)?)?;
+    let json_path = dir.join("points.json");
+    let json = serde_json::to_vec_pretty(&report.points).map_err(|source| StudyError::Json {
+        path: json_path.clone(),
+        source,
+    })?;
+    firn_io::write_atomic(&json_path, &json)?;
+    let mut written = vec![csv_path, json_path];
+    for chart in &report.charts {
+        written.extend(write_chart(dir, chart)?);
+    }
+    let md = dir.join("summary.md");
+    firn_io::write_atomic(&md, report.markdown.as_bytes())?;
+    written.push(md);
+    Ok(written)
+}
