@@ -1,0 +1,179 @@
+//! `firn study convergence --quick`: the physics it shows, and files that agree and decode.
+
+use firn_study::convergence::{ConvergenceSummary, Fit};
+use firn_study::{Point, StudyOptions, StudyReport, run_study, write_outputs};
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+
+/// The quick study, run once for every test of this file, and the directory it was written to.
+fn quick() -> &'static (StudyReport, PathBuf) {
+    static RUN: OnceLock<(StudyReport, PathBuf)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .expect("a pool"),
+        );
+        let opts = StudyOptions { quick: true, pool };
+        let mut seen = 0;
+        let report = run_study("convergence", &opts, &mut |p| {
+            seen += 1;
+            assert_eq!(p.done, seen);
+        })
+        .expect("the quick study runs");
+        assert_eq!(seen, report.points.len());
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-convergence-quick");
+        write_outputs(&report, &dir).expect("the outputs are written");
+        (report, dir)
+    })
+}
+
+fn summary() -> ConvergenceSummary {
+    serde_json::from_str(&quick().0.summary).expect("the summary line is JSON")
+}
+
+fn fit<'a>(fits: &'a [Fit], kernel: &str, transfer: &str) -> &'a Fit {
+    fits.iter()
+        .find(|f| f.kernel == kernel && f.transfer == transfer)
+        .unwrap_or_else(|| panic!("no fit for {kernel} {transfer}"))
+}
+
+/// The period error of the point at dx = 0.25 m with `ppc`, `kernel`, MLS and `cfl`.
+fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
+    quick()
+        .0
+        .points
+        .iter()
+        .find(|p| {
+            p.dx == 0.25
+                && p.ppc == ppc
+                && p.kernel == kernel
+                && p.transfer == "mls"
+                && p.cfl == cfl
+        })
+        .and_then(|p| p.period_error)
+        .unwrap_or_else(|| panic!("no measured point at {ppc} ppc, {kernel}, cfl {cfl}"))
+}
+
+/// The period error converges at first order, not second, for every transfer with the
+/// quadratic kernel: measured 1.01-1.02 (docs/accuracy.md says why).
+#[test]
+fn the_bar_period_converges_at_first_order_with_the_quadratic_kernel() {
+    let s = summary();
+    assert_eq!(s.study, "convergence");
+    assert_eq!(s.fits.len(), 6);
+    for transfer in ["mls", "apic", "pic"] {
+        let f = fit(&s.fits, "quadratic", transfer);
+        assert_eq!((f.problem.as_str(), f.points), ("vibrating-bar", 4));
+        let order = f.order.expect("a fitted order");
+        assert!((0.9..=1.1).contains(&order), "{transfer}: order {order}");
+    }
+}
+
+/// What sets the first order: the sticky plane zeroes the node one cell behind it, which every
+/// quadratic stencil of a particle closer than dx/2 to the plane reaches. One particle per
+/// cell (at the cell centre) puts no particle there and the error falls 70-fold; the cubic
+/// stencil reaches that node from every particle within dx, so one particle per cell barely
+/// helps it. The time step is not the cause: a quarter of the CFL number changes the error by
+/// under 1%.
+#[test]
+fn the_first_order_error_comes_from_the_fixed_end_not_the_time_step() {
+    let (q1, q4) = (probe(1, "quadratic", 0.5), probe(4, "quadratic", 0.5));
+    assert!(q1 < 0.05 * q4, "quadratic: 1 ppc {q1:.3e}, 4 ppc {q4:.3e}");
+    let (c1, c4) = (probe(1, "cubic", 0.5), probe(4, "cubic", 0.5));
+    assert!(c1 > 0.3 * c4, "cubic: 1 ppc {c1:.3e}, 4 ppc {c4:.3e}");
+    let fine_dt = probe(4, "quadratic", 0.125);
+    assert!(
+        (fine_dt - q4).abs() < 0.01 * q4,
+        "cfl 0.125 {fine_dt:.3e} vs 0.5 {q4:.3e}"
+    );
+}
+
+/// PIC's dissipation: its amplitude error is first order and over ten times MLS's at every dx.
+#[test]
+fn pic_loses_amplitude_at_first_order() {
+    let s = summary();
+    let order = fit(&s.amplitude_fits, "quadratic", "pic")
+        .order
+        .expect("a fit");
+    assert!((0.8..=1.2).contains(&order), "PIC amplitude order {order}");
+    let amp = |transfer: &str| -> Vec<f64> {
+        quick()
+            .0
+            .points
+            .iter()
+            .filter(|p| p.sweep == "dx" && p.kernel == "quadratic" && p.transfer == transfer)
+            .map(|p| p.amplitude_error.expect("measured"))
+            .collect()
+    };
+    for (pic, mls) in amp("pic").iter().zip(amp("mls")) {
+        assert!(*pic > 10.0 * mls, "PIC {pic:.3e} vs MLS {mls:.3e}");
+    }
+}
+
+#[test]
+fn csv_and_json_hold_the_same_points() {
+    let (report, dir) = quick();
+    let from_csv: Vec<Point> = csv::Reader::from_path(dir.join("points.csv"))
+        .expect("points.csv opens")
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .expect("every CSV row is a point");
+    let json = std::fs::read(dir.join("points.json")).expect("points.json reads");
+    let from_json: Vec<Point> = serde_json::from_slice(&json).expect("points.json parses");
+    assert_eq!(from_csv, from_json);
+    assert_eq!(from_csv, report.points);
+    assert!(
+        from_csv
+            .iter()
+            .all(|p| p.particle_steps == p.particles * p.substeps)
+    );
+}
+
+#[test]
+fn the_charts_decode_as_png_and_svg() {
+    let dir = &quick().1;
+    for stem in [
+        "convergence_period",
+        "convergence_amplitude",
+        "convergence_ppc",
+    ] {
+        let file = std::fs::File::open(dir.join(format!("{stem}.png"))).expect("the PNG opens");
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .expect("a PNG header");
+        let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
+        let info = reader.next_frame(&mut buf).expect("a PNG frame");
+        assert_eq!((info.width, info.height), (900, 620));
+        let pixels = &buf[..info.buffer_size()];
+        assert!(pixels.iter().any(|&b| b < 128), "{stem}.png is blank");
+
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).expect("the SVG reads");
+        let mut reader = quick_xml::Reader::from_str(&svg);
+        let (mut root, mut texts) = (None, Vec::new());
+        loop {
+            match reader.read_event().expect("the SVG is well-formed XML") {
+                quick_xml::events::Event::Start(e) if root.is_none() => {
+                    root = Some(String::from_utf8_lossy(e.name().as_ref()).into_owned());
+                }
+                quick_xml::events::Event::Text(t) => {
+                    texts.push(t.unescape().expect("text").into_owned());
+                }
+                quick_xml::events::Event::Eof => break,
+                _ => {}
+            }
+        }
+        assert_eq!(root.as_deref(), Some("svg"));
+        assert!(
+            texts
+                .iter()
+                .any(|t| t.contains("particles per cell") || t.contains("dx (m)"))
+        );
+    }
+    let period = std::fs::read_to_string(dir.join("convergence_period.svg")).expect("reads");
+    assert!(
+        period.contains("quadratic MLS: order 1.0"),
+        "the legend carries the fitted order"
+    );
+}
