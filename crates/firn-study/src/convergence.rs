@@ -4,7 +4,7 @@
 
 use crate::chart::{Chart, Series};
 use crate::fit::fitted_order;
-use crate::point::{Point, finite};
+use crate::point::{Point, finite, settings_text, wide};
 use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
@@ -116,30 +116,29 @@ fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
 fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point, StudyError> {
     let started = std::time::Instant::now();
     let settings = || {
-        format!(
-            "dx {} m, {} ppc, {}, {}, cfl {}",
-            s.dx,
+        settings_text(
+            wide(s.dx),
             s.ppc,
             kernel_name(s.kernel),
             transfer_name(s.transfer),
-            s.cfl
+            wide(s.cfl),
         )
     };
     let m = vibrating_bar_run(s, opts.pool.clone()).map_err(|source| StudyError::Point {
         problem: PROBLEM.into(),
         settings: settings(),
-        source,
+        source: Box::new(source),
     })?;
     Ok(Point {
         study: NAME.into(),
         problem: PROBLEM.into(),
         sweep: sweep.into(),
-        dx: f64::from(s.dx),
-        cells: BAR_LENGTH / f64::from(s.dx),
+        dx: wide(s.dx),
+        cells: BAR_LENGTH / wide(s.dx),
         ppc: s.ppc,
         kernel: kernel_name(s.kernel).into(),
         transfer: transfer_name(s.transfer).into(),
-        cfl: f64::from(s.cfl),
+        cfl: wide(s.cfl),
         period_error: finite(m.period_error()),
         amplitude_error: finite(m.amplitude_error()),
         history_error: finite(m.history_error),
@@ -241,8 +240,8 @@ fn ppc_chart(points: &[Point]) -> Chart {
             points: points
                 .iter()
                 .filter(|p| {
-                    p.dx == f64::from(PROBE_DX)
-                        && p.cfl == f64::from(CFL)
+                    p.dx == wide(PROBE_DX)
+                        && p.cfl == wide(CFL)
                         && p.kernel == kernel_name(kernel)
                         && p.transfer == "mls"
                 })

@@ -15,8 +15,8 @@ pub enum StudyError {
         problem: String,
         /// The point's settings, in words.
         settings: String,
-        /// What failed.
-        source: firn_validate::ValidateError,
+        /// What failed (boxed: a simulation error is large).
+        source: Box<firn_validate::ValidateError>,
     },
     /// The output directory could not be created.
     #[error("cannot create the output directory {}: {source}", path.display())]

@@ -45,11 +45,19 @@ pub struct Point {
 impl Point {
     /// The settings in words, for messages and progress lines.
     pub fn settings(&self) -> String {
-        format!(
-            "dx {} m, {} ppc, {}, {}, cfl {}",
-            self.dx, self.ppc, self.kernel, self.transfer, self.cfl
-        )
+        settings_text(self.dx, self.ppc, &self.kernel, &self.transfer, self.cfl)
     }
+}
+
+/// Settings in words: `dx 0.25 m, 4 ppc, quadratic, mls, cfl 0.5`.
+pub(crate) fn settings_text(dx: f64, ppc: u32, kernel: &str, transfer: &str, cfl: f64) -> String {
+    format!("dx {dx} m, {ppc} ppc, {kernel}, {transfer}, cfl {cfl}")
+}
+
+/// The `f64` whose shortest decimal is the `f32`'s (`0.1f32` becomes `0.1`, not
+/// `0.10000000149011612`), so the files show the settings as they were given.
+pub(crate) fn wide(x: firn_math::Real) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
 }
 
 /// `Some(x)` for a finite `x`, `None` otherwise (so the CSV and JSON agree: JSON has no NaN).
