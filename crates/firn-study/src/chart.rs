@@ -35,6 +35,8 @@ pub struct Chart {
     pub y_desc: String,
     /// The lines.
     pub series: Vec<Series>,
+    /// Where the legend goes (the corner the lines leave free).
+    pub legend: SeriesLabelPosition,
 }
 
 /// Registers [`FONT_PATH`] as plotters' `sans-serif` once per process.
@@ -77,19 +79,23 @@ fn draw<DB: DrawingBackend>(
             .flat_map(|s| s.points.iter().filter(|p| usable(p)))
     };
     let xs = log_range(all().map(|p| p.0), 1.25);
+    // X ticks at the settings the study ran (dx = 1, 0.5, 0.25, ...; 1, 4, 9, 16 ppc).
+    let mut ticks: Vec<f64> = all().map(|p| p.0).collect();
+    ticks.sort_by(f64::total_cmp);
+    ticks.dedup();
     let ys = log_range(all().map(|p| p.1), 2.0);
     let mut c = ChartBuilder::on(root)
         .caption(&chart.title, ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(xs.log_scale(), ys.log_scale())?;
+        .build_cartesian_2d(xs.log_scale().with_key_points(ticks), ys.log_scale())?;
     c.configure_mesh()
         .x_desc(&chart.x_desc)
         .y_desc(&chart.y_desc)
-        .x_labels(12)
         .y_labels(12)
-        .x_label_formatter(&|x| format!("{x}"))
+        // Through f32: the shortest digits of a tick (0.3, not 0.30000000000000004).
+        .x_label_formatter(&|x| format!("{}", *x as f32))
         .y_label_formatter(&|y| format!("{y:.0e}"))
         .light_line_style(RGBColor(238, 238, 238))
         .label_style(("sans-serif", 15))
@@ -106,7 +112,7 @@ fn draw<DB: DrawingBackend>(
         c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
     }
     c.configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(chart.legend.clone())
         .background_style(WHITE.mix(0.9))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))

@@ -9,6 +9,7 @@ use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
 use firn_validate::{BAR_LENGTH, BarSettings, vibrating_bar_run};
+use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 
@@ -204,7 +205,12 @@ fn order_text(order: Option<f64>) -> String {
 }
 
 /// The error-against-dx chart of one measure, the fitted order of each line in its legend.
-fn dx_chart(points: &[Point], measure: &str, error: fn(&Point) -> Option<f64>) -> Chart {
+fn dx_chart(
+    points: &[Point],
+    measure: &str,
+    error: fn(&Point) -> Option<f64>,
+    legend: SeriesLabelPosition,
+) -> Chart {
     let mut series = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
@@ -228,6 +234,7 @@ fn dx_chart(points: &[Point], measure: &str, error: fn(&Point) -> Option<f64>) -
         x_desc: "grid spacing dx (m); bar length 25 m".into(),
         y_desc: format!("relative {measure} error (1)"),
         series,
+        legend,
     }
 }
 
@@ -256,6 +263,7 @@ fn ppc_chart(points: &[Point]) -> Chart {
         x_desc: "particles per cell (1)".into(),
         y_desc: "relative period error (1)".into(),
         series,
+        legend: SeriesLabelPosition::LowerRight,
     }
 }
 
@@ -329,8 +337,18 @@ pub fn run(
         amplitude_fits: fits(&points, "amplitude", |p| p.amplitude_error),
     };
     let charts = vec![
-        dx_chart(&points, "period", |p| p.period_error),
-        dx_chart(&points, "amplitude", |p| p.amplitude_error),
+        dx_chart(
+            &points,
+            "period",
+            |p| p.period_error,
+            SeriesLabelPosition::UpperLeft,
+        ),
+        dx_chart(
+            &points,
+            "amplitude",
+            |p| p.amplitude_error,
+            SeriesLabelPosition::LowerLeft,
+        ),
         ppc_chart(&points),
     ];
     let markdown = markdown(&points, &summary, opts.quick);
