@@ -52,6 +52,16 @@ impl KernelKind {
     }
 }
 
+impl std::fmt::Display for KernelKind {
+    /// The name in scene files (`sim.kernel`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            KernelKind::Quadratic => "quadratic",
+            KernelKind::Cubic => "cubic",
+        })
+    }
+}
+
 /// Quadratic B-spline kernel (3 nodes per axis).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Quadratic;

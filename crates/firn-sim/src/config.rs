@@ -20,6 +20,18 @@ pub enum Transfer {
     },
 }
 
+impl std::fmt::Display for Transfer {
+    /// The name in scene files (`sim.transfer`; a FLIP blend's fraction is `sim.flip_alpha`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Transfer::Mls => "mls",
+            Transfer::Apic => "apic",
+            Transfer::Pic => "pic",
+            Transfer::Flip { .. } => "flip",
+        })
+    }
+}
+
 impl Transfer {
     /// The grid's channels in dimension `d`: mass and momentum, plus (FLIP) the stress force
     /// kept apart so the grid can form the velocity before forces.

@@ -58,24 +58,6 @@ pub struct ConvergenceSummary {
     pub amplitude_fits: Vec<Fit>,
 }
 
-/// Name of a kernel as in scene files.
-pub fn kernel_name(k: KernelKind) -> &'static str {
-    match k {
-        KernelKind::Quadratic => "quadratic",
-        KernelKind::Cubic => "cubic",
-    }
-}
-
-/// Name of a transfer as in scene files (`flip` for any FLIP blend).
-pub fn transfer_name(t: Transfer) -> &'static str {
-    match t {
-        Transfer::Mls => "mls",
-        Transfer::Apic => "apic",
-        Transfer::Pic => "pic",
-        Transfer::Flip { .. } => "flip",
-    }
-}
-
 /// Every run of the study, in order, with the sweep it belongs to.
 fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
     let dxs: &[Real] = if quick {
@@ -120,8 +102,8 @@ fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point,
         settings_text(
             wide(s.dx),
             s.ppc,
-            kernel_name(s.kernel),
-            transfer_name(s.transfer),
+            &s.kernel.to_string(),
+            &s.transfer.to_string(),
             wide(s.cfl),
         )
     };
@@ -137,8 +119,8 @@ fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point,
         dx: wide(s.dx),
         cells: BAR_LENGTH / wide(s.dx),
         ppc: s.ppc,
-        kernel: kernel_name(s.kernel).into(),
-        transfer: transfer_name(s.transfer).into(),
+        kernel: s.kernel.to_string(),
+        transfer: s.transfer.to_string(),
         cfl: wide(s.cfl),
         period_error: finite(m.period_error()),
         amplitude_error: finite(m.amplitude_error()),
@@ -161,9 +143,7 @@ fn dx_series(
     points
         .iter()
         .filter(|p| {
-            p.sweep == "dx"
-                && p.kernel == kernel_name(kernel)
-                && p.transfer == transfer_name(transfer)
+            p.sweep == "dx" && p.kernel == kernel.to_string() && p.transfer == transfer.to_string()
         })
         .map(|p| (p.dx, error(p).unwrap_or(f64::NAN)))
         .collect()
@@ -176,8 +156,8 @@ fn fits(points: &[Point], measure: &str, error: fn(&Point) -> Option<f64>) -> Ve
             let series = dx_series(points, kernel, transfer, error);
             out.push(Fit {
                 problem: PROBLEM.into(),
-                kernel: kernel_name(kernel).into(),
-                transfer: transfer_name(transfer).into(),
+                kernel: kernel.to_string(),
+                transfer: transfer.to_string(),
                 measure: measure.into(),
                 order: fitted_order(&series),
                 points: series.len(),
@@ -216,9 +196,8 @@ fn dx_chart(
         for transfer in TRANSFERS {
             let pts = dx_series(points, kernel, transfer, error);
             let label = format!(
-                "{} {}: {}",
-                kernel_name(kernel),
-                transfer_name(transfer).to_uppercase(),
+                "{kernel} {}: {}",
+                transfer.to_string().to_uppercase(),
                 order_text(fitted_order(&pts))
             );
             series.push(Series {
@@ -243,13 +222,13 @@ fn ppc_chart(points: &[Point]) -> Chart {
     let series = KERNELS
         .iter()
         .map(|&kernel| Series {
-            label: format!("{} MLS, dx = {PROBE_DX} m", kernel_name(kernel)),
+            label: format!("{kernel} MLS, dx = {PROBE_DX} m"),
             points: points
                 .iter()
                 .filter(|p| {
                     p.dx == wide(PROBE_DX)
                         && p.cfl == wide(CFL)
-                        && p.kernel == kernel_name(kernel)
+                        && p.kernel == kernel.to_string()
                         && p.transfer == "mls"
                 })
                 .map(|p| (f64::from(p.ppc), p.period_error.unwrap_or(f64::NAN)))
