@@ -205,19 +205,14 @@ fn world() -> Result<Option<Box<dyn firn::mpi::Comm>>, ExitCode> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let command = cli.command.unwrap_or(Command::Run(RunArgs {
-        scene: None,
-        out: PathBuf::from("out"),
-        frames: None,
-        threads: 0,
-        quiet: false,
-        resume: false,
-        checkpoint_every: None,
-        log_json: false,
-        parts: false,
-        max_memory: None,
-        force: false,
-    }));
+    // No subcommand is `firn run` with every flag at its clap default (one source of defaults).
+    let command = match cli.command {
+        Some(c) => c,
+        None => match Cli::parse_from(["firn", "run"]).command {
+            Some(c) => c,
+            None => unreachable!("`firn run` parses to the run subcommand"),
+        },
+    };
     // Every subcommand that starts worker threads: refuse a count that would swamp the machine.
     let threads = match &command {
         Command::Run(a) => Some(a.threads),
