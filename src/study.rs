@@ -10,16 +10,25 @@ use std::path::{Path, PathBuf};
 
 /// One progress line for a finished point (the display when stderr is not a terminal).
 fn line(p: &Progress<'_>) -> String {
-    let error = p
+    let mut what: Vec<String> = p
         .point
-        .period_error
-        .map_or("not measured".into(), |e| format!("{e:.3e}"));
+        .errors
+        .iter()
+        .map(|(name, e)| format!("{name} error {e:.3e}"))
+        .collect();
+    if !p.point.completed() {
+        what.push(p.point.outcome.clone());
+    }
+    if what.is_empty() {
+        what.push("nothing measured".into());
+    }
     format!(
-        "[{}/{}] {} {}: period error {error}, {:.2} s",
+        "[{}/{}] {} {}: {}, {:.2} s",
         p.done,
         p.total,
         p.point.problem,
         p.point.settings(),
+        what.join(", "),
         p.point.wall_s
     )
 }

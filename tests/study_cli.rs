@@ -42,7 +42,7 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
     let line: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
     assert_eq!(line["study"], "convergence");
     let fits = line["fits"].as_array().expect("fits");
-    assert_eq!(fits.len(), 6);
+    assert_eq!(fits.len(), 12);
     for f in fits {
         for key in ["problem", "kernel", "transfer"] {
             assert!(f[key].is_string(), "{f}");
@@ -62,6 +62,8 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "summary.md",
         "convergence_period.png",
         "convergence_period.svg",
+        "convergence_period_free.png",
+        "convergence_period_free.svg",
         "convergence_amplitude.png",
         "convergence_amplitude.svg",
         "convergence_ppc.png",

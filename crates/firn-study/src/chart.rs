@@ -1,7 +1,9 @@
-//! Log-log charts of a study, drawn with plotters once as PNG and once as SVG.
+//! The charts of a study (x-y lines and markers, each axis linear or logarithmic), drawn with
+//! plotters once as PNG and once as SVG.
 
 use crate::StudyError;
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -12,18 +14,57 @@ pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 /// Width and height of every chart (pixels).
 const SIZE: (u32, u32) = (900, 620);
 
-/// One line of a chart: its points and its legend entry.
+/// How an axis maps its values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scale {
+    /// Logarithmic: non-positive values are left out.
+    Log,
+    /// Linear.
+    Linear,
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Style {
+    /// A line through the points in order of x, with a marker at each.
+    Line,
+    /// A line through the points in the order given, without markers (time histories).
+    Path,
+    /// Markers only (a scatter of points).
+    Markers,
+    /// Larger hollow markers over the others (marking a subset, such as a Pareto front).
+    Rings,
+}
+
+/// One series of a chart: its points and its legend entry.
 pub struct Series {
     /// Legend text.
     pub label: String,
-    /// `(x, y)` points, joined in order of x; those with a non-positive or non-finite
-    /// coordinate are left out.
+    /// `(x, y)` points; those with a non-finite coordinate, or a non-positive one on a
+    /// logarithmic axis, are left out.
     pub points: Vec<(f64, f64)>,
     /// Line and marker colour.
     pub colour: RGBColor,
+    /// How it is drawn.
+    pub style: Style,
+    /// Text written next to each point (empty: none); as many as `points` or none.
+    pub labels: Vec<String>,
 }
 
-/// A chart with logarithmic axes.
+impl Series {
+    /// A line with markers, unlabelled.
+    pub fn line(label: String, points: Vec<(f64, f64)>, colour: RGBColor) -> Series {
+        Series {
+            label,
+            points,
+            colour,
+            style: Style::Line,
+            labels: Vec::new(),
+        }
+    }
+}
+
+/// A chart.
 pub struct Chart {
     /// File name without extension (`.png` and `.svg` are written).
     pub stem: String,
@@ -33,7 +74,11 @@ pub struct Chart {
     pub x_desc: String,
     /// Y axis description, with its unit.
     pub y_desc: String,
-    /// The lines.
+    /// The x axis's scale.
+    pub x_scale: Scale,
+    /// The y axis's scale.
+    pub y_scale: Scale,
+    /// The series.
     pub series: Vec<Series>,
     /// Where the legend goes (the corner the lines leave free).
     pub legend: SeriesLabelPosition,
@@ -53,17 +98,25 @@ fn register_font() -> Result<(), StudyError> {
     })
 }
 
-fn usable(p: &(f64, f64)) -> bool {
-    p.0.is_finite() && p.1.is_finite() && p.0 > 0.0 && p.1 > 0.0
+/// Whether `p` can be drawn on `chart`'s axes.
+fn usable(chart: &Chart, p: &(f64, f64)) -> bool {
+    let fits = |v: f64, scale| v.is_finite() && (scale == Scale::Linear || v > 0.0);
+    fits(p.0, chart.x_scale) && fits(p.1, chart.y_scale)
 }
 
-/// The range of `values` widened by `pad` (a factor) on each side, for a log axis.
-fn log_range(values: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
+/// The range of `values` widened on each side for `scale`: by the factor `pad` on a log axis,
+/// by `pad - 1` of the span on a linear one.
+fn range(values: impl Iterator<Item = f64>, scale: Scale, pad: f64) -> std::ops::Range<f64> {
     let (lo, hi) = values.fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    if lo > hi {
-        return 0.1..10.0;
+    match scale {
+        _ if lo > hi => 0.1..10.0,
+        Scale::Log => lo / pad..hi * pad,
+        Scale::Linear => {
+            let span = if hi > lo { hi - lo } else { lo.abs().max(1.0) };
+            let m = 0.5 * (pad - 1.0) * span;
+            lo - m..hi + m
+        }
     }
-    lo / pad..hi * pad
 }
 
 /// Draws `chart` on `root`.
@@ -76,40 +129,117 @@ fn draw<DB: DrawingBackend>(
         chart
             .series
             .iter()
-            .flat_map(|s| s.points.iter().filter(|p| usable(p)))
+            .flat_map(|s| s.points.iter().filter(|p| usable(chart, p)))
     };
-    let xs = log_range(all().map(|p| p.0), 1.25);
-    // X ticks at the settings the study ran (dx = 1, 0.5, 0.25, ...; 1, 4, 9, 16 ppc).
+    let xs = range(all().map(|p| p.0), chart.x_scale, 1.25);
+    let ys = range(all().map(|p| p.1), chart.y_scale, 2.0);
+    // X ticks of a log axis at the settings the study ran (dx = 1, 0.5, 0.25, ...; 1, 4, 9 ppc).
     let mut ticks: Vec<f64> = all().map(|p| p.0).collect();
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
-    let ys = log_range(all().map(|p| p.1), 2.0);
+    let log_x = xs.clone().log_scale().with_key_points(ticks);
+    let ys_linear = range(all().map(|p| p.1), chart.y_scale, 1.2);
+    match (chart.x_scale, chart.y_scale) {
+        (Scale::Log, Scale::Log) => plot(root, chart, log_x, ys.log_scale()),
+        (Scale::Log, Scale::Linear) => plot(root, chart, log_x, ys_linear),
+        (Scale::Linear, Scale::Log) => plot(root, chart, xs, ys.log_scale()),
+        (Scale::Linear, Scale::Linear) => plot(root, chart, xs, ys_linear),
+    }
+}
+
+/// A tick label: the shortest digits (through f32: 0.3, not 0.30000000000000004), or
+/// scientific notation on a log axis spanning decades.
+fn tick(v: f64, scale: Scale) -> String {
+    match scale {
+        Scale::Log if !(1e-2..1e4).contains(&v.abs()) => format!("{v:.0e}"),
+        _ => format!("{}", v as f32),
+    }
+}
+
+/// Draws `chart` on axes `x` and `y`.
+fn plot<DB, X, Y>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    x: X,
+    y: Y,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
     let mut c = ChartBuilder::on(root)
         .caption(&chart.title, ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(xs.log_scale().with_key_points(ticks), ys.log_scale())?;
+        .build_cartesian_2d(x, y)?;
+    let (xs, ys) = (chart.x_scale, chart.y_scale);
     c.configure_mesh()
         .x_desc(&chart.x_desc)
         .y_desc(&chart.y_desc)
         .y_labels(12)
-        // Through f32: the shortest digits of a tick (0.3, not 0.30000000000000004).
-        .x_label_formatter(&|x| format!("{}", *x as f32))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .x_label_formatter(&|v| tick(*v, xs))
+        .y_label_formatter(&|v| match ys {
+            Scale::Log => format!("{v:.0e}"),
+            Scale::Linear => tick(*v, ys),
+        })
         .light_line_style(RGBColor(238, 238, 238))
         .label_style(("sans-serif", 15))
         .draw()?;
     for s in &chart.series {
         let colour = s.colour;
-        let mut pts: Vec<(f64, f64)> = s.points.iter().copied().filter(usable).collect();
-        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-        c.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?
-            .label(&s.label)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
-        c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+        let mut pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| usable(chart, p))
+            .collect();
+        if s.style == Style::Line {
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        let legend = move |(x, y): (i32, i32)| -> DynElement<'static, DB, (i32, i32)> {
+            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)).into_dyn()
+        };
+        let ring = move |(x, y): (i32, i32)| -> DynElement<'static, DB, (i32, i32)> {
+            Circle::new((x + 10, y), 6, colour.stroke_width(2)).into_dyn()
+        };
+        let dot = move |(x, y): (i32, i32)| -> DynElement<'static, DB, (i32, i32)> {
+            Circle::new((x + 10, y), 4, colour.filled()).into_dyn()
+        };
+        match s.style {
+            Style::Line | Style::Path => {
+                c.draw_series(LineSeries::new(pts.clone(), colour.stroke_width(2)))?
+                    .label(&s.label)
+                    .legend(legend);
+                if s.style == Style::Line {
+                    c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))?;
+                }
+            }
+            Style::Markers => {
+                c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, colour.filled())))?
+                    .label(&s.label)
+                    .legend(dot);
+            }
+            Style::Rings => {
+                c.draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 7, colour.stroke_width(2))),
+                )?
+                .label(&s.label)
+                .legend(ring);
+            }
+        }
+        let labelled = s
+            .points
+            .iter()
+            .zip(&s.labels)
+            .filter(|(p, _)| usable(chart, p));
+        c.draw_series(labelled.map(|(&p, text)| {
+            EmptyElement::at(p) + Text::new(text.clone(), (8, -14), ("sans-serif", 12))
+        }))?;
     }
     c.configure_series_labels()
         .position(chart.legend.clone())

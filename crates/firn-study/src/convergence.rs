@@ -2,21 +2,27 @@
 //! kernels and the MLS, APIC and PIC transfers, with fitted orders; and, at one dx, against
 //! particles per cell and the CFL number (what sets the error's order).
 
-use crate::chart::{Chart, Series};
+use crate::chart::{Chart, Scale, Series};
 use crate::fit::fitted_order;
-use crate::point::{Point, finite, settings_text, wide};
+use crate::point::{OK, Point, errors, settings_text, wide};
 use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
-use firn_validate::{BAR_LENGTH, BarSettings, vibrating_bar_run};
+use firn_validate::{BAR_LENGTH, BarEnds, BarSettings, vibrating_bar_run};
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 
 /// The study's name.
 pub const NAME: &str = "convergence";
-/// The one problem so far.
-const PROBLEM: &str = "vibrating-bar";
+/// The fixed-free bar (the `vibrating-bar` verification case).
+const FIXED_FREE: &str = "vibrating-bar";
+/// The free-free bar: the same mode without the collider's boundary condition.
+const FREE_FREE: &str = "free-free-bar";
+/// The dx of the free-free sweep (m): its period error reaches the floor set by the `f32`
+/// positions near 1e-5 at dx = 0.125 m (8.8e-6 at 0.0625 m, measured), so finer points
+/// measure rounding, not the discretisation.
+const FREE_DXS: [Real; 4] = [1.0, 0.5, 0.25, 0.125];
 /// The bar's thickness in cells: with Poisson's ratio 0 it changes no result (measured: the
 /// period error at dx = 0.25 m is 1.760e-3 at 2, 4 and 8 cells), only the cost.
 const THICKNESS_CELLS: Real = 4.0;
@@ -52,9 +58,10 @@ pub struct Fit {
 pub struct ConvergenceSummary {
     /// `convergence`.
     pub study: String,
-    /// Fitted orders of the period error, per kernel and transfer.
+    /// Fitted orders of the period error, per problem (fixed-free, then free-free), kernel and
+    /// transfer.
     pub fits: Vec<Fit>,
-    /// Fitted orders of the amplitude error, per kernel and transfer.
+    /// Fitted orders of the amplitude error of the fixed-free bar, per kernel and transfer.
     pub amplitude_fits: Vec<Fit>,
 }
 
@@ -72,12 +79,27 @@ fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
         transfer,
         cfl,
         thickness: THICKNESS_CELLS * dx,
+        ends: BarEnds::FixedFree,
     };
     let mut runs = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
             for &dx in dxs {
                 runs.push(("dx", at(dx, PPC, kernel, transfer, CFL)));
+            }
+        }
+    }
+    for kernel in KERNELS {
+        for transfer in TRANSFERS {
+            for dx in FREE_DXS {
+                let s = at(dx, PPC, kernel, transfer, CFL);
+                runs.push((
+                    "dx",
+                    BarSettings {
+                        ends: BarEnds::FreeFree,
+                        ..s
+                    },
+                ));
             }
         }
     }
@@ -95,9 +117,18 @@ fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
     runs
 }
 
+/// The problem's name for a bar held by `ends`.
+fn problem_of(ends: BarEnds) -> &'static str {
+    match ends {
+        BarEnds::FixedFree => FIXED_FREE,
+        BarEnds::FreeFree => FREE_FREE,
+    }
+}
+
 /// Runs one point.
 fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point, StudyError> {
     let started = std::time::Instant::now();
+    let problem = problem_of(s.ends);
     let settings = || {
         settings_text(
             wide(s.dx),
@@ -108,23 +139,27 @@ fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point,
         )
     };
     let m = vibrating_bar_run(s, opts.pool.clone()).map_err(|source| StudyError::Point {
-        problem: PROBLEM.into(),
+        problem: problem.into(),
         settings: settings(),
         source: Box::new(source),
     })?;
     Ok(Point {
         study: NAME.into(),
-        problem: PROBLEM.into(),
+        problem: problem.into(),
         sweep: sweep.into(),
+        material: "fixed-corotated".into(),
         dx: wide(s.dx),
         cells: BAR_LENGTH / wide(s.dx),
         ppc: s.ppc,
         kernel: s.kernel.to_string(),
         transfer: s.transfer.to_string(),
         cfl: wide(s.cfl),
-        period_error: finite(m.period_error()),
-        amplitude_error: finite(m.amplitude_error()),
-        history_error: finite(m.history_error),
+        errors: errors([
+            ("period", m.period_error()),
+            ("amplitude", m.amplitude_error()),
+            ("history", m.history_error),
+        ]),
+        outcome: OK.into(),
         wall_s: started.elapsed().as_secs_f64(),
         particles: m.particles as u64,
         substeps: m.steps,
@@ -133,29 +168,33 @@ fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point,
     })
 }
 
-/// The points of the dx sweep for `kernel` and `transfer`, as `(dx, error)`.
+/// The points of `problem`'s dx sweep for `kernel` and `transfer`, as `(dx, error)`.
 fn dx_series(
     points: &[Point],
+    problem: &str,
     kernel: KernelKind,
     transfer: Transfer,
-    error: fn(&Point) -> Option<f64>,
+    error: &str,
 ) -> Vec<(f64, f64)> {
     points
         .iter()
         .filter(|p| {
-            p.sweep == "dx" && p.kernel == kernel.to_string() && p.transfer == transfer.to_string()
+            p.problem == problem
+                && p.sweep == "dx"
+                && p.kernel == kernel.to_string()
+                && p.transfer == transfer.to_string()
         })
-        .map(|p| (p.dx, error(p).unwrap_or(f64::NAN)))
+        .map(|p| (p.dx, p.error(error).unwrap_or(f64::NAN)))
         .collect()
 }
 
-fn fits(points: &[Point], measure: &str, error: fn(&Point) -> Option<f64>) -> Vec<Fit> {
+fn fits(points: &[Point], problem: &str, measure: &str) -> Vec<Fit> {
     let mut out = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
-            let series = dx_series(points, kernel, transfer, error);
+            let series = dx_series(points, problem, kernel, transfer, measure);
             out.push(Fit {
-                problem: PROBLEM.into(),
+                problem: problem.into(),
                 kernel: kernel.to_string(),
                 transfer: transfer.to_string(),
                 measure: measure.into(),
@@ -184,34 +223,40 @@ fn order_text(order: Option<f64>) -> String {
     order.map_or("no fit".into(), |p| format!("order {p:.2}"))
 }
 
-/// The error-against-dx chart of one measure, the fitted order of each line in its legend.
-fn dx_chart(
-    points: &[Point],
-    measure: &str,
-    error: fn(&Point) -> Option<f64>,
-    legend: SeriesLabelPosition,
-) -> Chart {
+/// The error-against-dx chart of one measure of `problem`, the fitted order of each line in
+/// its legend.
+fn dx_chart(points: &[Point], problem: &str, measure: &str, legend: SeriesLabelPosition) -> Chart {
     let mut series = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
-            let pts = dx_series(points, kernel, transfer, error);
+            let pts = dx_series(points, problem, kernel, transfer, measure);
             let label = format!(
                 "{kernel} {}: {}",
                 transfer.to_string().to_uppercase(),
                 order_text(fitted_order(&pts))
             );
-            series.push(Series {
-                label,
-                points: pts,
-                colour: colour(kernel, transfer),
-            });
+            series.push(Series::line(label, pts, colour(kernel, transfer)));
         }
     }
+    let (stem, title, x_desc) = match problem {
+        FREE_FREE => (
+            format!("convergence_{measure}_free"),
+            format!("Free-free bar: {measure} error of the first mode against dx"),
+            "grid spacing dx (m); bar length 50 m, each half 25 m".into(),
+        ),
+        _ => (
+            format!("convergence_{measure}"),
+            format!("Fixed-free bar: {measure} error of the first mode against dx"),
+            "grid spacing dx (m); bar length 25 m".into(),
+        ),
+    };
     Chart {
-        stem: format!("convergence_{measure}"),
-        title: format!("Vibrating bar: {measure} error of the first mode against dx"),
-        x_desc: "grid spacing dx (m); bar length 25 m".into(),
+        stem,
+        title,
+        x_desc,
         y_desc: format!("relative {measure} error (1)"),
+        x_scale: Scale::Log,
+        y_scale: Scale::Log,
         series,
         legend,
     }
@@ -221,19 +266,20 @@ fn dx_chart(
 fn ppc_chart(points: &[Point]) -> Chart {
     let series = KERNELS
         .iter()
-        .map(|&kernel| Series {
-            label: format!("{kernel} MLS, dx = {PROBE_DX} m"),
-            points: points
+        .map(|&kernel| {
+            let label = format!("{kernel} MLS, dx = {PROBE_DX} m");
+            let pts = points
                 .iter()
                 .filter(|p| {
-                    p.dx == wide(PROBE_DX)
+                    p.problem == FIXED_FREE
+                        && p.dx == wide(PROBE_DX)
                         && p.cfl == wide(CFL)
                         && p.kernel == kernel.to_string()
                         && p.transfer == "mls"
                 })
-                .map(|p| (f64::from(p.ppc), p.period_error.unwrap_or(f64::NAN)))
-                .collect(),
-            colour: colour(kernel, Transfer::Mls),
+                .map(|p| (f64::from(p.ppc), p.error("period").unwrap_or(f64::NAN)))
+                .collect();
+            Series::line(label, pts, colour(kernel, Transfer::Mls))
         })
         .collect();
     Chart {
@@ -241,6 +287,8 @@ fn ppc_chart(points: &[Point]) -> Chart {
         title: "Vibrating bar: period error against particles per cell".into(),
         x_desc: "particles per cell (1)".into(),
         y_desc: "relative period error (1)".into(),
+        x_scale: Scale::Log,
+        y_scale: Scale::Log,
         series,
         legend: SeriesLabelPosition::LowerRight,
     }
@@ -253,43 +301,53 @@ fn cell(x: Option<f64>) -> String {
 /// The study's `summary.md`.
 fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> String {
     let mut s = format!(
-        "# convergence{}\n\nVibrating bar (fixed-free, E = 100 Pa, rho = 1 kg/m^3, L = 25 m, v0 = 0.1 m/s), \
-         first mode for two periods; {THICKNESS_CELLS} cells thick, {PPC} particles per cell and CFL {CFL} \
+        "# convergence{}\n\nVibrating bar (E = 100 Pa, rho = 1 kg/m^3, L = 25 m, v0 = 0.1 m/s), \
+         first mode for two periods, fixed-free (a sticky plane collider) and free-free (length 2 L, \
+         its centre held by symmetry); {THICKNESS_CELLS} cells thick, {PPC} particles per cell and CFL {CFL} \
          unless the sweep varies them. Errors are relative to the closed form: period from the zero crossings \
          of the centre-of-mass velocity, amplitude from its extrema, history the RMS of its difference.\n\n\
          ## Fitted orders (least squares of ln error against ln dx)\n\n\
-         | kernel | transfer | period | amplitude |\n|---|---|---|---|\n",
+         | problem | kernel | transfer | period | amplitude |\n|---|---|---|---|---|\n",
         if quick { " (--quick)" } else { "" }
     );
-    for (f, a) in summary.fits.iter().zip(&summary.amplitude_fits) {
+    let amplitude = |f: &Fit| {
+        summary
+            .amplitude_fits
+            .iter()
+            .find(|a| a.problem == f.problem && a.kernel == f.kernel && a.transfer == f.transfer)
+            .and_then(|a| a.order)
+    };
+    for f in &summary.fits {
         s += &format!(
-            "| {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} |\n",
+            f.problem,
             f.kernel,
             f.transfer,
             f.order.map_or("-".into(), |p| format!("{p:.2}")),
-            a.order.map_or("-".into(), |p| format!("{p:.2}"))
+            amplitude(f).map_or("-".into(), |p| format!("{p:.2}"))
         );
     }
-    s += "\n## Points\n\n| sweep | dx (m) | ppc | kernel | transfer | cfl | period error | amplitude error \
-          | history error | particles | steps | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    s += "\n## Points\n\n| problem | sweep | dx (m) | ppc | kernel | transfer | cfl | period error | amplitude error \
+          | history error | particles | steps | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for p in points {
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
+            p.problem,
             p.sweep,
             p.dx,
             p.ppc,
             p.kernel,
             p.transfer,
             p.cfl,
-            cell(p.period_error),
-            cell(p.amplitude_error),
-            cell(p.history_error),
+            cell(p.error("period")),
+            cell(p.error("amplitude")),
+            cell(p.error("history")),
             p.particles,
             p.substeps,
             p.wall_s
         );
     }
-    s += "\nCharts: `convergence_period`, `convergence_amplitude`, `convergence_ppc` (`.png`, `.svg`); \
+    s += "\nCharts: `convergence_period`, `convergence_period_free`, `convergence_amplitude`, `convergence_ppc` (`.png`, `.svg`); \
           every point in `points.csv` and `points.json`.\n";
     s
 }
@@ -312,20 +370,24 @@ pub fn run(
     }
     let summary = ConvergenceSummary {
         study: NAME.into(),
-        fits: fits(&points, "period", |p| p.period_error),
-        amplitude_fits: fits(&points, "amplitude", |p| p.amplitude_error),
+        fits: [FIXED_FREE, FREE_FREE]
+            .iter()
+            .flat_map(|problem| fits(&points, problem, "period"))
+            .collect(),
+        amplitude_fits: fits(&points, FIXED_FREE, "amplitude"),
     };
     let charts = vec![
         dx_chart(
             &points,
+            FIXED_FREE,
             "period",
-            |p| p.period_error,
             SeriesLabelPosition::UpperLeft,
         ),
+        dx_chart(&points, FREE_FREE, "period", SeriesLabelPosition::UpperLeft),
         dx_chart(
             &points,
+            FIXED_FREE,
             "amplitude",
-            |p| p.amplitude_error,
             SeriesLabelPosition::LowerLeft,
         ),
         ppc_chart(&points),

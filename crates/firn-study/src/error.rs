@@ -34,6 +34,16 @@ pub enum StudyError {
         /// The CSV writer's error.
         source: csv::Error,
     },
+    /// A `points.csv` could not be read back.
+    #[error("{}:{line}: {reason}", path.display())]
+    CsvRead {
+        /// The CSV file.
+        path: PathBuf,
+        /// The line (1 is the header).
+        line: u64,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The points or the summary could not be written as JSON.
     #[error("cannot write JSON for {}: {source}", path.display())]
     Json {

@@ -9,10 +9,10 @@ mod error;
 mod fit;
 mod point;
 
-pub use chart::{Chart, FONT_PATH, Series, write_chart};
+pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
 pub use error::StudyError;
 pub use fit::fitted_order;
-pub use point::Point;
+pub use point::{OK, Point, points_csv, read_points_csv};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -82,20 +82,6 @@ pub fn run_study(
         convergence::NAME => convergence::run(opts, progress),
         other => Err(StudyError::UnknownStudy(other.to_string())),
     }
-}
-
-/// `points` as CSV: a header of the [`Point`] fields, then one row per point.
-pub fn points_csv(points: &[Point], path: &Path) -> Result<Vec<u8>, StudyError> {
-    let failed = |source| StudyError::Csv {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for p in points {
-        w.serialize(p).map_err(failed)?;
-    }
-    w.into_inner()
-        .map_err(|e| failed(csv::Error::from(e.into_error())))
 }
 
 /// Writes `report` into `dir` (created if missing), every file atomically: `points.csv`,

@@ -1,35 +1,40 @@
-//! One point of a study: its settings, what it measured and what it cost.
+//! One point of a study: its settings, what it measured and what it cost, and its CSV form.
 
+use crate::StudyError;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
 
-/// A run of one problem at one set of numerical settings. A flat record: the same fields are
-/// the columns of `points.csv` and the keys of `points.json`.
+/// A run of one problem at one set of numerical settings. The settings and costs are the same
+/// fields for every study; the errors are named per problem (`period`, `runout`, ...). In
+/// `points.json` the errors are a map; in `points.csv` each error is a column `NAME_error`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Point {
     /// The study that ran it.
     pub study: String,
     /// The problem (e.g. `vibrating-bar`).
     pub problem: String,
-    /// Which setting this point's series varies (`dx`, `ppc`, `cfl`).
+    /// Which setting this point's series varies (`dx`, `ppc`, `cfl`, ...).
     pub sweep: String,
+    /// The material model (`fixed-corotated`, `sand`, ...).
+    pub material: String,
     /// Grid spacing (m).
     pub dx: f64,
-    /// Cells across the problem's length scale (the bar's length over dx).
+    /// Cells across the problem's length scale (the bar's length, the column's height, ...).
     pub cells: f64,
     /// Particles per cell.
     pub ppc: u32,
     /// Interpolation kernel (`quadratic`, `cubic`).
     pub kernel: String,
-    /// Transfer scheme (`mls`, `apic`, `pic`).
+    /// Transfer scheme (`mls`, `apic`, `pic`, `flip`).
     pub transfer: String,
     /// CFL number of the adaptive time step.
     pub cfl: f64,
-    /// Relative error of the period of the first mode; empty if it could not be measured.
-    pub period_error: Option<f64>,
-    /// Relative error of the amplitude of the first mode.
-    pub amplitude_error: Option<f64>,
-    /// RMS error of the centre-of-mass velocity history, relative to its amplitude.
-    pub history_error: Option<f64>,
+    /// The measured errors by name, each relative to the problem's reference unless its
+    /// problem says otherwise; an error that could not be measured is absent.
+    pub errors: BTreeMap<String, f64>,
+    /// `ok`, or what ended the run early (the guard's message, an energy growth, ...).
+    pub outcome: String,
     /// Wall time of the run (s).
     pub wall_s: f64,
     /// Particles.
@@ -42,10 +47,23 @@ pub struct Point {
     pub peak_memory_bytes: u64,
 }
 
+/// The outcome of a run that completed.
+pub const OK: &str = "ok";
+
 impl Point {
     /// The settings in words, for messages and progress lines.
     pub fn settings(&self) -> String {
         settings_text(self.dx, self.ppc, &self.kernel, &self.transfer, self.cfl)
+    }
+
+    /// The error called `name`, if it was measured.
+    pub fn error(&self, name: &str) -> Option<f64> {
+        self.errors.get(name).copied()
+    }
+
+    /// Whether the run completed.
+    pub fn completed(&self) -> bool {
+        self.outcome == OK
     }
 }
 
@@ -60,7 +78,148 @@ pub(crate) fn wide(x: firn_math::Real) -> f64 {
     x.to_string().parse().unwrap_or(f64::from(x))
 }
 
-/// `Some(x)` for a finite `x`, `None` otherwise (so the CSV and JSON agree: JSON has no NaN).
-pub(crate) fn finite(x: f64) -> Option<f64> {
-    x.is_finite().then_some(x)
+/// The finite errors of `named`, as a point's error map (JSON has no NaN; an error that is not
+/// finite was not measured).
+pub(crate) fn errors<const N: usize>(named: [(&str, f64); N]) -> BTreeMap<String, f64> {
+    named
+        .into_iter()
+        .filter(|(_, e)| e.is_finite())
+        .map(|(n, e)| (n.to_string(), e))
+        .collect()
+}
+
+/// The fixed columns of `points.csv`, before the error columns.
+const COLUMNS: [&str; 16] = [
+    "study",
+    "problem",
+    "sweep",
+    "material",
+    "dx",
+    "cells",
+    "ppc",
+    "kernel",
+    "transfer",
+    "cfl",
+    "outcome",
+    "wall_s",
+    "particles",
+    "substeps",
+    "particle_steps",
+    "peak_memory_bytes",
+];
+/// The suffix of an error column.
+const ERROR_SUFFIX: &str = "_error";
+
+fn row(p: &Point) -> [String; 16] {
+    [
+        p.study.clone(),
+        p.problem.clone(),
+        p.sweep.clone(),
+        p.material.clone(),
+        p.dx.to_string(),
+        p.cells.to_string(),
+        p.ppc.to_string(),
+        p.kernel.clone(),
+        p.transfer.clone(),
+        p.cfl.to_string(),
+        p.outcome.clone(),
+        p.wall_s.to_string(),
+        p.particles.to_string(),
+        p.substeps.to_string(),
+        p.particle_steps.to_string(),
+        p.peak_memory_bytes.to_string(),
+    ]
+}
+
+/// `points` as CSV: the fixed columns, then one `NAME_error` column per error any point
+/// measured (in name order), empty where a point did not. Numbers are written as their
+/// shortest round-trip decimals, so [`read_points_csv`] gives back the same bits.
+pub fn points_csv(points: &[Point], path: &Path) -> Result<Vec<u8>, StudyError> {
+    let failed = |source| StudyError::Csv {
+        path: path.to_path_buf(),
+        source,
+    };
+    let names: std::collections::BTreeSet<&str> = points
+        .iter()
+        .flat_map(|p| p.errors.keys().map(String::as_str))
+        .collect();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header = COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .chain(names.iter().map(|n| format!("{n}{ERROR_SUFFIX}")));
+    w.write_record(header).map_err(failed)?;
+    for p in points {
+        let errors = names
+            .iter()
+            .map(|n| p.error(n).map_or(String::new(), |e| e.to_string()));
+        w.write_record(row(p).into_iter().chain(errors))
+            .map_err(failed)?;
+    }
+    w.into_inner()
+        .map_err(|e| failed(csv::Error::from(e.into_error())))
+}
+
+/// Reads a `points.csv` written by [`points_csv`].
+pub fn read_points_csv(bytes: &[u8], path: &Path) -> Result<Vec<Point>, StudyError> {
+    let bad = |line: u64, reason: String| StudyError::CsvRead {
+        path: path.to_path_buf(),
+        line,
+        reason,
+    };
+    let mut r = csv::Reader::from_reader(bytes);
+    let header = r.headers().map_err(|e| bad(1, e.to_string()))?.clone();
+    if header.len() < COLUMNS.len() || header.iter().zip(COLUMNS).any(|(h, c)| h != c) {
+        return Err(bad(
+            1,
+            format!("the header must start {}", COLUMNS.join(",")),
+        ));
+    }
+    let mut names = Vec::new();
+    for h in header.iter().skip(COLUMNS.len()) {
+        let name = h
+            .strip_suffix(ERROR_SUFFIX)
+            .ok_or_else(|| bad(1, format!("column `{h}` is not a `NAME{ERROR_SUFFIX}`")))?;
+        names.push(name.to_string());
+    }
+    let mut points = Vec::new();
+    for (i, rec) in r.records().enumerate() {
+        let line = i as u64 + 2;
+        let rec = rec.map_err(|e| bad(line, e.to_string()))?;
+        let field = |k: usize| rec.get(k).unwrap_or_default();
+        fn num<T: std::str::FromStr>(s: &str, col: &str) -> Result<T, String> {
+            s.parse()
+                .map_err(|_| format!("column `{col}`: `{s}` is not a number"))
+        }
+        let n = |k: usize| num::<f64>(field(k), COLUMNS[k]).map_err(|e| bad(line, e));
+        let u = |k: usize| num::<u64>(field(k), COLUMNS[k]).map_err(|e| bad(line, e));
+        let mut errors = BTreeMap::new();
+        for (j, name) in names.iter().enumerate() {
+            let s = field(COLUMNS.len() + j);
+            if !s.is_empty() {
+                let col = format!("{name}{ERROR_SUFFIX}");
+                errors.insert(name.clone(), num(s, &col).map_err(|e| bad(line, e))?);
+            }
+        }
+        points.push(Point {
+            study: field(0).into(),
+            problem: field(1).into(),
+            sweep: field(2).into(),
+            material: field(3).into(),
+            dx: n(4)?,
+            cells: n(5)?,
+            ppc: num(field(6), COLUMNS[6]).map_err(|e| bad(line, e))?,
+            kernel: field(7).into(),
+            transfer: field(8).into(),
+            cfl: n(9)?,
+            errors,
+            outcome: field(10).into(),
+            wall_s: n(11)?,
+            particles: u(12)?,
+            substeps: u(13)?,
+            particle_steps: u(14)?,
+            peak_memory_bytes: u(15)?,
+        });
+    }
+    Ok(points)
 }

@@ -1,7 +1,7 @@
 //! `firn study convergence --quick`: the physics it shows, and files that agree and decode.
 
 use firn_study::convergence::{ConvergenceSummary, Fit};
-use firn_study::{Point, StudyOptions, StudyReport, run_study, write_outputs};
+use firn_study::{Point, StudyOptions, StudyReport, read_points_csv, run_study, write_outputs};
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
@@ -33,10 +33,10 @@ fn summary() -> ConvergenceSummary {
     serde_json::from_str(&quick().0.summary).expect("the summary line is JSON")
 }
 
-fn fit<'a>(fits: &'a [Fit], kernel: &str, transfer: &str) -> &'a Fit {
+fn fit<'a>(fits: &'a [Fit], problem: &str, kernel: &str, transfer: &str) -> &'a Fit {
     fits.iter()
-        .find(|f| f.kernel == kernel && f.transfer == transfer)
-        .unwrap_or_else(|| panic!("no fit for {kernel} {transfer}"))
+        .find(|f| f.problem == problem && f.kernel == kernel && f.transfer == transfer)
+        .unwrap_or_else(|| panic!("no fit for {problem} {kernel} {transfer}"))
 }
 
 /// The period error of the point at dx = 0.25 m with `ppc`, `kernel`, MLS and `cfl`.
@@ -46,13 +46,14 @@ fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
         .points
         .iter()
         .find(|p| {
-            p.dx == 0.25
+            p.problem == "vibrating-bar"
+                && p.dx == 0.25
                 && p.ppc == ppc
                 && p.kernel == kernel
                 && p.transfer == "mls"
                 && p.cfl == cfl
         })
-        .and_then(|p| p.period_error)
+        .and_then(|p| p.error("period"))
         .unwrap_or_else(|| panic!("no measured point at {ppc} ppc, {kernel}, cfl {cfl}"))
 }
 
@@ -62,12 +63,49 @@ fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
 fn the_bar_period_converges_at_first_order_with_the_quadratic_kernel() {
     let s = summary();
     assert_eq!(s.study, "convergence");
-    assert_eq!(s.fits.len(), 6);
+    assert_eq!(s.fits.len(), 12);
     for transfer in ["mls", "apic", "pic"] {
-        let f = fit(&s.fits, "quadratic", transfer);
+        let f = fit(&s.fits, "vibrating-bar", "quadratic", transfer);
         assert_eq!((f.problem.as_str(), f.points), ("vibrating-bar", 4));
         let order = f.order.expect("a fitted order");
         assert!((0.9..=1.1).contains(&order), "{transfer}: order {order}");
+    }
+}
+
+/// Without the collider, the same mode converges at second order: the free-free bar, each half
+/// of which is the fixed-free bar held at its centre by symmetry. Measured on the quick sweep
+/// (dx = 1 to 0.125 m): quadratic MLS 1.78, APIC and PIC above 1.5 too; the fixed-free bar's
+/// error is 4 to 100 times larger at every dx.
+#[test]
+fn without_the_collider_the_bar_converges_at_second_order_with_the_quadratic_kernel() {
+    let s = summary();
+    for transfer in ["mls", "apic", "pic"] {
+        let f = fit(&s.fits, "free-free-bar", "quadratic", transfer);
+        assert_eq!(f.points, 4);
+        let order = f.order.expect("a fitted order");
+        assert!(order >= 1.5, "{transfer}: order {order}");
+    }
+    let period = |problem: &str, dx: f64| {
+        quick()
+            .0
+            .points
+            .iter()
+            .find(|p| {
+                p.problem == problem
+                    && p.sweep == "dx"
+                    && p.dx == dx
+                    && p.kernel == "quadratic"
+                    && p.transfer == "mls"
+            })
+            .and_then(|p| p.error("period"))
+            .expect("measured")
+    };
+    for dx in [1.0, 0.5, 0.25, 0.125] {
+        let (fixed, free) = (period("vibrating-bar", dx), period("free-free-bar", dx));
+        assert!(
+            free < 0.25 * fixed,
+            "dx {dx}: free-free {free:.3e}, fixed-free {fixed:.3e}"
+        );
     }
 }
 
@@ -94,7 +132,7 @@ fn the_first_order_error_comes_from_the_fixed_end_not_the_time_step() {
 #[test]
 fn pic_loses_amplitude_at_first_order() {
     let s = summary();
-    let order = fit(&s.amplitude_fits, "quadratic", "pic")
+    let order = fit(&s.amplitude_fits, "vibrating-bar", "quadratic", "pic")
         .order
         .expect("a fit");
     assert!((0.8..=1.2).contains(&order), "PIC amplitude order {order}");
@@ -103,8 +141,13 @@ fn pic_loses_amplitude_at_first_order() {
             .0
             .points
             .iter()
-            .filter(|p| p.sweep == "dx" && p.kernel == "quadratic" && p.transfer == transfer)
-            .map(|p| p.amplitude_error.expect("measured"))
+            .filter(|p| {
+                p.problem == "vibrating-bar"
+                    && p.sweep == "dx"
+                    && p.kernel == "quadratic"
+                    && p.transfer == transfer
+            })
+            .map(|p| p.error("amplitude").expect("measured"))
             .collect()
     };
     for (pic, mls) in amp("pic").iter().zip(amp("mls")) {
@@ -115,11 +158,9 @@ fn pic_loses_amplitude_at_first_order() {
 #[test]
 fn csv_and_json_hold_the_same_points() {
     let (report, dir) = quick();
-    let from_csv: Vec<Point> = csv::Reader::from_path(dir.join("points.csv"))
-        .expect("points.csv opens")
-        .deserialize()
-        .collect::<Result<_, _>>()
-        .expect("every CSV row is a point");
+    let path = dir.join("points.csv");
+    let csv = std::fs::read(&path).expect("points.csv reads");
+    let from_csv = read_points_csv(&csv, &path).expect("every CSV row is a point");
     let json = std::fs::read(dir.join("points.json")).expect("points.json reads");
     let from_json: Vec<Point> = serde_json::from_slice(&json).expect("points.json parses");
     assert_eq!(from_csv, from_json);
@@ -136,6 +177,7 @@ fn the_charts_decode_as_png_and_svg() {
     let dir = &quick().1;
     for stem in [
         "convergence_period",
+        "convergence_period_free",
         "convergence_amplitude",
         "convergence_ppc",
     ] {

@@ -20,6 +20,29 @@ pub const BAR_LENGTH: f64 = 25.0;
 /// Peak initial velocity of the first mode, at the free end (m/s).
 pub const BAR_V0: f64 = 0.1;
 
+/// How the bar is held.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BarEnds {
+    /// Fixed at one end by a sticky plane collider on a grid node, free at the other: the
+    /// standard test, length [`BAR_LENGTH`].
+    #[default]
+    FixedFree,
+    /// Free at both ends, twice as long, in its first free-free mode, which is antisymmetric
+    /// about the centre: each half is the fixed-free bar with its fixed end held by the other
+    /// half instead of a collider. It measures the discretisation of the interior and the
+    /// free end without the collider's boundary condition.
+    FreeFree,
+}
+
+impl std::fmt::Display for BarEnds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BarEnds::FixedFree => "fixed-free",
+            BarEnds::FreeFree => "free-free",
+        })
+    }
+}
+
 /// The numerical settings of one vibrating-bar run. The physics (E, rho, L, v0) is fixed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BarSettings {
@@ -36,6 +59,8 @@ pub struct BarSettings {
     /// Thickness of the bar across its axis (m). With Poisson's ratio 0 the plane-strain bar is
     /// exactly the 1D bar at any thickness; the thickness only sets the cost.
     pub thickness: Real,
+    /// How the bar is held.
+    pub ends: BarEnds,
 }
 
 impl Default for BarSettings {
@@ -49,6 +74,7 @@ impl Default for BarSettings {
             transfer: Transfer::Mls,
             cfl: 0.5,
             thickness: 1.0,
+            ends: BarEnds::FixedFree,
         }
     }
 }
@@ -88,17 +114,22 @@ impl BarMeasure {
     }
 }
 
-/// The bar's simulation: the fixed end is a sticky plane collider on a grid node at `x0`, the
-/// bar lies along x from `x0` to `x0 + L`, with room for the walls and kernel on every side.
+/// The bar's simulation and the x of its fixed point (a grid node). Fixed-free: the fixed end
+/// is a sticky plane collider at `x0`, the bar lies along x from `x0` to `x0 + L`. Free-free:
+/// the bar lies from `x0 - L` to `x0 + L`. Room for the walls and kernel on every side.
 fn bar_simulation(
     s: &BarSettings,
     pool: Arc<rayon::ThreadPool>,
-) -> Result<(Simulation<2>, f64), ValidateError> {
+) -> Result<(Simulation<2>, Real), ValidateError> {
     let beta = std::f64::consts::PI / (2.0 * BAR_LENGTH);
     let dx = s.dx;
     // Margins of 8 cells clear the 3-node walls and the widest (cubic) stencil.
     let margin = 8.0 * dx;
-    let x0 = (2.0 / dx).ceil().max(8.0) * dx;
+    let behind = match s.ends {
+        BarEnds::FixedFree => 0.0,
+        BarEnds::FreeFree => BAR_LENGTH as Real,
+    };
+    let x0 = ((2.0 + behind) / dx).ceil().max(8.0 + behind / dx) * dx;
     let y0 = margin;
     let mut cfg = SimConfig::<2> {
         domain_min: [0.0, 0.0],
@@ -112,17 +143,19 @@ fn bar_simulation(
         cfl: s.cfl,
         ..SimConfig::<2>::unit_box(dx)
     };
-    cfg.colliders.push(Collider {
-        shape: ColliderShape::Plane {
-            point: [x0, 0.0],
-            normal: [1.0, 0.0],
-        },
-        kind: ContactKind::Sticky,
-        friction: 0.0,
-        velocity: [0.0, 0.0],
-    });
+    if s.ends == BarEnds::FixedFree {
+        cfg.colliders.push(Collider {
+            shape: ColliderShape::Plane {
+                point: [x0, 0.0],
+                normal: [1.0, 0.0],
+            },
+            kind: ContactKind::Sticky,
+            friction: 0.0,
+            velocity: [0.0, 0.0],
+        });
+    }
     let shape = Shape::Box {
-        min: Vector2::new(x0, y0),
+        min: Vector2::new(x0 - behind, y0),
         max: Vector2::new(x0 + BAR_LENGTH as Real, y0 + s.thickness),
     };
     let (x, vol) = sample(&shape, dx, s.ppc, Sampling::Lattice, 0);
@@ -137,7 +170,7 @@ fn bar_simulation(
     let m = FixedCorotated::new(BAR_E as Real, 0.0, BAR_RHO as Real)
         .map_err(|e| ValidateError::Setup(e.to_string()))?;
     let body: AnyBody<2> = Box::new(Body::new("bar", m, x, v, vol));
-    Ok((Simulation::new(cfg, vec![body], pool)?, beta))
+    Ok((Simulation::new(cfg, vec![body], pool)?, x0))
 }
 
 /// Runs the bar for two periods of its first mode with settings `s` and measures `v_cm(t)`:
@@ -146,13 +179,23 @@ pub fn vibrating_bar_run(
     s: &BarSettings,
     pool: Arc<rayon::ThreadPool>,
 ) -> Result<BarMeasure, ValidateError> {
-    let (mut sim, beta) = bar_simulation(s, pool)?;
+    let beta = std::f64::consts::PI / (2.0 * BAR_LENGTH);
+    let (mut sim, x0) = bar_simulation(s, pool)?;
     let omega = beta * (BAR_E / BAR_RHO).sqrt();
     let period_exact = 2.0 * std::f64::consts::PI / omega;
     let amplitude_exact = BAR_V0 / (beta * BAR_LENGTH);
+    // The centre of mass velocity of the part of length L beyond the fixed point (the whole
+    // bar when fixed-free; the free-free bar's centre moves by under 1e-3 dx, so no particle
+    // crosses it).
     let vcm = |sim: &Simulation<2>| {
         let b = &sim.bodies()[0];
-        b.velocities().iter().map(|v| f64::from(v.x)).sum::<f64>() / b.len() as f64
+        let (sum, n) = b
+            .positions()
+            .iter()
+            .zip(b.velocities())
+            .filter(|(x, _)| x.x > x0)
+            .fold((0.0, 0usize), |(s, n), (_, v)| (s + f64::from(v.x), n + 1));
+        sum / n.max(1) as f64
     };
     let (mut t_prev, mut v_prev) = (0.0, vcm(&sim));
     let mut crossings = Vec::new();

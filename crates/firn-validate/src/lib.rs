@@ -9,7 +9,9 @@ mod granular;
 mod report;
 mod viscous;
 
-pub use bar::{BAR_E, BAR_LENGTH, BAR_RHO, BAR_V0, BarMeasure, BarSettings, vibrating_bar_run};
+pub use bar::{
+    BAR_E, BAR_LENGTH, BAR_RHO, BAR_V0, BarEnds, BarMeasure, BarSettings, vibrating_bar_run,
+};
 pub use cases::{CASES, FlankAngles, column_runout, lube_2005_runout, repose_angles, run_case};
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
