@@ -2,6 +2,8 @@
 //! plotters once as PNG and once as SVG.
 
 use crate::StudyError;
+use firn_math::KernelKind;
+use firn_sim::Transfer;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
@@ -10,6 +12,9 @@ use std::sync::OnceLock;
 
 /// The TrueType font of the charts' text (Debian's `fonts-dejavu-core`).
 pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// The most distinct x values a log axis puts a tick at.
+const MAX_KEY_TICKS: usize = 8;
 
 /// Width and height of every chart (pixels).
 const SIZE: (u32, u32) = (900, 620);
@@ -84,6 +89,21 @@ pub struct Chart {
     pub legend: SeriesLabelPosition,
 }
 
+/// A colour per (kernel, transfer): blue, orange, green, purple for MLS, APIC, PIC, FLIP;
+/// darker for cubic.
+pub(crate) fn colour(kernel: KernelKind, transfer: Transfer) -> RGBColor {
+    let base = match transfer {
+        Transfer::Apic => (230, 120, 20),
+        Transfer::Pic => (40, 160, 60),
+        Transfer::Flip { .. } => (150, 60, 200),
+        Transfer::Mls => (30, 100, 220),
+    };
+    match kernel {
+        KernelKind::Quadratic => RGBColor(base.0, base.1, base.2),
+        KernelKind::Cubic => RGBColor(base.0 / 2, base.1 / 2, base.2 / 2),
+    }
+}
+
 /// Registers [`FONT_PATH`] as plotters' `sans-serif` once per process.
 fn register_font() -> Result<(), StudyError> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
@@ -133,10 +153,18 @@ fn draw<DB: DrawingBackend>(
     };
     let xs = range(all().map(|p| p.0), chart.x_scale, 1.25);
     let ys = range(all().map(|p| p.1), chart.y_scale, 2.0);
-    // X ticks of a log axis at the settings the study ran (dx = 1, 0.5, 0.25, ...; 1, 4, 9 ppc).
+    // X ticks of a log axis at the settings the study ran (dx = 1, 0.5, 0.25, ...; 1, 4, 9 ppc)
+    // when there are few; decades otherwise (measured values such as wall times).
     let mut ticks: Vec<f64> = all().map(|p| p.0).collect();
     ticks.sort_by(f64::total_cmp);
     ticks.dedup();
+    if ticks.len() > MAX_KEY_TICKS {
+        let (lo, hi) = (
+            xs.start.log10().floor() as i32,
+            xs.end.log10().ceil() as i32,
+        );
+        ticks = (lo..=hi).map(|k| 10f64.powi(k)).collect();
+    }
     let log_x = xs.clone().log_scale().with_key_points(ticks);
     let ys_linear = range(all().map(|p| p.1), chart.y_scale, 1.2);
     match (chart.x_scale, chart.y_scale) {

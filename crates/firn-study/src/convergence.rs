@@ -2,15 +2,14 @@
 //! kernels and the MLS, APIC and PIC transfers, with fitted orders; and, at one dx, against
 //! particles per cell and the CFL number (what sets the error's order).
 
-use crate::chart::{Chart, Scale, Series};
+use crate::chart::{Chart, Scale, Series, colour};
 use crate::fit::fitted_order;
-use crate::point::{OK, Point, errors, settings_text, wide};
+use crate::point::{OK, Point, Run, errors, wide};
 use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
-use firn_validate::{BAR_LENGTH, BarEnds, BarSettings, vibrating_bar_run};
+use firn_validate::{BAR_LENGTH, BarEnds, BarSettings, Numerics, vibrating_bar_run};
 use plotters::chart::SeriesLabelPosition;
-use plotters::style::RGBColor;
 use serde::{Deserialize, Serialize};
 
 /// The study's name.
@@ -73,11 +72,13 @@ fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
         &[1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125]
     };
     let at = |dx: Real, ppc, kernel, transfer, cfl| BarSettings {
-        dx,
-        ppc,
-        kernel,
-        transfer,
-        cfl,
+        num: Numerics {
+            dx,
+            ppc,
+            kernel,
+            transfer,
+            cfl,
+        },
         thickness: THICKNESS_CELLS * dx,
         ends: BarEnds::FixedFree,
     };
@@ -128,44 +129,21 @@ fn problem_of(ends: BarEnds) -> &'static str {
 /// Runs one point.
 fn run_point(sweep: &str, s: &BarSettings, opts: &StudyOptions) -> Result<Point, StudyError> {
     let started = std::time::Instant::now();
-    let problem = problem_of(s.ends);
-    let settings = || {
-        settings_text(
-            wide(s.dx),
-            s.ppc,
-            &s.kernel.to_string(),
-            &s.transfer.to_string(),
-            wide(s.cfl),
-        )
+    let run = Run {
+        study: NAME,
+        problem: problem_of(s.ends),
+        sweep,
+        material: "fixed-corotated",
+        num: s.num,
+        cells: BAR_LENGTH / wide(s.num.dx),
     };
-    let m = vibrating_bar_run(s, opts.pool.clone()).map_err(|source| StudyError::Point {
-        problem: problem.into(),
-        settings: settings(),
-        source: Box::new(source),
-    })?;
-    Ok(Point {
-        study: NAME.into(),
-        problem: problem.into(),
-        sweep: sweep.into(),
-        material: "fixed-corotated".into(),
-        dx: wide(s.dx),
-        cells: BAR_LENGTH / wide(s.dx),
-        ppc: s.ppc,
-        kernel: s.kernel.to_string(),
-        transfer: s.transfer.to_string(),
-        cfl: wide(s.cfl),
-        errors: errors([
-            ("period", m.period_error()),
-            ("amplitude", m.amplitude_error()),
-            ("history", m.history_error),
-        ]),
-        outcome: OK.into(),
-        wall_s: started.elapsed().as_secs_f64(),
-        particles: m.particles as u64,
-        substeps: m.steps,
-        particle_steps: m.particles as u64 * m.steps,
-        peak_memory_bytes: m.heap_bytes as u64,
-    })
+    let m = vibrating_bar_run(s, opts.pool.clone()).map_err(|e| run.failed(e))?;
+    let errors = errors([
+        ("period", m.period_error()),
+        ("amplitude", m.amplitude_error()),
+        ("history", m.history_error),
+    ]);
+    Ok(run.point(errors, OK, started.elapsed().as_secs_f64(), m.cost))
 }
 
 /// The points of `problem`'s dx sweep for `kernel` and `transfer`, as `(dx, error)`.
@@ -204,19 +182,6 @@ fn fits(points: &[Point], problem: &str, measure: &str) -> Vec<Fit> {
         }
     }
     out
-}
-
-/// A colour per (kernel, transfer): blue, orange, green for MLS, APIC, PIC; darker for cubic.
-fn colour(kernel: KernelKind, transfer: Transfer) -> RGBColor {
-    let base = match transfer {
-        Transfer::Apic => (230, 120, 20),
-        Transfer::Pic => (40, 160, 60),
-        _ => (30, 100, 220),
-    };
-    match kernel {
-        KernelKind::Quadratic => RGBColor(base.0, base.1, base.2),
-        KernelKind::Cubic => RGBColor(base.0 / 2, base.1 / 2, base.2 / 2),
-    }
 }
 
 fn order_text(order: Option<f64>) -> String {

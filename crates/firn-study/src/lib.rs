@@ -7,6 +7,7 @@ mod chart;
 pub mod convergence;
 mod error;
 mod fit;
+pub mod pareto;
 mod point;
 
 pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
@@ -27,11 +28,18 @@ pub struct StudyInfo {
 }
 
 /// Every study, in the order `firn study --list` prints them.
-pub const STUDIES: &[StudyInfo] = &[StudyInfo {
-    name: convergence::NAME,
-    about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
+pub const STUDIES: &[StudyInfo] = &[
+    StudyInfo {
+        name: convergence::NAME,
+        about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
             fitted orders; error against particles per cell and CFL at one dx",
-}];
+    },
+    StudyInfo {
+        name: pareto::NAME,
+        about: "error against wall time over dx, particles per cell, kernel, transfer and CFL \
+                for a vibrating bar, a sand column collapse and a dam break; the Pareto front",
+    },
+];
 
 /// The names of [`STUDIES`].
 pub fn study_names() -> Vec<&'static str> {
@@ -80,6 +88,7 @@ pub fn run_study(
 ) -> Result<StudyReport, StudyError> {
     match name {
         convergence::NAME => convergence::run(opts, progress),
+        pareto::NAME => pareto::run(opts, progress),
         other => Err(StudyError::UnknownStudy(other.to_string())),
     }
 }

@@ -1,6 +1,7 @@
 //! One point of a study: its settings, what it measured and what it cost, and its CSV form.
 
 use crate::StudyError;
+use firn_validate::{Numerics, RunCost};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -64,6 +65,77 @@ impl Point {
     /// Whether the run completed.
     pub fn completed(&self) -> bool {
         self.outcome == OK
+    }
+}
+
+/// One run of a problem at its settings, before it has run: what every point of it records.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Run<'a> {
+    /// The study.
+    pub study: &'a str,
+    /// The problem.
+    pub problem: &'a str,
+    /// The setting its series varies.
+    pub sweep: &'a str,
+    /// The material model.
+    pub material: &'a str,
+    /// The numerical settings.
+    pub num: Numerics,
+    /// Cells across the problem's length scale.
+    pub cells: f64,
+}
+
+impl Run<'_> {
+    /// The settings in words.
+    pub fn settings(&self) -> String {
+        let n = &self.num;
+        settings_text(
+            wide(n.dx),
+            n.ppc,
+            &n.kernel.to_string(),
+            &n.transfer.to_string(),
+            wide(n.cfl),
+        )
+    }
+
+    /// The failure of this run's simulation, as a study error.
+    pub fn failed(&self, source: firn_validate::ValidateError) -> StudyError {
+        StudyError::Point {
+            problem: self.problem.into(),
+            settings: self.settings(),
+            source: Box::new(source),
+        }
+    }
+
+    /// The point of this run, which measured `errors`, ended with `outcome`, took `wall_s`
+    /// and cost `cost`.
+    pub fn point(
+        &self,
+        errors: BTreeMap<String, f64>,
+        outcome: &str,
+        wall_s: f64,
+        cost: RunCost,
+    ) -> Point {
+        let n = &self.num;
+        Point {
+            study: self.study.into(),
+            problem: self.problem.into(),
+            sweep: self.sweep.into(),
+            material: self.material.into(),
+            dx: wide(n.dx),
+            cells: self.cells,
+            ppc: n.ppc,
+            kernel: n.kernel.to_string(),
+            transfer: n.transfer.to_string(),
+            cfl: wide(n.cfl),
+            errors,
+            outcome: outcome.into(),
+            wall_s,
+            particles: cost.particles as u64,
+            substeps: cost.steps,
+            particle_steps: cost.particles as u64 * cost.steps,
+            peak_memory_bytes: cost.heap_bytes as u64,
+        }
     }
 }
 

@@ -1,32 +1,16 @@
 //! `firn study convergence --quick`: the physics it shows, and files that agree and decode.
 
+use firn_study::StudyReport;
 use firn_study::convergence::{ConvergenceSummary, Fit};
-use firn_study::{Point, StudyOptions, StudyReport, read_points_csv, run_study, write_outputs};
 use std::path::PathBuf;
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
+
+mod common;
 
 /// The quick study, run once for every test of this file, and the directory it was written to.
 fn quick() -> &'static (StudyReport, PathBuf) {
     static RUN: OnceLock<(StudyReport, PathBuf)> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let pool = Arc::new(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(2)
-                .build()
-                .expect("a pool"),
-        );
-        let opts = StudyOptions { quick: true, pool };
-        let mut seen = 0;
-        let report = run_study("convergence", &opts, &mut |p| {
-            seen += 1;
-            assert_eq!(p.done, seen);
-        })
-        .expect("the quick study runs");
-        assert_eq!(seen, report.points.len());
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-convergence-quick");
-        write_outputs(&report, &dir).expect("the outputs are written");
-        (report, dir)
-    })
+    RUN.get_or_init(|| common::run_quick("convergence"))
 }
 
 fn summary() -> ConvergenceSummary {
@@ -158,18 +142,7 @@ fn pic_loses_amplitude_at_first_order() {
 #[test]
 fn csv_and_json_hold_the_same_points() {
     let (report, dir) = quick();
-    let path = dir.join("points.csv");
-    let csv = std::fs::read(&path).expect("points.csv reads");
-    let from_csv = read_points_csv(&csv, &path).expect("every CSV row is a point");
-    let json = std::fs::read(dir.join("points.json")).expect("points.json reads");
-    let from_json: Vec<Point> = serde_json::from_slice(&json).expect("points.json parses");
-    assert_eq!(from_csv, from_json);
-    assert_eq!(from_csv, report.points);
-    assert!(
-        from_csv
-            .iter()
-            .all(|p| p.particle_steps == p.particles * p.substeps)
-    );
+    common::assert_files_agree(report, dir);
 }
 
 #[test]
@@ -181,32 +154,7 @@ fn the_charts_decode_as_png_and_svg() {
         "convergence_amplitude",
         "convergence_ppc",
     ] {
-        let file = std::fs::File::open(dir.join(format!("{stem}.png"))).expect("the PNG opens");
-        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-            .read_info()
-            .expect("a PNG header");
-        let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
-        let info = reader.next_frame(&mut buf).expect("a PNG frame");
-        assert_eq!((info.width, info.height), (900, 620));
-        let pixels = &buf[..info.buffer_size()];
-        assert!(pixels.iter().any(|&b| b < 128), "{stem}.png is blank");
-
-        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).expect("the SVG reads");
-        let mut reader = quick_xml::Reader::from_str(&svg);
-        let (mut root, mut texts) = (None, Vec::new());
-        loop {
-            match reader.read_event().expect("the SVG is well-formed XML") {
-                quick_xml::events::Event::Start(e) if root.is_none() => {
-                    root = Some(String::from_utf8_lossy(e.name().as_ref()).into_owned());
-                }
-                quick_xml::events::Event::Text(t) => {
-                    texts.push(t.unescape().expect("text").into_owned());
-                }
-                quick_xml::events::Event::Eof => break,
-                _ => {}
-            }
-        }
-        assert_eq!(root.as_deref(), Some("svg"));
+        let texts = common::decode_chart(dir, stem);
         assert!(
             texts
                 .iter()

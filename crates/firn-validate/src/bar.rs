@@ -2,13 +2,12 @@
 //! closed-form answer (Bardenhagen 2002; the standard MPM test). One parameterised problem,
 //! shared by the `vibrating-bar` verification case and `firn study convergence`.
 
+use crate::numerics::{Numerics, RunCost};
 use crate::report::{CaseReport, ValidateError, rel};
 use firn_material::FixedCorotated;
-use firn_math::{KernelKind, Real, Vector2};
+use firn_math::{Real, Vector2};
 use firn_scene::{Sampling, Shape, sample};
-use firn_sim::{
-    AnyBody, Body, Collider, ColliderShape, ContactKind, SimConfig, Simulation, Transfer,
-};
+use firn_sim::{AnyBody, Body, Collider, ColliderShape, ContactKind, SimConfig, Simulation};
 use std::sync::Arc;
 
 /// Young's modulus of the bar (Pa).
@@ -43,19 +42,11 @@ impl std::fmt::Display for BarEnds {
     }
 }
 
-/// The numerical settings of one vibrating-bar run. The physics (E, rho, L, v0) is fixed.
+/// The settings of one vibrating-bar run. The physics (E, rho, L, v0) is fixed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BarSettings {
-    /// Grid spacing (m).
-    pub dx: Real,
-    /// Particles per cell (a square lattice: 1, 4, 9, 16).
-    pub ppc: u32,
-    /// Interpolation kernel.
-    pub kernel: KernelKind,
-    /// Transfer scheme.
-    pub transfer: Transfer,
-    /// CFL number of the adaptive time step.
-    pub cfl: Real,
+    /// The numerical settings.
+    pub num: Numerics,
     /// Thickness of the bar across its axis (m). With Poisson's ratio 0 the plane-strain bar is
     /// exactly the 1D bar at any thickness; the thickness only sets the cost.
     pub thickness: Real,
@@ -68,11 +59,7 @@ impl Default for BarSettings {
     /// CFL 0.5, 1 m thick (4 cells).
     fn default() -> Self {
         BarSettings {
-            dx: 0.25,
-            ppc: 4,
-            kernel: KernelKind::Quadratic,
-            transfer: Transfer::Mls,
-            cfl: 0.5,
+            num: Numerics::at(0.25),
             thickness: 1.0,
             ends: BarEnds::FixedFree,
         }
@@ -94,12 +81,8 @@ pub struct BarMeasure {
     pub history_error: f64,
     /// Zero crossings of `v_cm` seen over the two periods.
     pub crossings: usize,
-    /// Particles.
-    pub particles: usize,
-    /// Time steps taken.
-    pub steps: u64,
-    /// Largest heap footprint of the simulation seen during the run (bytes).
-    pub heap_bytes: usize,
+    /// What the run cost.
+    pub cost: RunCost,
 }
 
 impl BarMeasure {
@@ -122,7 +105,7 @@ fn bar_simulation(
     pool: Arc<rayon::ThreadPool>,
 ) -> Result<(Simulation<2>, Real), ValidateError> {
     let beta = std::f64::consts::PI / (2.0 * BAR_LENGTH);
-    let dx = s.dx;
+    let dx = s.num.dx;
     // Margins of 8 cells clear the 3-node walls and the widest (cubic) stencil.
     let margin = 8.0 * dx;
     let behind = match s.ends {
@@ -138,11 +121,9 @@ fn bar_simulation(
             y0 + s.thickness + margin,
         ],
         gravity: [0.0, 0.0],
-        transfer: s.transfer,
-        kernel: s.kernel,
-        cfl: s.cfl,
         ..SimConfig::<2>::unit_box(dx)
     };
+    s.num.configure(&mut cfg);
     if s.ends == BarEnds::FixedFree {
         cfg.colliders.push(Collider {
             shape: ColliderShape::Plane {
@@ -158,7 +139,7 @@ fn bar_simulation(
         min: Vector2::new(x0 - behind, y0),
         max: Vector2::new(x0 + BAR_LENGTH as Real, y0 + s.thickness),
     };
-    let (x, vol) = sample(&shape, dx, s.ppc, Sampling::Lattice, 0);
+    let (x, vol) = sample(&shape, dx, s.num.ppc, Sampling::Lattice, 0);
     let v = x
         .iter()
         .map(|p| {
@@ -235,9 +216,7 @@ pub fn vibrating_bar_run(
         amplitude_exact,
         history_error: (sq / samples.max(1) as f64).sqrt() / amplitude_exact,
         crossings: crossings.len(),
-        particles: sim.num_particles(),
-        steps: sim.steps(),
-        heap_bytes: heap_bytes.max(sim.heap_bytes()),
+        cost: RunCost::of(&sim, heap_bytes),
     })
 }
 

@@ -1,5 +1,6 @@
 //! The verification cases. Each is small enough for the test suite (seconds in release).
 
+use crate::collapse::{column_runout, lube_2005_runout};
 use crate::report::{CaseReport, ValidateError, Worst, rel};
 use firn_material::{Constitutive, FixedCorotated, Fluid, NeoHookean, Sand, Snapshot};
 use firn_math::{Matrix2, Matrix3, Real, Vector2, Vector3};
@@ -436,55 +437,6 @@ fn sparse_domain(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateErr
     );
     r.pass = r.pass && bh == bt;
     Ok(r)
-}
-
-/// Lube et al. 2005's scaling of the normalised runout of a collapsing granular column of aspect
-/// ratio `a = H0 / L0`: about `1.2 a` for `a < 1.8` and `1.9 a^(2/3)` above.
-pub fn lube_2005_runout(a: f64) -> f64 {
-    if a < 1.8 {
-        1.2 * a
-    } else {
-        1.9 * a.powf(2.0 / 3.0)
-    }
-}
-
-/// Normalised runout `(L_inf - L0) / L0` of a 2D plane-strain column of Klar 2016 sand with
-/// aspect ratio `a` and width `l0` (m), on a rough floor against a rough wall.
-pub fn column_runout(
-    pool: Arc<rayon::ThreadPool>,
-    a: f64,
-    l0: Real,
-    dx: Real,
-) -> Result<f64, ValidateError> {
-    let h0 = (a as Real) * l0;
-    let wall = 3.0 * dx;
-    let runout = (lube_2005_runout(a) as Real + 1.0) * l0;
-    let cells = |extent: Real| (extent / dx).ceil();
-    let mut cfg = SimConfig::<2>::unit_box(dx);
-    cfg.domain_max = [
-        cells(wall + 1.6 * runout + 4.0 * dx) * dx,
-        cells(wall + 1.2 * h0 + 4.0 * dx) * dx,
-    ];
-    cfg.walls.kind = WallKind::Sticky;
-    cfg.transfer = Transfer::Apic;
-    let shape = Shape::Box {
-        min: Vector2::new(wall, wall),
-        max: Vector2::new(wall + l0, wall + h0),
-    };
-    let (x, vol) = sample(&shape, dx, 4, Sampling::Lattice, 0);
-    let v = vec![Vector2::zeros(); x.len()];
-    let body: AnyBody<2> = Box::new(Body::new("sand", Sand::klar_2016(), x, v, vol));
-    let mut sim = Simulation::new(cfg, vec![body], pool)?;
-    crate::granular::settle(&mut sim, h0)?;
-    // Front of the continuous deposit: columns one particle spacing wide, walked from the wall.
-    let spacing = 0.5 * dx;
-    let bins = (sim.config().domain_max[0] / spacing) as usize + 2;
-    let xs = sim.bodies()[0]
-        .positions()
-        .iter()
-        .map(|p| (p.x - wall).max(0.0));
-    let front = crate::granular::front(xs, spacing, bins);
-    Ok(((front - l0) / l0) as f64)
 }
 
 /// Granular column collapse against Lube et al. 2005, for a = 0.5, 1, 2, 4, 8.

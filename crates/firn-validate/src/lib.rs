@@ -4,16 +4,22 @@
 
 mod bar;
 mod cases;
+mod collapse;
+mod dam_break;
 pub mod fracture;
 mod granular;
+mod numerics;
 mod report;
 mod viscous;
 
 pub use bar::{
     BAR_E, BAR_LENGTH, BAR_RHO, BAR_V0, BarEnds, BarMeasure, BarSettings, vibrating_bar_run,
 };
-pub use cases::{CASES, FlankAngles, column_runout, lube_2005_runout, repose_angles, run_case};
+pub use cases::{CASES, FlankAngles, repose_angles, run_case};
+pub use collapse::{ColumnMeasure, column_collapse_run, column_runout, lube_2005_runout};
+pub use dam_break::{DamBreakMeasure, MARTIN_MOYCE_1952, dam_break_run};
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
 };
+pub use numerics::{Numerics, RunCost};
 pub use report::{CaseReport, ValidateError};
