@@ -31,6 +31,9 @@ pub struct SceneInfo {
     pub plan: firn_scene::ResourcePlan,
     /// The run's wall time, estimated from a few timed steps of the built scene.
     pub estimate: Option<Estimate>,
+    /// The error the committed `pareto` study expects of each body it covers, at the scene's
+    /// settings: `(body, problem, measure, relative error)`.
+    pub expected_errors: Vec<(String, String, String, f64)>,
 }
 
 /// The wall time of a whole run, estimated by timing a few steps of the scene as built: the
@@ -178,6 +181,14 @@ impl std::fmt::Display for SceneInfo {
                 e.steps
             )?;
         }
+        for (body, problem, measure, e) in &self.expected_errors {
+            writeln!(
+                f,
+                "accuracy      {body}: expected {measure} error {:.2}% (like the {problem} of \
+                 `firn study pareto`, at this body's cells, particles per cell and scheme)",
+                100.0 * e
+            )?;
+        }
         for w in p.warnings() {
             writeln!(f, "warning       {w}")?;
         }
@@ -238,6 +249,7 @@ fn info_built<const D: usize>(
         frames: b.frames,
         fps: b.fps,
         estimate: estimate(&mut b.sim, &plan, threads),
+        expected_errors: crate::advise::expected_errors(&plan),
         plan,
     }
 }

@@ -36,6 +36,7 @@
 //! from items inlined across crates (rust-lang/rust#15823). `cargo doc --workspace --no-deps`
 //! documents each crate on its own, with the aliases as written.
 
+pub mod advise;
 pub mod bench;
 pub mod checkpoint;
 pub mod claim;

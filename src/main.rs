@@ -170,28 +170,69 @@ enum Command {
         threads: usize,
     },
     /// Run a study of numerical settings on problems with known answers and write its points
-    /// (CSV, JSON), charts (PNG, SVG) and summary.md.
-    Study {
-        /// Study to run (see --list).
-        #[arg(required_unless_present = "list",
-              value_parser = clap::builder::PossibleValuesParser::new(firn::study::study_names()))]
-        name: Option<String>,
-        /// List the studies and exit.
-        #[arg(long)]
-        list: bool,
-        /// The reduced sweep (seconds to a minute).
-        #[arg(long)]
-        quick: bool,
-        /// Output directory (default: study_NAME).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long, default_value_t = 0)]
-        threads: usize,
-        /// Print one JSON summary line on stdout (for convergence, the fitted orders).
-        #[arg(long)]
-        json: bool,
-    },
+    /// (CSV, JSON), charts (PNG, SVG) and summary.md; or, as `firn study advise SCENE
+    /// --tolerance 2%`, propose the cheapest settings a study measured to meet a tolerance.
+    Study(StudyArgs),
+}
+
+/// `firn study`.
+#[derive(clap::Args)]
+struct StudyArgs {
+    /// Study to run (see --list), or `advise` to propose settings for SCENE.
+    #[arg(required_unless_present = "list",
+          value_parser = clap::builder::PossibleValuesParser::new(study_commands()))]
+    name: Option<String>,
+    /// With `advise`: the scene to propose settings for.
+    #[arg(required_if_eq("name", "advise"))]
+    scene: Option<PathBuf>,
+    /// With `advise`: the largest acceptable error, a percentage (`2%`) or a fraction (`0.02`).
+    #[arg(long, value_parser = parse_tolerance, required_if_eq("name", "advise"))]
+    tolerance: Option<f64>,
+    /// With `advise`: a `firn study pareto` output directory to take the evidence from
+    /// (default: the study committed with firn).
+    #[arg(long, value_name = "DIR")]
+    from: Option<PathBuf>,
+    /// List the studies and exit.
+    #[arg(long)]
+    list: bool,
+    /// The reduced sweep (seconds to a minute).
+    #[arg(long)]
+    quick: bool,
+    /// Output directory (default: study_NAME); with `advise`, the adjusted scene file
+    /// (default: SCENE with the extension `.advised.toml`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Print one JSON summary line on stdout (for convergence, the fitted orders).
+    #[arg(long)]
+    json: bool,
+}
+
+/// The names `firn study` takes: every study, and `advise`.
+fn study_commands() -> Vec<&'static str> {
+    let mut names = firn::study::study_names();
+    names.push("advise");
+    names
+}
+
+/// A tolerance: `2%` or `0.02`, a positive finite fraction.
+fn parse_tolerance(text: &str) -> Result<f64, String> {
+    let (number, scale) = match text.trim().strip_suffix('%') {
+        Some(n) => (n, 0.01),
+        None => (text.trim(), 1.0),
+    };
+    let x: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number or a percentage"))?;
+    let t = x * scale;
+    if t > 0.0 && t.is_finite() {
+        Ok(t)
+    } else {
+        Err(format!("`{text}`: the tolerance must be positive"))
+    }
 }
 
 /// The communicator of a distributed run (`None` in one process), or the exit status of a
@@ -218,7 +259,7 @@ fn main() -> ExitCode {
         Command::Run(a) => Some(a.threads),
         Command::Bench { threads, .. }
         | Command::Validate { threads, .. }
-        | Command::Study { threads, .. } => Some(*threads),
+        | Command::Study(StudyArgs { threads, .. }) => Some(*threads),
         _ => None,
     };
     if let Some(Err(e)) = threads.map(firn::run::check_threads) {
@@ -426,26 +467,52 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
-        Command::Study {
-            name,
-            list,
-            quick,
-            out,
-            threads,
-            json,
-        } => study(name, list, quick, out, threads, json),
+        Command::Study(a) => study(a),
+    }
+}
+
+/// `firn study advise`: prints the advice (or its JSON line) and writes the adjusted scene.
+fn advise(a: &StudyArgs) -> ExitCode {
+    let (Some(scene), Some(tolerance)) = (&a.scene, a.tolerance) else {
+        eprintln!("error: `firn study advise` needs SCENE and --tolerance");
+        return ExitCode::from(2);
+    };
+    match firn::advise::advise_scene(scene, tolerance, a.from.as_deref(), a.out.as_deref()) {
+        Ok(advice) => {
+            if a.json {
+                match serde_json::to_string(&advice) {
+                    Ok(line) => println!("{line}"),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                }
+            } else {
+                println!("{advice}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 
 /// `firn study`.
-fn study(
-    name: Option<String>,
-    list: bool,
-    quick: bool,
-    out: Option<PathBuf>,
-    threads: usize,
-    json: bool,
-) -> ExitCode {
+fn study(a: StudyArgs) -> ExitCode {
+    if a.name.as_deref() == Some("advise") && !a.list {
+        return advise(&a);
+    }
+    let StudyArgs {
+        name,
+        list,
+        quick,
+        out,
+        threads,
+        json,
+        ..
+    } = a;
     let name = match name {
         Some(n) if !list => n,
         _ => {

@@ -14,7 +14,9 @@ fn firn(args: &[&str]) -> std::process::Output {
 fn list_names_every_study_and_an_unknown_one_is_refused() {
     let out = firn(&["study", "--list"]);
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).starts_with("convergence "));
+    let list = String::from_utf8_lossy(&out.stdout);
+    assert!(list.starts_with("convergence "), "{list}");
+    assert!(list.contains("\npareto "), "{list}");
     let out = firn(&["study", "no-such-study"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("convergence"));
@@ -71,4 +73,127 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
+}
+
+/// `firn study advise SCENE --tolerance T --json --out FILE` on a shipped scene: the JSON line
+/// and the adjusted scene it wrote (which must itself be a valid scene).
+fn advise(scene: &str, tolerance: &str, name: &str) -> (serde_json::Value, String) {
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let o = out.to_str().expect("a UTF-8 path");
+    let run = firn(&[
+        "study",
+        "advise",
+        scene,
+        "--tolerance",
+        tolerance,
+        "--json",
+        "--out",
+        o,
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let line: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim()).expect("JSON");
+    let info = firn(&["info", o]);
+    assert!(
+        info.status.success(),
+        "the adjusted scene is valid: {}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    let text = std::fs::read_to_string(&out).expect("the adjusted scene");
+    (line, text)
+}
+
+fn number(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("{v} is not a number"))
+}
+
+/// A loose tolerance gives settings no more expensive than the scene's own: the committed
+/// study expects the dam break's 73 cells across the column to be 10 times more accurate than
+/// 50% asks.
+#[test]
+fn advise_with_a_loose_tolerance_costs_no_more_than_the_scene() {
+    let (line, text) = advise("scenes/dam_break_2d.toml", "50%", "advise-loose.toml");
+    let bodies = line["bodies"].as_array().expect("bodies");
+    assert_eq!(bodies.len(), 1);
+    let a = &bodies[0]["advice"];
+    assert_eq!(a["problem"], "dam-break");
+    assert!(number(&a["cost_ratio"]) <= 1.0, "{a}");
+    assert!(number(&line["dx"]) >= 0.0078125, "{line}");
+    assert!(
+        text.contains(&format!("dx = {}", number(&line["dx"]))),
+        "{text}"
+    );
+}
+
+/// A tight tolerance gives settings the study measured to meet it, with the point as evidence;
+/// the written scene has the proposed dx and scheme.
+#[test]
+fn advise_with_a_tight_tolerance_proposes_a_point_measured_to_meet_it() {
+    let (line, text) = advise("scenes/dam_break_2d.toml", "2%", "advise-tight.toml");
+    let a = &line["bodies"][0]["advice"];
+    let p = &a["evidence"];
+    assert!(p.is_object(), "a study point as evidence: {a}");
+    let measured = number(&p["errors"]["front"]);
+    assert!(measured <= 0.02, "{p}");
+    assert!(p["ppc"].as_u64().expect("ppc") >= 2);
+    let length = number(&line["bodies"][0]["length"]);
+    let dx = number(&line["dx"]);
+    assert!(
+        length / dx >= number(&p["cells"]),
+        "at least the measured cells"
+    );
+    for key in ["kernel", "transfer"] {
+        let v = line[key].as_str().expect("a name");
+        assert!(text.contains(&format!("{key} = \"{v}\"")), "{text}");
+    }
+}
+
+#[test]
+fn advise_refuses_what_no_study_covers_or_can_meet() {
+    let snow = firn(&[
+        "study",
+        "advise",
+        "scenes/snowball.toml",
+        "--tolerance",
+        "5%",
+        "--out",
+        "/dev/null",
+    ]);
+    assert!(!snow.status.success());
+    let e = String::from_utf8_lossy(&snow.stderr);
+    assert!(e.contains("no study covers") && e.contains("snow"), "{e}");
+    let tight = firn(&[
+        "study",
+        "advise",
+        "scenes/dam_break_2d.toml",
+        "--tolerance",
+        "0.001%",
+        "--out",
+        "/dev/null",
+    ]);
+    assert!(!tight.status.success());
+    let e = String::from_utf8_lossy(&tight.stderr);
+    assert!(e.contains("no setting the study measured meets"), "{e}");
+    let bad = firn(&[
+        "study",
+        "advise",
+        "scenes/dam_break_2d.toml",
+        "--tolerance=-3%",
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("must be positive"));
+}
+
+/// `firn info` states the error the committed study expects of a covered scene's settings.
+#[test]
+fn info_states_the_expected_error_of_a_covered_scene() {
+    let out = firn(&["info", "scenes/sand_column_2d.toml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("accuracy"))
+        .unwrap_or_else(|| panic!("no accuracy line:\n{text}"));
+    assert!(line.contains("sand: expected runout error"), "{line}");
 }

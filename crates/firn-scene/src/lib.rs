@@ -32,8 +32,8 @@ pub use mesh::{MAX_MESH_BYTES, TriangleMesh};
 pub use output::{PlyField, Profile};
 pub use presets::{PRESETS, preset};
 pub use resources::{
-    BodyUse, BudgetSource, DEFAULT_MAX_STEPS, EmitterUse, ResourcePlan, available_memory,
-    fmt_bytes, parse_bytes,
+    BodyUse, BudgetSource, DEFAULT_MAX_STEPS, EmitterUse, ResourcePlan, SceneNumerics,
+    available_memory, fmt_bytes, parse_bytes,
 };
 pub use sampler::{Sampling, Shape, sample};
 

@@ -83,6 +83,11 @@ impl<const D: usize> Model<D>
 where
     FixedCorotated: Snapshot<D>,
 {
+    /// The model's name (`fluid`, `sand`, ...), as its bodies report it.
+    pub(crate) fn name(&self) -> &'static str {
+        each!(self, _m, M => <M as Constitutive<D>>::NAME, varied => <Snow as Constitutive<D>>::NAME)
+    }
+
     /// Rest density (kg/m^3).
     pub(crate) fn density(&self) -> Real {
         each!(self, m, M => <M as Constitutive<D>>::density(m),

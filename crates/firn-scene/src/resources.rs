@@ -41,6 +41,13 @@ const VDB_VOXEL_BYTES: f64 = (4 + 12 + 4 + 12 + 4 + 4 + 4) as f64;
 pub struct BodyUse {
     /// Body name.
     pub name: String,
+    /// Its material model (`fluid`, `sand`, ...).
+    pub model: String,
+    /// Particles per cell.
+    pub ppc: u32,
+    /// Size of its shape's bounding box along each axis (m); empty for a body that only its
+    /// emitters fill.
+    pub extent: Vec<f64>,
     /// Particles sampled at the start.
     pub particles: f64,
     /// Particles its emitters add over the run.
@@ -116,6 +123,27 @@ pub struct ResourcePlan {
     pub particle_steps: f64,
     /// The step limit (`sim.max_steps`).
     pub max_steps: f64,
+    /// The numerical settings of the scene.
+    pub numerics: SceneNumerics,
+}
+
+/// The numerical settings a scene chose (or took by default).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SceneNumerics {
+    /// Grid spacing (m).
+    pub dx: f64,
+    /// Kernel (`quadratic`, `cubic`).
+    pub kernel: String,
+    /// Transfer (`mls`, `apic`, `pic`, `flip`).
+    pub transfer: String,
+    /// The FLIP fraction of `flip`.
+    pub flip_alpha: Option<f64>,
+    /// CFL number.
+    pub cfl: f64,
+    /// Gravity (m/s^2), per axis.
+    pub gravity: Vec<f64>,
+    /// Cells of dx along each axis of the domain (whole numbers: the scene checks it).
+    pub cells: Vec<u64>,
 }
 
 /// `bytes` for a person: `512 B`, `3.2 MiB`, `6.0 GiB`, `1.2e6 TiB`.
@@ -257,6 +285,12 @@ where
         let n = sampled + emitted;
         uses.push(BodyUse {
             name: b.name.clone(),
+            model: b.model.name().to_string(),
+            ppc: b.ppc,
+            extent: b.shape.as_ref().map_or(Vec::new(), |shape| {
+                let (lo, hi) = shape.bounds();
+                (0..D).map(|a| f64::from(hi[a] - lo[a])).collect()
+            }),
             particles: sampled,
             emitted,
             bytes: n * b.model.bytes_per_particle() as f64,
@@ -343,6 +377,20 @@ where
             .max_steps
             .as_ref()
             .map_or(DEFAULT_MAX_STEPS, |s| *s.get_ref() as f64),
+        numerics: SceneNumerics {
+            dx,
+            kernel: set.kernel.to_string(),
+            transfer: set.transfer.to_string(),
+            flip_alpha: match set.transfer {
+                firn_sim::Transfer::Flip { alpha } => Some(f64::from(alpha)),
+                _ => None,
+            },
+            cfl: f64::from(set.cfl),
+            gravity: set.gravity.iter().map(|&g| f64::from(g)).collect(),
+            cells: (0..D)
+                .map(|a| (f64::from(set.max[a] - set.min[a]) / dx).round() as u64)
+                .collect(),
+        },
     }
 }
 

@@ -44,8 +44,16 @@ pub enum StudyError {
         /// What is wrong with it.
         reason: String,
     },
-    /// The points or the summary could not be written as JSON.
-    #[error("cannot write JSON for {}: {source}", path.display())]
+    /// A study's points could not be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// The points or the summary could not be written or read as JSON.
+    #[error("JSON of {}: {source}", path.display())]
     Json {
         /// The JSON file.
         path: PathBuf,
@@ -67,6 +75,30 @@ pub enum StudyError {
         path: PathBuf,
         /// The plotting library's error.
         reason: String,
+    },
+    /// A tolerance that is not a positive number.
+    #[error("the tolerance must be a positive fraction (2% or 0.02), not {0}")]
+    Tolerance(f64),
+    /// The study has no point of a problem.
+    #[error("the study has no measured point of `{0}`")]
+    NoEvidence(String),
+    /// No point of the study meets the tolerance.
+    #[error(
+        "no setting the study measured meets {tolerance} on {problem}: the best is {best:.3e} \
+         ({settings}, {cells} cells); loosen the tolerance, or run `firn study pareto` with finer \
+         settings"
+    )]
+    Unreachable {
+        /// The problem.
+        problem: String,
+        /// The tolerance asked for.
+        tolerance: f64,
+        /// The smallest error measured.
+        best: f64,
+        /// Its settings.
+        settings: String,
+        /// Its cells across the length scale.
+        cells: f64,
     },
     /// An output file could not be written.
     #[error(transparent)]

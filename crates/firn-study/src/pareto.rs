@@ -92,13 +92,17 @@ struct Trial {
     cells: f64,
 }
 
+/// The FLIP fraction of the study's FLIP runs (the one a user would pick), and the one
+/// `firn study advise` writes with `transfer = "flip"`.
+pub const FLIP_ALPHA: Real = 0.95;
+
 /// The (kernel, transfer) pairs of every dx sweep.
 fn schemes() -> [(KernelKind, Transfer); 5] {
     [
         (KernelKind::Quadratic, Transfer::Mls),
         (KernelKind::Quadratic, Transfer::Apic),
         (KernelKind::Quadratic, Transfer::Pic),
-        (KernelKind::Quadratic, Transfer::Flip { alpha: 0.95 }),
+        (KernelKind::Quadratic, Transfer::Flip { alpha: FLIP_ALPHA }),
         (KernelKind::Cubic, Transfer::Mls),
     ]
 }
