@@ -75,6 +75,13 @@ impl Constitutive<2> for FixedCorotated {
         Self::kirchhoff_with(self.lame.mu, self.lame.lambda, f)
     }
 
+    /// `psi = mu |F - R|^2 + lambda/2 (J - 1)^2 = mu sum (sigma_i - 1)^2 + lambda/2 (J - 1)^2`
+    /// with `R` the polar rotation of `F` (the one [`FixedCorotated::kirchhoff_with`] takes);
+    /// plane strain: the out-of-plane stretch is 1 and adds nothing.
+    fn energy_density(&self, f: &Matrix2) -> Real {
+        crate::energy::corotated(self.lame.mu, self.lame.lambda, f) as Real
+    }
+
     #[inline(always)]
     fn advance(&self, f: &mut Matrix2, grad_v: &Matrix2, dt: Real) {
         *f = advance_f(f, grad_v, dt);
@@ -125,6 +132,23 @@ impl Constitutive<3> for FixedCorotated {
             tau[(a, a)] += diag;
         }
         tau
+    }
+
+    /// `psi = mu |F - R|^2 + lambda/2 (J - 1)^2` with `R` the state's stored rotation `q`,
+    /// the one the stress uses (the polar rotation of `F` to the warm start's tolerance,
+    /// `1e-6` rad), so that `tau = 2 mu (F - R) F^T + lambda (J - 1) J I` is exactly its
+    /// gradient at fixed `q`; at the polar `R` the dependence of `R` on `F` adds nothing to
+    /// first order (`R` minimises `|F - R|`).
+    fn energy_density(&self, s: &Corotated3) -> Real {
+        let r = quat_to_matrix(&s.q);
+        let shear: f64 =
+            s.f.iter()
+                .zip(r.iter())
+                .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
+                .sum();
+        let j = crate::energy::det64(&s.f);
+        (f64::from(self.lame.mu) * shear + 0.5 * f64::from(self.lame.lambda) * (j - 1.0).powi(2))
+            as Real
     }
 
     #[inline(always)]

@@ -38,6 +38,29 @@ impl Fluid {
             self.bulk / self.gamma * (j.powf(-self.gamma) - 1.0)
         }
     }
+
+    /// Stored energy per unit reference volume (J/m^3) at volume ratio `j`, the potential of
+    /// the pressure law, `psi(J) = -integral_1^J p(j) dj`: `K (J - 1 - ln J)` for `gamma = 1`,
+    /// else `K / gamma ((J - 1) + (J^(1 - gamma) - 1) / (gamma - 1))`, both `K (J - 1)^2 / 2`
+    /// to leading order. Evaluated in `f64` with `ln_1p` / `exp_m1` of `J - 1` (no cancellation
+    /// in `J^(1 - gamma) - 1`, none in `1 / (gamma - 1)` as `gamma -> 1`). `+inf` for `J <= 0`,
+    /// where it is undefined and `check` reports the inversion.
+    pub fn energy(&self, j: Real) -> f64 {
+        if j.is_nan() {
+            return f64::NAN;
+        }
+        if j <= 0.0 {
+            return f64::INFINITY;
+        }
+        let (k, gamma) = (f64::from(self.bulk), f64::from(self.gamma));
+        let x = f64::from(j) - 1.0;
+        let ln_j = x.ln_1p();
+        if self.gamma == 1.0 {
+            k * (x - ln_j)
+        } else {
+            k / gamma * (x + ((1.0 - gamma) * ln_j).exp_m1() / (gamma - 1.0))
+        }
+    }
 }
 
 impl<const D: usize> Constitutive<D> for Fluid {
@@ -59,6 +82,12 @@ impl<const D: usize> Constitutive<D> for Fluid {
     #[inline(always)]
     fn kirchhoff(&self, j: &Real) -> Matrix<D> {
         Matrix::<D>::identity() * (-*j * self.pressure(*j))
+    }
+
+    /// `psi(J) = -integral_1^J p(j) dj` ([`Fluid::energy`]): with `dJ = J tr(G F^-1)` its
+    /// derivative is `-p J tr(G F^-1) = tau : (G F^-1)`.
+    fn energy_density(&self, j: &Real) -> Real {
+        self.energy(*j) as Real
     }
 
     #[inline(always)]

@@ -118,13 +118,6 @@ impl Fracture {
         (1.0 - d) * pos + neg
     }
 
-    /// Stored elastic energy per unit rest volume (J/m^3) of state `s`, evaluated at the
-    /// stretches `max(sigma_i, 0.05)` as the stress is (`hencky.rs`).
-    pub fn energy_density<const D: usize>(&self, s: &FractureState<D>) -> Real {
-        let eps = svd(&s.f).sigma.map(|x| x.max(SIGMA_MIN).ln());
-        self.principal_energy(&eps, self.damage(s.kappa))
-    }
-
     /// Principal log-strains of a fully broken particle with the crack opening it need not
     /// remember removed, such that its energy and stress are unchanged: at `d = 1` only
     /// `<tr eps>-` and the negative `eps_i` enter `psi` and `tau`, so when `tr eps > 0` the
@@ -166,6 +159,36 @@ impl<const D: usize> Constitutive<D> for Fracture {
     fn kirchhoff(&self, s: &FractureState<D>) -> Matrix<D> {
         let d = self.damage(s.kappa);
         crate::hencky::kirchhoff(&svd(&s.f), |eps| self.principal_stress(eps, d))
+    }
+
+    /// The degraded energy of the split, `psi = (1 - d) psi+ + psi-` with
+    /// `psi+- = lambda/2 <tr eps>+-^2 + mu sum <eps_i>+-^2` of the principal Hencky strains
+    /// ([`Fracture::principal_energy`], in `f64`) at the damage `d(kappa)` of the state's
+    /// history (held fixed: damage changes only in `advance`), continued below the stretch
+    /// `0.05` as the stress is (`hencky.rs`). The energy the damage released (`d psi+` and the
+    /// softening work, `G_f` per unit crack area) is dissipated, not stored.
+    fn energy_density(&self, s: &FractureState<D>) -> Real {
+        let (mu, lambda) = (f64::from(self.lame.mu), f64::from(self.lame.lambda));
+        let d = f64::from(self.damage(s.kappa));
+        let pos = |x: f64| x.max(0.0);
+        let neg = |x: f64| x.min(0.0);
+        crate::energy::hencky(
+            &s.f,
+            |e| {
+                let tr = e.sum();
+                let plus = 0.5 * lambda * pos(tr).powi(2) + mu * e.map(|x| pos(x).powi(2)).sum();
+                let minus = 0.5 * lambda * neg(tr).powi(2) + mu * e.map(|x| neg(x).powi(2)).sum();
+                (1.0 - d) * plus + minus
+            },
+            |e| {
+                let tr = e.sum();
+                e.map(|x| {
+                    (1.0 - d) * (lambda * pos(tr) + 2.0 * mu * pos(x))
+                        + lambda * neg(tr)
+                        + 2.0 * mu * neg(x)
+                })
+            },
+        ) as Real
     }
 
     #[inline(always)]

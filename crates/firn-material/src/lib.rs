@@ -6,6 +6,9 @@
 //! Kirchhoff stress `tau = P F^T` it produces. The stepper is generic over the model, so the inner
 //! loops are monomorphised per material with no branches on the material kind.
 
+mod energy;
+#[cfg(test)]
+mod energy_tests;
 mod error;
 mod fixed_corotated;
 mod fluid;

@@ -67,6 +67,17 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
     /// Kirchhoff stress `tau = J sigma = P F^T` (Pa).
     fn kirchhoff(&self, s: &Self::State) -> Matrix<D>;
 
+    /// Stored (elastic) energy per unit *reference* volume `psi` (J/m^3, J/m^2 per metre of
+    /// thickness in 2D plane strain) of the state: the potential of [`Constitutive::kirchhoff`].
+    /// For a perturbation `G` of the stress-producing deformation gradient `F` (the elastic
+    /// `F_E` of a plastic model, with the plastic variables held fixed),
+    /// `d/de psi(F + e G) |_{e=0} = tau : (G F^-1) = P : G` with `P = tau F^-T`.
+    ///
+    /// Only what the stress can give back is counted: plastic flow and viscous stress are
+    /// dissipated, not stored. Zero at [`Constitutive::rest_state`], `>= 0` near it. Each
+    /// model's doc comment says which formula; evaluated in `f64` from the `f32` state.
+    fn energy_density(&self, s: &Self::State) -> Real;
+
     /// Advance the state by one step under the velocity gradient `grad_v` (1/s) over `dt`
     /// (seconds): `F <- (I + dt grad_v) F` followed by any plastic return mapping.
     fn advance(&self, s: &mut Self::State, grad_v: &Matrix<D>, dt: Real);

@@ -57,6 +57,23 @@ impl<const D: usize> Constitutive<D> for NeoHookean {
         tau
     }
 
+    /// `psi = mu/2 (|F|^2 - D) - mu ln J + lambda/2 (ln J)^2` (the type's formula; in 2D the
+    /// plane-strain restriction of the 3D energy, whose out-of-plane stretch 1 adds nothing),
+    /// `+inf` for `J <= 0`, where it is undefined and `check` reports the inversion.
+    fn energy_density(&self, f: &Matrix<D>) -> Real {
+        let j = crate::energy::det64(f);
+        if j.is_nan() {
+            return Real::NAN;
+        }
+        if j <= 0.0 {
+            return Real::INFINITY;
+        }
+        let (mu, lambda) = (f64::from(self.lame.mu), f64::from(self.lame.lambda));
+        let norm2: f64 = f.iter().map(|&x| f64::from(x).powi(2)).sum();
+        let ln_j = j.ln();
+        (0.5 * mu * (norm2 - D as f64) - mu * ln_j + 0.5 * lambda * ln_j * ln_j) as Real
+    }
+
     #[inline(always)]
     fn advance(&self, f: &mut Matrix<D>, grad_v: &Matrix<D>, dt: Real) {
         *f = advance_f(f, grad_v, dt);

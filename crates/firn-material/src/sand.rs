@@ -278,6 +278,14 @@ impl Sand {
             *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
         })
     }
+
+    /// Hencky energy per unit reference volume (J/m^3) of the elastic part `fe`,
+    /// `psi = mu |ln S|^2 + lambda/2 (tr ln S)^2`, whose gradient is
+    /// [`Sand::kirchhoff_of`] (continued below the stretch `0.05` as the stress is,
+    /// `hencky.rs`).
+    pub fn energy_of<const D: usize>(&self, fe: &Matrix<D>) -> f64 {
+        crate::energy::hencky_lame(self.lame.mu, self.lame.lambda, fe)
+    }
 }
 
 impl<const D: usize> Constitutive<D> for Sand {
@@ -302,6 +310,13 @@ impl<const D: usize> Constitutive<D> for Sand {
     #[inline(always)]
     fn kirchhoff(&self, s: &SandState<D>) -> Matrix<D> {
         self.kirchhoff_of(&s.fe)
+    }
+
+    /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
+    /// ([`Sand::energy_of`]). The plastic part stores nothing: the return mapping's work is
+    /// dissipated. With cohesion the apex state (isotropic tension `c`) holds this energy too.
+    fn energy_density(&self, s: &SandState<D>) -> Real {
+        self.energy_of(&s.fe) as Real
     }
 
     #[inline(always)]
@@ -374,6 +389,12 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     #[inline(always)]
     fn kirchhoff(&self, s: &CorrectedSandState<D>) -> Matrix<D> {
         self.0.kirchhoff_of(&s.fe)
+    }
+
+    /// As [`Sand`]'s, of `F_E` only: the volume correction `v_c` enters no stress, so it
+    /// stores no energy.
+    fn energy_density(&self, s: &CorrectedSandState<D>) -> Real {
+        self.0.energy_of(&s.fe) as Real
     }
 
     #[inline(always)]

@@ -194,6 +194,15 @@ impl<const D: usize> Constitutive<D> for Snow {
         FixedCorotated::kirchhoff_with(mu, lambda, &s.fe)
     }
 
+    /// Fixed-corotated energy of the elastic part with the hardened moduli of the stress,
+    /// `psi = h (mu0 |F_E - R_E|^2 + lambda0/2 (J_E - 1)^2)`, `h = exp(xi (1 - J_P))` clamped
+    /// as in [`Snow::hardened`], at fixed `J_P`. The plastic part `F_P` stores nothing: the
+    /// work of the clamp is dissipated (hardening changes the moduli, not a stored energy).
+    fn energy_density(&self, s: &SnowState<D>) -> Real {
+        let (mu, lambda) = self.hardened(s.jp);
+        crate::energy::corotated(mu, lambda, &s.fe) as Real
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut SnowState<D>, grad_v: &Matrix<D>, dt: Real) {
         self.return_map(&mut s.fe, &mut s.jp, grad_v, dt);
@@ -289,6 +298,13 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     fn kirchhoff(&self, s: &VariedSnowState<D>) -> Matrix<D> {
         let (mu, lambda) = self.snow.hardened(s.jp);
         FixedCorotated::kirchhoff_with(mu * s.hardness, lambda * s.hardness, &s.fe)
+    }
+
+    /// As [`Snow`]'s, with the moduli also scaled by the particle's hardness:
+    /// `psi = hardness h (mu0 |F_E - R_E|^2 + lambda0/2 (J_E - 1)^2)`.
+    fn energy_density(&self, s: &VariedSnowState<D>) -> Real {
+        let (mu, lambda) = self.snow.hardened(s.jp);
+        crate::energy::corotated(mu * s.hardness, lambda * s.hardness, &s.fe) as Real
     }
 
     #[inline(always)]

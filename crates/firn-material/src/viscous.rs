@@ -75,6 +75,13 @@ impl<const D: usize> Constitutive<D> for ViscousFluid {
         Matrix::<D>::identity() * (-s.j * self.fluid.pressure(s.j)) + s.tau_v
     }
 
+    /// The pressure law's energy only, `psi(J) = -integral_1^J p(j) dj` ([`Fluid::energy`]):
+    /// the viscous stress `tau_v` is dissipated, not stored, so `psi` is the potential of
+    /// `tau - tau_v` and does not depend on `tau_v`.
+    fn energy_density(&self, s: &ViscousState<D>) -> Real {
+        self.fluid.energy(s.j) as Real
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut ViscousState<D>, grad_v: &Matrix<D>, dt: Real) {
         let step = Matrix::<D>::identity() + grad_v * dt;

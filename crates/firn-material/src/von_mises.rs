@@ -109,6 +109,14 @@ impl<const D: usize> Constitutive<D> for VonMises {
         self.kirchhoff_of(&s.fe)
     }
 
+    /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
+    /// (continued below the stretch `0.05` as the stress is, `hencky.rs`). The plastic part
+    /// stores nothing: the radial return's work is dissipated. A thermodynamic hardening energy
+    /// `H alpha^2 / 2` is not counted either: it gives no stress back to the motion.
+    fn energy_density(&self, s: &VonMisesState<D>) -> Real {
+        crate::energy::hencky_lame(self.lame.mu, self.lame.lambda, &s.fe) as Real
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut VonMisesState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);

@@ -6,7 +6,7 @@
 //! grid, short times) and the `firn validate` cases expensively.
 
 use crate::report::{CaseReport, ValidateError};
-use firn_material::{FixedCorotated, Fracture, FractureState};
+use firn_material::{Constitutive, FixedCorotated, Fracture, FractureState};
 use firn_math::{Real, Vector2};
 use firn_scene::{Sampling, Shape, sample};
 use firn_sim::{
