@@ -317,6 +317,11 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn strain(&self, i: usize) -> Matrix<D>;
     /// Append `kind` of every particle, in stored order (in parallel on the current pool).
     fn tensors(&self, kind: ParticleTensor, out: &mut Vec<Matrix<D>>);
+    /// Stored elastic energy of the body, `sum_p V0 psi(s_p)` (J, J/m in 2D) with `V0` the
+    /// particle's reference volume ([`BodyDyn::particle_volume`]) and `psi` the model's
+    /// [`Constitutive::energy_density`]: the densities are evaluated in parallel on the
+    /// current pool, summed in `f64` in stored order (deterministic).
+    fn elastic_energy(&self) -> f64;
     /// Fastest particle speed (m/s).
     fn max_speed(&self) -> Real;
     /// Bytes of particle storage (for memory reports).
@@ -454,6 +459,12 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             ParticleTensor::HenckyStrain => m.strain(s),
         };
         out.par_extend(self.s.par_iter().map(of));
+    }
+    fn elastic_energy(&self) -> f64 {
+        let m = &self.material;
+        let mut psi = Vec::with_capacity(self.s.len());
+        psi.par_extend(self.s.par_iter().map(|s| m.energy_density(s)));
+        f64::from(self.volume) * psi.iter().map(|&e| f64::from(e)).sum::<f64>()
     }
     fn max_speed(&self) -> Real {
         self.v

@@ -13,12 +13,29 @@ pub struct Diagnostics {
     /// Angular momentum about the origin (kg m^2/s), including the APIC affine part
     /// `m D_s eps : C^T` (Jiang et al. 2015, sec. 5.3); 1 component in 2D, 3 in 3D.
     pub angular_momentum: Vec<f64>,
-    /// Kinetic energy `1/2 m |v|^2` (J).
+    /// Kinetic energy `1/2 m |v|^2` (J) of the particle velocities (the affine part `C` is not
+    /// counted).
     pub kinetic_energy: f64,
+    /// Stored elastic energy `sum_p V0 psi(s_p)` (J) of every body
+    /// ([`crate::BodyDyn::elastic_energy`]): what the stresses can give back; plastic flow,
+    /// damage and viscosity dissipate, they store nothing.
+    pub elastic_energy: f64,
+    /// Gravitational potential energy `-sum_p m g . x_p` (J), relative to the origin.
+    pub gravitational_energy: f64,
+}
+
+impl Diagnostics {
+    /// Mechanical energy (J): kinetic + elastic + gravitational. Conserved by the equations
+    /// of an elastic body under gravity away from walls and colliders; dissipation (plastic
+    /// flow, damage, viscosity, PIC transfers, contact) can only lower it.
+    pub fn total_energy(&self) -> f64 {
+        self.kinetic_energy + self.elastic_energy + self.gravitational_energy
+    }
 }
 
 impl<const D: usize> Simulation<D> {
-    /// Measure mass, momenta and kinetic energy of all particles.
+    /// Measure mass, momenta and energies of all particles, body by body in stored order
+    /// (deterministic; the elastic energy densities on the simulation's pool).
     pub fn diagnostics(&self) -> Diagnostics {
         let dx = self.config().dx as f64;
         // sum_i w_ip (x_i - x_p)(x_i - x_p)^T = D_s I with D_s = dx^2 / DINV for B-splines.
@@ -30,7 +47,11 @@ impl<const D: usize> Simulation<D> {
         let mut p = vec![0.0f64; D];
         let mut l = vec![0.0f64; if D == 3 { 3 } else { 1 }];
         let mut ke = 0.0;
+        let mut elastic = 0.0;
+        let mut potential = 0.0;
+        let g: Vec<f64> = self.config().gravity.iter().map(|&a| a as f64).collect();
         for b in self.bodies() {
+            elastic += self.pool.install(|| b.elastic_energy());
             let m = b.particle_mass() as f64;
             mass += m * b.len() as f64;
             for ((x, v), c) in b.positions().iter().zip(b.velocities()).zip(b.affine()) {
@@ -40,6 +61,7 @@ impl<const D: usize> Simulation<D> {
                 for a in 0..D {
                     p[a] += m * v[a];
                     ke += 0.5 * m * v[a] * v[a];
+                    potential -= m * g[a] * x[a];
                 }
                 if D == 2 {
                     l[0] += m * (x[0] * v[1] - x[1] * v[0]) + m * ds * (c(1, 0) - c(0, 1));
@@ -55,6 +77,8 @@ impl<const D: usize> Simulation<D> {
             momentum: p,
             angular_momentum: l,
             kinetic_energy: ke,
+            elastic_energy: elastic,
+            gravitational_energy: potential,
         }
     }
 }

@@ -6,7 +6,7 @@
 //! grid, short times) and the `firn validate` cases expensively.
 
 use crate::report::{CaseReport, ValidateError};
-use firn_material::{Constitutive, FixedCorotated, Fracture, FractureState};
+use firn_material::{FixedCorotated, Fracture, FractureState};
 use firn_math::{Real, Vector2};
 use firn_scene::{Sampling, Shape, sample};
 use firn_sim::{
@@ -33,16 +33,6 @@ fn fracture_body(sim: &Simulation<2>) -> Result<&Body<2, Fracture>, ValidateErro
         .first()
         .and_then(|b| b.as_any().downcast_ref::<Body<2, Fracture>>())
         .ok_or_else(|| ValidateError::Setup("body 0 is not a 2D fracture body".into()))
-}
-
-/// Stored elastic energy of a fracture body (J per metre of thickness).
-fn elastic_energy(b: &Body<2, Fracture>) -> f64 {
-    let m = b.material();
-    let v = b.particle_volume() as f64;
-    b.states()
-        .iter()
-        .map(|s| m.energy_density(s) as f64 * v)
-        .sum()
 }
 
 /// Energy per unit volume (J/m^3) dissipated by the linear softening law of `m` once the
@@ -196,19 +186,19 @@ pub fn pane_impact(
     let body: AnyBody<2> = Box::new(Body::new("pane", glass(dx)?, x, v, vol));
     let mut sim = Simulation::new(cfg, vec![body], pool)?;
     let p0 = sim.diagnostics().momentum;
-    let balance = |sim: &Simulation<2>| -> Result<(f64, f64), ValidateError> {
+    let balance = |sim: &Simulation<2>| {
         let d = sim.diagnostics();
-        let work = (0..2)
+        let work: f64 = (0..2)
             .map(|a| vel[a] as f64 * (d.momentum[a] - p0[a]))
             .sum();
-        Ok((d.kinetic_energy + elastic_energy(fracture_body(sim)?), work))
+        (d.kinetic_energy + d.elastic_energy, work)
     };
     let mut max_excess = f64::MIN;
     let (mut energy, mut work) = (0.0, 0.0);
     while sim.time() < t_end && !near_walls(&sim, 6.0) {
         let dt = sim.stable_dt().min(t_end - sim.time());
         sim.step(dt)?;
-        (energy, work) = balance(&sim)?;
+        (energy, work) = balance(&sim);
         max_excess = max_excess.max(energy - work);
     }
     let b = fracture_body(&sim)?;
