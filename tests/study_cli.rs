@@ -70,6 +70,8 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "convergence_amplitude.svg",
         "convergence_ppc.png",
         "convergence_ppc.svg",
+        "convergence_runout.png",
+        "convergence_runout.svg",
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }

@@ -323,16 +323,19 @@ pub fn run(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<StudyReport, StudyError> {
     let runs = plan(opts.quick);
-    let mut points = Vec::with_capacity(runs.len());
+    let total = runs.len() + crate::runout::len(opts.quick);
+    let mut points = Vec::with_capacity(total);
     for (i, (sweep, s)) in runs.iter().enumerate() {
         let p = run_point(sweep, s, opts)?;
         progress(Progress {
             done: i + 1,
-            total: runs.len(),
+            total,
             point: &p,
         });
         points.push(p);
     }
+    let (granular, runouts) = crate::runout::sweep(opts, points.len(), total, progress)?;
+    points.extend(granular);
     let summary = ConvergenceSummary {
         study: NAME.into(),
         fits: [FIXED_FREE, FREE_FREE]
@@ -356,8 +359,9 @@ pub fn run(
             SeriesLabelPosition::LowerLeft,
         ),
         ppc_chart(&points),
+        crate::runout::chart(&runouts),
     ];
-    let markdown = markdown(&points, &summary, opts.quick);
+    let markdown = markdown(&points, &summary, opts.quick) + &crate::runout::markdown(&runouts);
     let line = serde_json::to_string(&summary).map_err(|source| StudyError::Json {
         path: "<summary line>".into(),
         source,

@@ -10,6 +10,7 @@ mod error;
 mod fit;
 pub mod pareto;
 mod point;
+mod runout;
 
 pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
 pub use error::StudyError;
@@ -33,7 +34,8 @@ pub const STUDIES: &[StudyInfo] = &[
     StudyInfo {
         name: convergence::NAME,
         about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
-            fitted orders; error against particles per cell and CFL at one dx",
+            fitted orders; error against particles per cell and CFL at one dx; a sand column's \
+            runout against dx",
     },
     StudyInfo {
         name: pareto::NAME,

@@ -153,17 +153,41 @@ fn the_charts_decode_as_png_and_svg() {
         "convergence_period_free",
         "convergence_amplitude",
         "convergence_ppc",
+        "convergence_runout",
     ] {
         let texts = common::decode_chart(dir, stem);
-        assert!(
-            texts
-                .iter()
-                .any(|t| t.contains("particles per cell") || t.contains("dx (m)"))
-        );
+        assert!(texts.iter().any(|t| t.contains("particles per cell")
+            || t.contains("dx (m)")
+            || t.contains("cells over")));
     }
     let period = std::fs::read_to_string(dir.join("convergence_period.svg")).expect("reads");
     assert!(
         period.contains("quadratic MLS: order 1.0"),
         "the legend carries the fitted order"
     );
+}
+
+/// A sand column's runout is short of Lube et al. 2005's at 10 cells over its height and grows
+/// with refinement (measured: 2.00 to 2.10 with MLS, 2.00 to 2.15 with APIC at 10 and 20
+/// cells; the full sweep's 80 cells are in docs/accuracy.md).
+#[test]
+fn the_sand_runout_grows_toward_lube_with_refinement() {
+    for transfer in ["apic", "mls"] {
+        let error = |cells: f64| {
+            quick()
+                .0
+                .points
+                .iter()
+                .find(|p| {
+                    p.problem == "column-collapse" && p.cells == cells && p.transfer == transfer
+                })
+                .and_then(|p| p.error("runout"))
+                .expect("measured")
+        };
+        let (coarse, fine) = (error(10.0), error(20.0));
+        assert!(
+            fine < coarse && coarse > 0.2,
+            "{transfer}: {coarse:.3} -> {fine:.3}"
+        );
+    }
 }
