@@ -72,6 +72,8 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "convergence_ppc.svg",
         "convergence_runout.png",
         "convergence_runout.svg",
+        "convergence_hydrostatic.png",
+        "convergence_hydrostatic.svg",
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }

@@ -62,6 +62,8 @@ pub struct ConvergenceSummary {
     pub fits: Vec<Fit>,
     /// Fitted orders of the amplitude error of the fixed-free bar, per kernel and transfer.
     pub amplitude_fits: Vec<Fit>,
+    /// Fitted order of the hydrostatic column's stress error in dx.
+    pub hydrostatic_order: Option<f64>,
 }
 
 /// Every run of the study, in order, with the sweep it belongs to.
@@ -292,6 +294,13 @@ fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> Stri
             amplitude(f).map_or("-".into(), |p| format!("{p:.2}"))
         );
     }
+    s += &format!(
+        "\nHydrostatic column (0.4 m of water, slip walls, quadratic PIC, 4 ppc; the largest \
+         stress error over interior one-cell layers): fitted order {}.\n",
+        summary
+            .hydrostatic_order
+            .map_or("-".into(), |p| format!("{p:.2}"))
+    );
     s += "\n## Points\n\n| problem | sweep | dx (m) | ppc | kernel | transfer | cfl | period error | amplitude error \
           | history error | particles | steps | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for p in points {
@@ -323,7 +332,7 @@ pub fn run(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<StudyReport, StudyError> {
     let runs = plan(opts.quick);
-    let total = runs.len() + crate::runout::len(opts.quick);
+    let total = runs.len() + crate::runout::len(opts.quick) + crate::hydro::len(opts.quick);
     let mut points = Vec::with_capacity(total);
     for (i, (sweep, s)) in runs.iter().enumerate() {
         let p = run_point(sweep, s, opts)?;
@@ -336,6 +345,8 @@ pub fn run(
     }
     let (granular, runouts) = crate::runout::sweep(opts, points.len(), total, progress)?;
     points.extend(granular);
+    let hydrostatic = crate::hydro::sweep(opts, points.len(), total, progress)?;
+    points.extend(hydrostatic);
     let summary = ConvergenceSummary {
         study: NAME.into(),
         fits: [FIXED_FREE, FREE_FREE]
@@ -343,6 +354,7 @@ pub fn run(
             .flat_map(|problem| fits(&points, problem, "period"))
             .collect(),
         amplitude_fits: fits(&points, FIXED_FREE, "amplitude"),
+        hydrostatic_order: crate::hydro::order(&points),
     };
     let charts = vec![
         dx_chart(
@@ -360,6 +372,7 @@ pub fn run(
         ),
         ppc_chart(&points),
         crate::runout::chart(&runouts),
+        crate::hydro::chart(&points),
     ];
     let markdown = markdown(&points, &summary, opts.quick) + &crate::runout::markdown(&runouts);
     let line = serde_json::to_string(&summary).map_err(|source| StudyError::Json {

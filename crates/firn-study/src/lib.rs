@@ -8,6 +8,7 @@ mod chart;
 pub mod convergence;
 mod error;
 mod fit;
+mod hydro;
 pub mod pareto;
 mod point;
 mod runout;
@@ -35,7 +36,7 @@ pub const STUDIES: &[StudyInfo] = &[
         name: convergence::NAME,
         about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
             fitted orders; error against particles per cell and CFL at one dx; a sand column's \
-            runout against dx",
+            runout and a hydrostatic column's stress against dx",
     },
     StudyInfo {
         name: pareto::NAME,

@@ -154,6 +154,7 @@ fn the_charts_decode_as_png_and_svg() {
         "convergence_amplitude",
         "convergence_ppc",
         "convergence_runout",
+        "convergence_hydrostatic",
     ] {
         let texts = common::decode_chart(dir, stem);
         assert!(texts.iter().any(|t| t.contains("particles per cell")
@@ -190,4 +191,12 @@ fn the_sand_runout_grows_toward_lube_with_refinement() {
             "{transfer}: {coarse:.3} -> {fine:.3}"
         );
     }
+}
+
+/// The settled water column's stress error falls at first order in dx (measured 2.7e-2 and
+/// 1.3e-2 at dx = 1/32 and 1/64 m with PIC, order 1.09; 6.6e-3 at 1/128 in the full sweep).
+#[test]
+fn the_hydrostatic_stress_error_falls_with_dx() {
+    let order = summary().hydrostatic_order.expect("a fitted order");
+    assert!((0.7..1.5).contains(&order), "order {order}");
 }

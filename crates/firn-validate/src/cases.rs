@@ -1,6 +1,7 @@
 //! The verification cases. Each is small enough for the test suite (seconds in release).
 
 use crate::collapse::{column_runout, lube_2005_runout};
+use crate::numerics::Numerics;
 use crate::report::{CaseReport, ValidateError, Worst, rel};
 use firn_material::{Constitutive, FixedCorotated, Fluid, NeoHookean, Sand, Snapshot};
 use firn_math::{Matrix2, Matrix3, Real, Vector2, Vector3};
@@ -257,88 +258,23 @@ fn rigid_translation(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, Validat
 /// A fluid column at rest: sigma_yy = -(weight of the material above) per unit width,
 /// i.e. -rho g (H - y) (Jiang et al. 2016 course, hydrostatic test).
 fn hydrostatic_column(pool: Arc<rayon::ThreadPool>) -> Result<CaseReport, ValidateError> {
-    let dx = 1.0 / 64.0;
-    let mut cfg = SimConfig::<2>::unit_box(dx);
-    cfg.walls.kind = WallKind::Slip;
     // PIC damps the start-up sloshing so the column settles; equilibrium is transfer independent.
-    cfg.transfer = Transfer::Pic;
-    let g = 9.8;
-    cfg.gravity = [0.0, -g];
-    let wall = cfg.walls.thickness as Real * dx;
-    let (h0, width) = (0.4, 1.0 - 2.0 * wall);
-    let shape = Shape::Box {
-        min: Vector2::new(wall, wall),
-        max: Vector2::new(wall + width, wall + h0),
+    let num = Numerics {
+        transfer: Transfer::Pic,
+        ..Numerics::at(1.0 / 64.0)
     };
-    let (x, vol) = sample(&shape, dx, 4, Sampling::Lattice, 0);
-    let spacing = dx as f64 / 2.0;
-    let rho = 1000.0;
-    let fluid = Fluid::new(2e5, 7.0, rho).expect("valid constants");
-    let v = vec![Vector2::zeros(); x.len()];
-    let body: AnyBody<2> = Box::new(Body::new("water", fluid, x, v, vol));
-    let mut sim = Simulation::new(cfg, vec![body], pool)?;
-    sim.advance_to(2.0)?;
-    // Average the stress over 0.5 s more, in layers of one cell.
-    let layers = 128;
-    let mut sum = vec![0.0f64; layers];
-    let mut count = vec![0.0f64; layers];
-    let mut refs = vec![0.0f64; layers];
-    let mut samples = 0;
-    while sim.time() < 2.5 {
-        let t = sim.time() + 0.02;
-        sim.advance_to(t)?;
-        let b = &sim.bodies()[0];
-        let m = b.particle_mass() as f64;
-        // A central strip, half the column wide, away from the walls' menisci.
-        let (lo, hi) = b
-            .positions()
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                (lo.min(p.x as f64), hi.max(p.x as f64))
-            });
-        let (centre, half) = (0.5 * (lo + hi), 0.25 * (hi - lo + spacing));
-        let mut ys: Vec<(f64, f64)> = (0..b.len())
-            .filter(|&i| (b.positions()[i].x as f64 - centre).abs() < half)
-            .map(|i| (b.positions()[i].y as f64, b.cauchy(i)[(1, 1)] as f64))
-            .collect();
-        ys.sort_by(|a, b| b.0.total_cmp(&a.0));
-        // Reference: weight of the strip's material above each particle per unit width.
-        let w = 2.0 * half;
-        for (above, (y, s)) in ys.iter().enumerate() {
-            let l = ((y - wall as f64) / dx as f64).floor();
-            if l < 0.0 || l as usize >= layers {
-                continue;
-            }
-            let l = l as usize;
-            sum[l] += s;
-            refs[l] += -(above as f64 + 0.5) * m * g as f64 / w;
-            count[l] += 1.0;
-        }
-        samples += 1;
-    }
-    // Compare interior layers: skip the 3 cells at the floor and the 3 at the free surface.
-    let top = count.iter().rposition(|&c| c > 0.0).unwrap_or(0);
-    let mut worst: f64 = 0.0;
-    let mut deepest = (0.0, 0.0);
-    let pmax = rho as f64 * g as f64 * h0 as f64;
-    for l in 3..top.saturating_sub(3) {
-        if count[l] == 0.0 {
-            continue;
-        }
-        let (s, r) = (sum[l] / count[l], refs[l] / count[l]);
-        worst = worst.max((s - r).abs() / pmax);
-        if l == 3 {
-            deepest = (s, r);
-        }
-    }
+    let m = crate::hydrostatic::hydrostatic_run(&num, pool)?;
     Ok(CaseReport::new(
         "hydrostatic-column",
         "max |sigma_yy - sigma_ref| / (rho g H)",
-        deepest.0,
-        deepest.1,
-        worst,
+        m.deepest.0,
+        m.deepest.1,
+        m.error,
         0.02,
-        format!("{samples} snapshots; measured/reference at the deepest compared layer (Pa)"),
+        format!(
+            "{} snapshots; measured/reference at the deepest compared layer (Pa)",
+            m.snapshots
+        ),
     ))
 }
 

@@ -8,6 +8,7 @@ mod collapse;
 mod dam_break;
 pub mod fracture;
 mod granular;
+mod hydrostatic;
 mod numerics;
 mod report;
 mod viscous;
@@ -21,5 +22,6 @@ pub use dam_break::{DamBreakMeasure, MARTIN_MOYCE_1952, dam_break_run};
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
 };
+pub use hydrostatic::{HydrostaticMeasure, hydrostatic_run};
 pub use numerics::{Numerics, RunCost};
 pub use report::{CaseReport, ValidateError};
