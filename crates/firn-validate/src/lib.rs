@@ -6,6 +6,7 @@ mod bar;
 mod cases;
 mod collapse;
 mod dam_break;
+mod energy_problems;
 pub mod fracture;
 mod granular;
 mod numerics;
@@ -18,6 +19,10 @@ pub use bar::{
 pub use cases::{CASES, FlankAngles, repose_angles, run_case};
 pub use collapse::{ColumnMeasure, column_collapse_run, column_runout, lube_2005_runout};
 pub use dam_break::{DamBreakMeasure, MARTIN_MOYCE_1952, dam_break_run};
+pub use energy_problems::{
+    COLLISION_END, DAM_END, DAM_SURGE_TIME, DAM_WIDTH, DISC_E, DISC_NU, DISC_RADIUS, DISC_RHO,
+    DISC_SPEED, EnergyHistory, EnergySample, dam_break_energy_run, elastic_collision_run,
+};
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
 };
