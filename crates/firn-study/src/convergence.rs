@@ -368,5 +368,6 @@ pub fn run(
         summary: line,
         markdown,
         charts,
+        extra_files: Vec::new(),
     })
 }

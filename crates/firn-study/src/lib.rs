@@ -79,6 +79,8 @@ pub struct StudyReport {
     pub markdown: String,
     /// The charts.
     pub charts: Vec<Chart>,
+    /// Further files of the study, as (file name in the output directory, contents).
+    pub extra_files: Vec<(String, Vec<u8>)>,
 }
 
 /// Runs the study called `name`, reporting each finished point to `progress`.
@@ -120,7 +122,8 @@ pub fn read_points_json(bytes: &[u8], path: &Path) -> Result<Vec<Point>, StudyEr
 }
 
 /// Writes `report` into `dir` (created if missing), every file atomically: `points.csv`,
-/// `points.json`, each chart as PNG and SVG, and `summary.md`. Returns the paths written.
+/// `points.json`, each chart as PNG and SVG, the report's extra files, and `summary.md`.
+/// Returns the paths written.
 pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
     std::fs::create_dir_all(dir).map_err(|source| StudyError::OutDir {
         path: dir.to_path_buf(),
@@ -137,6 +140,11 @@ pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, S
     let mut written = vec![csv_path, json_path];
     for chart in &report.charts {
         written.extend(write_chart(dir, chart)?);
+    }
+    for (name, bytes) in &report.extra_files {
+        let path = dir.join(name);
+        firn_io::write_atomic(&path, bytes)?;
+        written.push(path);
     }
     let md = dir.join("summary.md");
     firn_io::write_atomic(&md, report.markdown.as_bytes())?;

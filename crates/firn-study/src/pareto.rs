@@ -454,5 +454,6 @@ pub fn run(
         summary: line,
         markdown,
         charts,
+        extra_files: Vec::new(),
     })
 }
