@@ -6,6 +6,7 @@
 pub mod advise;
 mod chart;
 pub mod convergence;
+pub mod energy;
 mod error;
 mod fit;
 pub mod pareto;
@@ -39,6 +40,11 @@ pub const STUDIES: &[StudyInfo] = &[
         name: pareto::NAME,
         about: "error against wall time over dx, particles per cell, kernel, transfer and CFL \
                 for a vibrating bar, a sand column collapse and a dam break; the Pareto front",
+    },
+    StudyInfo {
+        name: energy::NAME,
+        about: "energy budget over time (kinetic, elastic, gravitational, time-centred total) \
+                per transfer for an elastic collision and a dam break; the losses",
     },
 ];
 
@@ -92,6 +98,7 @@ pub fn run_study(
     match name {
         convergence::NAME => convergence::run(opts, progress),
         pareto::NAME => pareto::run(opts, progress),
+        energy::NAME => energy::run(opts, progress),
         other => Err(StudyError::UnknownStudy(other.to_string())),
     }
 }
