@@ -17,6 +17,7 @@ fn list_names_every_study_and_an_unknown_one_is_refused() {
     let list = String::from_utf8_lossy(&out.stdout);
     assert!(list.starts_with("convergence "), "{list}");
     assert!(list.contains("\npareto "), "{list}");
+    assert!(list.contains("\nenergy "), "{list}");
     let out = firn(&["study", "no-such-study"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("convergence"));
@@ -73,6 +74,45 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
+}
+
+/// `firn study energy --quick --json` (about 4 s): one JSON line with the loss of every run,
+/// and the time histories' file beside the points.
+#[test]
+fn quick_energy_prints_one_line_of_losses() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-study-energy");
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().expect("a UTF-8 path");
+    let out = firn(&[
+        "study",
+        "energy",
+        "--quick",
+        "--out",
+        d,
+        "--threads",
+        "2",
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    let line: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+    assert_eq!(line["study"], "energy");
+    let losses = line["losses"].as_array().expect("losses");
+    let points = std::fs::read_to_string(dir.join("points.csv")).expect("points.csv");
+    assert_eq!(losses.len(), points.lines().count() - 1);
+    for l in losses {
+        for key in ["problem", "transfer"] {
+            assert!(l[key].is_string(), "{l}");
+        }
+        let loss = l["energy_loss"].as_f64().expect("a loss");
+        assert!(loss > 0.0 && loss < 1.0, "{l}");
+    }
+    for problem in ["elastic-collision", "dam-break"] {
+        assert!(losses.iter().any(|l| l["problem"] == problem), "{problem}");
+    }
+    assert!(dir.join("energy_history.csv").is_file());
 }
 
 /// `firn study advise SCENE --tolerance T --json --out FILE` on a shipped scene: the JSON line
