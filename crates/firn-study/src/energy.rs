@@ -124,7 +124,10 @@ fn resolutions(quick: bool) -> [(Problem, &'static [f64]); 2] {
     if quick {
         [(COLLISION, &[8.0, 16.0]), (DAM, &[8.0])]
     } else {
-        [(COLLISION, &[8.0, 16.0, 32.0]), (DAM, &[8.0, 16.0, 32.0])]
+        [
+            (COLLISION, &[8.0, 16.0, 32.0, 64.0]),
+            (DAM, &[8.0, 16.0, 32.0]),
+        ]
     }
 }
 

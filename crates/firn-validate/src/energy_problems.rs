@@ -26,8 +26,9 @@ pub const DISC_E: f64 = 1000.0;
 pub const DISC_NU: f64 = 0.3;
 /// Density of the discs (kg/m^3).
 pub const DISC_RHO: f64 = 1000.0;
-/// How long the collision runs (s): the discs touch at 1.08 s, part again by 2 s and travel
-/// apart for another second.
+/// How long the collision runs (s): the discs touch at 1.08 s (their grid stencils meet a
+/// little before: the energy exchange starts near 0.9 s), part again by about 2.1 s and travel
+/// apart, still vibrating, to the end.
 pub const COLLISION_END: f64 = 3.0;
 /// Room around the unit square of Sulsky's discs (m): the discs' centres start 0.25 m from
 /// its corners and come back no further, so no particle reaches the walls' nodes (3 nodes,
