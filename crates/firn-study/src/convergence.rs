@@ -385,5 +385,6 @@ pub fn run(
         summary: line,
         markdown,
         charts,
+        extra_files: Vec::new(),
     })
 }
