@@ -85,7 +85,7 @@ pub struct Chart {
 }
 
 /// Registers [`FONT_PATH`] as plotters' `sans-serif` once per process.
-fn register_font() -> Result<(), StudyError> {
+pub(crate) fn register_font() -> Result<(), StudyError> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
     let done = DONE.get_or_init(|| {
         let bytes = std::fs::read(FONT_PATH).map_err(|e| e.to_string())?;

@@ -403,5 +403,6 @@ pub fn run(
         summary: line,
         markdown,
         charts,
+        heatmaps: Vec::new(),
     })
 }

@@ -1,17 +1,20 @@
 //! Studies of firn's numerical settings. A study is a named sweep of settings (dx, particles
 //! per cell, kernel, transfer, CFL) over problems with known answers: every point records its
 //! settings, its errors, its wall time, particle-steps, substeps and peak memory. `firn study`
-//! runs one and writes `points.csv`, `points.json`, charts (PNG and SVG) and `summary.md`.
+//! runs one and writes `points.csv`, `points.json`, charts and heatmaps (PNG and SVG) and
+//! `summary.md`.
 
 mod chart;
 pub mod convergence;
 mod error;
 mod fit;
+mod heatmap;
 mod point;
 
 pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
 pub use error::StudyError;
 pub use fit::fitted_order;
+pub use heatmap::{Heatmap, write_heatmap};
 pub use point::{OK, Point, points_csv, read_points_csv};
 
 use std::path::{Path, PathBuf};
@@ -68,8 +71,10 @@ pub struct StudyReport {
     pub summary: String,
     /// `summary.md`.
     pub markdown: String,
-    /// The charts.
+    /// The x-y charts.
     pub charts: Vec<Chart>,
+    /// The heatmaps.
+    pub heatmaps: Vec<Heatmap>,
 }
 
 /// Runs the study called `name`, reporting each finished point to `progress`.
@@ -85,7 +90,8 @@ pub fn run_study(
 }
 
 /// Writes `report` into `dir` (created if missing), every file atomically: `points.csv`,
-/// `points.json`, each chart as PNG and SVG, and `summary.md`. Returns the paths written.
+/// `points.json`, each chart and heatmap as PNG and SVG, and `summary.md`. Returns the paths
+/// written.
 pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
     std::fs::create_dir_all(dir).map_err(|source| StudyError::OutDir {
         path: dir.to_path_buf(),
@@ -102,6 +108,9 @@ pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, S
     let mut written = vec![csv_path, json_path];
     for chart in &report.charts {
         written.extend(write_chart(dir, chart)?);
+    }
+    for heatmap in &report.heatmaps {
+        written.extend(write_heatmap(dir, heatmap)?);
     }
     let md = dir.join("summary.md");
     firn_io::write_atomic(&md, report.markdown.as_bytes())?;
