@@ -23,10 +23,11 @@ fn line(p: &Progress<'_>) -> String {
         what.push("nothing measured".into());
     }
     format!(
-        "[{}/{}] {} {}: {}, {:.2} s",
+        "[{}/{}] {} ({}) {}: {}, {:.2} s",
         p.done,
         p.total,
         p.point.problem,
+        p.point.material,
         p.point.settings(),
         what.join(", "),
         p.point.wall_s

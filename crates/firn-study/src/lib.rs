@@ -10,6 +10,7 @@ mod error;
 mod fit;
 mod heatmap;
 mod point;
+pub mod stability;
 
 pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
 pub use error::StudyError;
@@ -30,11 +31,18 @@ pub struct StudyInfo {
 }
 
 /// Every study, in the order `firn study --list` prints them.
-pub const STUDIES: &[StudyInfo] = &[StudyInfo {
-    name: convergence::NAME,
-    about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
-            fitted orders; error against particles per cell and CFL at one dx",
-}];
+pub const STUDIES: &[StudyInfo] = &[
+    StudyInfo {
+        name: convergence::NAME,
+        about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and \
+                PIC; fitted orders; error against particles per cell and CFL at one dx",
+    },
+    StudyInfo {
+        name: stability::NAME,
+        about: "where explicit MPM fails: the largest stable CFL number per transfer, kernel and \
+                material (bisection on a dropped block); fixed dt, FLIP noise, particles per cell",
+    },
+];
 
 /// The names of [`STUDIES`].
 pub fn study_names() -> Vec<&'static str> {
@@ -85,6 +93,7 @@ pub fn run_study(
 ) -> Result<StudyReport, StudyError> {
     match name {
         convergence::NAME => convergence::run(opts, progress),
+        stability::NAME => stability::run(opts, progress),
         other => Err(StudyError::UnknownStudy(other.to_string())),
     }
 }

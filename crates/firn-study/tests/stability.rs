@@ -1,0 +1,336 @@
+//! `firn study stability --quick`: the bisection brackets every limit, the physics it measured,
+//! and files that agree and decode.
+
+use firn_study::stability::{BUDGET, CFL_HI, CFL_LO, Limit, StabilitySummary};
+use firn_study::{Point, StudyOptions, StudyReport, read_points_csv, run_study, write_outputs};
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+
+/// The bisection's relative width on the quick run.
+const WIDTH: f64 = 0.05;
+
+/// The quick study, run once for every test of this file, and the directory it was written to.
+fn quick() -> &'static (StudyReport, PathBuf) {
+    static RUN: OnceLock<(StudyReport, PathBuf)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .expect("a pool"),
+        );
+        let opts = StudyOptions { quick: true, pool };
+        let (mut seen, mut last_total) = (0, usize::MAX);
+        let report = run_study("stability", &opts, &mut |p| {
+            seen += 1;
+            assert_eq!(p.done, seen);
+            assert!(p.total >= p.done, "{} of {}", p.done, p.total);
+            assert!(p.total <= last_total, "the total never grows");
+            last_total = p.total;
+        })
+        .expect("the quick study runs");
+        assert_eq!(seen, report.points.len());
+        assert_eq!(last_total, seen, "the last point's total is exact");
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-stability-quick");
+        write_outputs(&report, &dir).expect("the outputs are written");
+        (report, dir)
+    })
+}
+
+fn summary() -> StabilitySummary {
+    serde_json::from_str(&quick().0.summary).expect("the summary line is JSON")
+}
+
+/// The limit of one combination.
+fn limit(material: &str, kernel: &str, transfer: &str) -> f64 {
+    summary()
+        .limits
+        .iter()
+        .find(|l| l.material == material && l.kernel == kernel && l.transfer == transfer)
+        .and_then(|l| l.cfl_max)
+        .unwrap_or_else(|| panic!("no limit for {material} {kernel} {transfer}"))
+}
+
+/// The bisection trials of one limit's combination.
+fn trials(l: &Limit) -> Vec<&'static Point> {
+    quick()
+        .0
+        .points
+        .iter()
+        .filter(|p| {
+            p.sweep == "cfl"
+                && p.material == l.material
+                && p.kernel == l.kernel
+                && p.transfer == l.transfer
+        })
+        .collect()
+}
+
+/// The trial of one limit's combination at the smallest failing CFL number.
+fn first_failure(l: &Limit) -> &'static Point {
+    trials(l)
+        .into_iter()
+        .filter(|p| !p.completed())
+        .min_by(|a, b| a.cfl.total_cmp(&b.cfl))
+        .expect("a failing trial")
+}
+
+/// One of the failure modes' points: `sweep` and its transfer or particles per cell.
+fn mode(sweep: &str, transfer: &str, ppc: u32) -> &'static Point {
+    quick()
+        .0
+        .points
+        .iter()
+        .find(|p| p.sweep == sweep && p.transfer == transfer && p.ppc == ppc)
+        .unwrap_or_else(|| panic!("no {sweep} point for {transfer}, {ppc} ppc"))
+}
+
+fn measured(p: &Point, name: &str) -> f64 {
+    p.error(name)
+        .unwrap_or_else(|| panic!("{name} not measured: {}", p.settings()))
+}
+
+/// Every combination has a finite limit, bracketed by the trials themselves: the trial at the
+/// limit passed, one at most 5% above it failed, and the trials agree with the bracket (every
+/// pass at or below the limit, every failure above it), so the bisection's invariant held.
+#[test]
+fn the_bisection_brackets_a_finite_limit_for_every_combination() {
+    let s = summary();
+    assert_eq!(s.study, "stability");
+    assert_eq!(s.limits.len(), 5 * 2 * 4, "materials x kernels x transfers");
+    for l in &s.limits {
+        let cfl = l.cfl_max.unwrap_or_else(|| panic!("{l:?}: no limit"));
+        assert!((CFL_LO..CFL_HI).contains(&cfl), "{l:?}");
+        let tried = trials(l);
+        assert!(tried.len() >= 2, "{l:?}: {} trials", tried.len());
+        let at = tried
+            .iter()
+            .find(|p| p.cfl == cfl)
+            .unwrap_or_else(|| panic!("{l:?}: no trial at the limit"));
+        assert!(at.completed(), "{l:?}: {}", at.outcome);
+        assert!(measured(at, "energy_growth") <= BUDGET, "{l:?}");
+        let above = first_failure(l);
+        assert!(
+            above.cfl > cfl && above.cfl <= cfl * (1.0 + WIDTH) * (1.0 + 1e-12),
+            "{l:?}: first failure at {}",
+            above.cfl
+        );
+        for p in &tried {
+            assert_eq!(
+                p.completed(),
+                p.cfl <= cfl,
+                "{l:?}: cfl {} {}",
+                p.cfl,
+                p.outcome
+            );
+        }
+    }
+}
+
+/// The default cfl of scene files (0.5) is under every limit on the map (measured: the
+/// smallest is 0.71, water with FLIP and the quadratic kernel).
+#[test]
+fn the_default_cfl_is_under_every_limit() {
+    for l in &summary().limits {
+        assert!(l.cfl_max.expect("a limit") > 0.5 * 1.2, "{l:?}");
+    }
+}
+
+/// The cubic kernel allows a larger CFL number than the quadratic at the same dx in every
+/// combination (measured 1.08 to 1.37 times).
+#[test]
+fn the_cubic_kernel_is_stable_at_a_larger_cfl_than_the_quadratic() {
+    for l in summary().limits.iter().filter(|l| l.kernel == "quadratic") {
+        let cubic = limit(&l.material, "cubic", &l.transfer);
+        let quadratic = l.cfl_max.expect("a limit");
+        assert!(cubic > quadratic, "{l:?}: cubic {cubic}");
+    }
+}
+
+/// Water with FLIP 0.95 has the smallest limit of the four transfers with either kernel
+/// (measured 0.86 and 0.76 of the next); for the elastic bodies MLS allows at least one
+/// bisection step more than PIC (measured 1.13 to 1.28 times).
+#[test]
+fn flip_limits_water_most_and_mls_beats_pic_on_elastic_bodies() {
+    for kernel in ["quadratic", "cubic"] {
+        let flip = limit("water", kernel, "flip");
+        for other in ["mls", "apic", "pic"] {
+            let l = limit("water", kernel, other);
+            assert!(flip < 0.95 * l, "{kernel}: flip {flip}, {other} {l}");
+        }
+        for material in ["jelly", "rubber"] {
+            let (mls, pic) = (
+                limit(material, kernel, "mls"),
+                limit(material, kernel, "pic"),
+            );
+            assert!(
+                mls >= pic * (1.0 + WIDTH),
+                "{material} {kernel}: mls {mls}, pic {pic}"
+            );
+        }
+    }
+}
+
+/// What fails first: snow gains energy before any particle inverts in every combination (it
+/// goes unstable in free fall); water, jelly and sand trip the guard first in every one.
+#[test]
+fn snow_fails_by_energy_and_water_jelly_and_sand_by_the_guard() {
+    for l in &summary().limits {
+        let outcome = &first_failure(l).outcome;
+        let energy = outcome.starts_with("energy");
+        match l.material.as_str() {
+            "snow" => assert!(energy, "{l:?}: {outcome}"),
+            "water" | "jelly" | "sand" => assert!(!energy, "{l:?}: {outcome}"),
+            _ => {}
+        }
+    }
+}
+
+/// Rubber at a fixed dt just over its limit blows up: its fastest particle gets over five
+/// times faster than just under it (measured 31 times), and the guard fires.
+#[test]
+fn rubber_over_its_fixed_dt_limit_blows_up() {
+    let runs: Vec<&Point> = quick()
+        .0
+        .points
+        .iter()
+        .filter(|p| p.sweep == "fixed-dt-history")
+        .collect();
+    assert_eq!(runs.len(), 2);
+    let (under, over) = (runs[0], runs[1]);
+    assert!(under.cfl < over.cfl);
+    assert!(under.completed(), "{}", under.outcome);
+    assert!(over.outcome.contains("diverged"), "{}", over.outcome);
+    assert!(measured(over, "energy_growth") > 10.0 * BUDGET);
+}
+
+/// FLIP's noise in the collapsing water column: pure FLIP is several times noisier than APIC
+/// (measured 6.6 times), FLIP 0.95 is as quiet as APIC (1.03 times), PIC quieter still
+/// (a ninth).
+#[test]
+fn pure_flip_is_noisy_and_flip_095_is_not() {
+    let noise = |t: &str| measured(mode("transfer", t, 4), "late_noise");
+    let (apic, flip, pure, pic) = (noise("apic"), noise("flip"), noise("flip-1"), noise("pic"));
+    assert!(pure > 3.0 * apic, "FLIP 1 {pure:.3e}, APIC {apic:.3e}");
+    assert!(flip < 1.5 * apic, "FLIP 0.95 {flip:.3e}, APIC {apic:.3e}");
+    assert!(pic < 0.3 * apic, "PIC {pic:.3e}, APIC {apic:.3e}");
+    for t in ["apic", "flip", "flip-1", "pic"] {
+        assert!(mode("transfer", t, 4).completed());
+    }
+}
+
+/// One particle per cell damps the jelly's bounce: after it, E - E(0) is -25% of the scale at
+/// 1 particle per cell, -14% at 4 and -11% at 9 (measured).
+#[test]
+fn one_particle_per_cell_damps_the_bounce() {
+    let kept = |ppc| measured(mode("ppc", "mls", ppc), "rebound_energy");
+    let (one, four, nine) = (kept(1), kept(4), kept(9));
+    assert!(one < four - 0.05, "1 ppc {one:.3}, 4 ppc {four:.3}");
+    assert!(four <= nine + 0.01, "4 ppc {four:.3}, 9 ppc {nine:.3}");
+}
+
+#[test]
+fn csv_and_json_hold_the_same_points() {
+    let (report, dir) = quick();
+    let path = dir.join("points.csv");
+    let csv = std::fs::read(&path).expect("points.csv reads");
+    let from_csv = read_points_csv(&csv, &path).expect("every CSV row is a point");
+    let json = std::fs::read(dir.join("points.json")).expect("points.json reads");
+    let from_json: Vec<Point> = serde_json::from_slice(&json).expect("points.json parses");
+    assert_eq!(from_csv, from_json);
+    assert_eq!(from_csv, report.points);
+    assert!(from_csv.iter().all(|p| p.study == "stability"));
+    assert!(
+        from_csv
+            .iter()
+            .all(|p| p.particle_steps == p.particles * p.substeps)
+    );
+}
+
+/// Decodes `stem.png` (its size, not blank) and `stem.svg` (well-formed, an `svg` root),
+/// returning the SVG's texts.
+fn decode(stem: &str, size: (u32, u32)) -> Vec<String> {
+    let dir = &quick().1;
+    let file = std::fs::File::open(dir.join(format!("{stem}.png"))).expect("the PNG opens");
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .expect("a PNG header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
+    let info = reader.next_frame(&mut buf).expect("a PNG frame");
+    assert_eq!((info.width, info.height), size, "{stem}");
+    let pixels = &buf[..info.buffer_size()];
+    assert!(pixels.iter().any(|&b| b < 128), "{stem}.png is blank");
+    let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).expect("the SVG reads");
+    let mut reader = quick_xml::Reader::from_str(&svg);
+    let (mut root, mut texts) = (None, Vec::new());
+    loop {
+        match reader.read_event().expect("the SVG is well-formed XML") {
+            quick_xml::events::Event::Start(e) if root.is_none() => {
+                root = Some(String::from_utf8_lossy(e.name().as_ref()).into_owned());
+            }
+            quick_xml::events::Event::Text(t) => {
+                texts.push(t.unescape().expect("text").trim().to_string());
+            }
+            quick_xml::events::Event::Eof => break,
+            _ => {}
+        }
+    }
+    assert_eq!(root.as_deref(), Some("svg"), "{stem}");
+    texts
+}
+
+#[test]
+fn the_heatmap_and_charts_decode_as_png_and_svg() {
+    let texts = decode("stability_cfl_map", (1000, 560));
+    for name in [
+        "water",
+        "jelly",
+        "rubber",
+        "snow",
+        "sand",
+        "MLS",
+        "FLIP 0.95",
+        "cubic",
+    ] {
+        assert!(
+            texts.iter().any(|t| t == name),
+            "no `{name}` on the heatmap"
+        );
+    }
+    let mls = format!("{:.2} G", limit("water", "quadratic", "mls"));
+    assert!(
+        texts.contains(&mls),
+        "the cell carries the limit: {mls} in {texts:?}"
+    );
+    for stem in [
+        "stability_edge_rubber",
+        "stability_edge_water",
+        "stability_fixed_dt",
+        "stability_flip_noise",
+        "stability_flip_kinetic",
+        "stability_ppc",
+    ] {
+        let texts = decode(stem, (900, 620));
+        assert!(texts.iter().any(|t| t.contains("time (s)")), "{stem}");
+    }
+}
+
+#[test]
+fn the_summary_tables_every_limit() {
+    let md = &quick().0.markdown;
+    assert!(md.starts_with("# stability (--quick)"));
+    for needle in [
+        "## Largest stable CFL number",
+        "## What fails first",
+        "## Failure modes",
+        "| rubber | neo-hookean |",
+    ] {
+        assert!(md.contains(needle), "summary.md lacks `{needle}`");
+    }
+    let rows = md.lines().filter(|l| l.starts_with("| water | ")).count();
+    assert_eq!(
+        rows,
+        1 + 8,
+        "one limits row and eight failure rows for water"
+    );
+}
