@@ -136,6 +136,24 @@ fn the_default_cfl_is_under_every_limit() {
     }
 }
 
+/// No material gains energy at the bracket's lower end, k = 0.05 (MLS quadratic): the largest
+/// growth measured is 4.8e-8 of the scale (rubber), the rounding of the f64 sums.
+#[test]
+fn nothing_gains_energy_at_the_lowest_cfl() {
+    let low: Vec<&Point> = quick()
+        .0
+        .points
+        .iter()
+        .filter(|p| p.sweep == "cfl-low")
+        .collect();
+    assert_eq!(low.len(), 5, "one per material");
+    for p in low {
+        assert_eq!(p.cfl, CFL_LO);
+        assert!(p.completed(), "{}: {}", p.material, p.outcome);
+        assert!(measured(p, "energy_growth") < 1e-6, "{}", p.material);
+    }
+}
+
 /// The cubic kernel allows a larger CFL number than the quadratic at the same dx in every
 /// combination (measured 1.08 to 1.37 times).
 #[test]
@@ -148,8 +166,8 @@ fn the_cubic_kernel_is_stable_at_a_larger_cfl_than_the_quadratic() {
 }
 
 /// Water with FLIP 0.95 has the smallest limit of the four transfers with either kernel
-/// (measured 0.86 and 0.76 of the next); for the elastic bodies MLS allows at least one
-/// bisection step more than PIC (measured 1.13 to 1.28 times).
+/// (measured 0.85 and 0.76 of the next); for the elastic bodies MLS allows at least one
+/// bisection step more than PIC (measured 1.13 to 1.27 times).
 #[test]
 fn flip_limits_water_most_and_mls_beats_pic_on_elastic_bodies() {
     for kernel in ["quadratic", "cubic"] {

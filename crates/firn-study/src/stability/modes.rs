@@ -4,7 +4,7 @@
 
 use super::bisect::{Bisection, Found};
 use super::drop::{Material, Problem, Run, Setup, Stepping, Stop, Watch};
-use super::map::{CflMap, bisect, setup};
+use super::map::{CflMap, bisect, setup, trial_watch};
 use super::{BUDGET, CFL_HI, CFL_LO, FLIP_ALPHA, PPC, Plan, Tally, transfer_label};
 use crate::StudyError;
 use crate::chart::{Chart, Scale, Series, Style};
@@ -78,6 +78,8 @@ pub(super) struct Failures {
     pub slosh: Vec<(Transfer, Run)>,
     /// The jelly drop per particles per cell.
     pub ppc: Vec<(u32, Run)>,
+    /// Every material's drop at the lowest CFL number, MLS quadratic.
+    pub low: Vec<(Material, Run)>,
 }
 
 /// The most runs [`run`] makes.
@@ -87,6 +89,7 @@ pub(super) fn runs(plan: &Plan) -> usize {
         + 2
         + SLOSH_TRANSFERS.len()
         + PPCS.len()
+        + Material::ALL.len()
 }
 
 /// The watch of a charted run: sampled, stopped only by the guard or `stop_above`.
@@ -126,7 +129,7 @@ pub(super) fn run(
             over: Curve { cfl: hi, run: o },
         });
     }
-    let rest = 2 + SLOSH_TRANSFERS.len() + PPCS.len();
+    let rest = 2 + SLOSH_TRANSFERS.len() + PPCS.len() + Material::ALL.len();
     let rubber = |stepping| {
         setup(
             plan,
@@ -187,6 +190,19 @@ pub(super) fn run(
         let watch = history(plan, f64::INFINITY);
         ppc.push((n, tally.run(&s, watch, "ppc", next())?));
     }
+    // The bracket's lower end, which the bisection assumes passes and tries only when every
+    // midpoint failed: does any material gain energy at a small step?
+    let mut low = Vec::new();
+    for material in Material::ALL {
+        let s = setup(
+            plan,
+            material,
+            Transfer::Mls,
+            KernelKind::Quadratic,
+            Stepping::Cfl(CFL_LO),
+        );
+        low.push((material, tally.run(&s, trial_watch(), "cfl-low", next())?));
+    }
     Ok(Failures {
         edges,
         fixed: FixedDt {
@@ -196,6 +212,7 @@ pub(super) fn run(
         },
         slosh,
         ppc,
+        low,
     })
 }
 

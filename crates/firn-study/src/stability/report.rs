@@ -213,6 +213,55 @@ fn failure_observations(map: &CflMap) -> String {
     )
 }
 
+/// What the trials that passed gained, and the runs at the lowest CFL number.
+fn growth_observations(points: &[Point], f: &Failures) -> String {
+    let grew: Vec<&Point> = points
+        .iter()
+        .filter(|p| p.sweep == "cfl" && p.completed())
+        .filter(|p| p.error("energy_growth").is_some_and(|g| g > 0.0))
+        .collect();
+    let passed = points
+        .iter()
+        .filter(|p| p.sweep == "cfl" && p.completed())
+        .count();
+    let mut s = match grew.iter().min_by(|a, b| a.cfl.total_cmp(&b.cfl)) {
+        None => format!("- No passing trial ({passed}) gained any energy over E(0).\n"),
+        Some(first) => {
+            let mut names: Vec<&str> = grew.iter().map(|p| p.material.as_str()).collect();
+            names.sort();
+            names.dedup();
+            format!(
+                "- {} of {passed} passing trials gained some energy over E(0), within the \
+                 budget ({}), the smallest k {:.3} ({} {} {}, +{:.2}%): an instability that \
+                 starts under the limit but stays small (snow's plasticity caps the burst), so \
+                 there the limit is where the burst stays under {}%.\n",
+                grew.len(),
+                names.join(", "),
+                first.cfl,
+                first.material,
+                first.transfer,
+                first.kernel,
+                100.0 * first.error("energy_growth").unwrap_or(0.0),
+                100.0 * BUDGET,
+            )
+        }
+    };
+    let low: Vec<String> = f
+        .low
+        .iter()
+        .map(|(m, r)| match failure(r) {
+            None => format!("{} {:+.1e}", m.name(), r.energy_growth),
+            Some(x) => format!("{} failed: {x}", m.name()),
+        })
+        .collect();
+    s += &format!(
+        "- At k = {CFL_LO} (MLS quadratic, sweep `cfl-low`) the largest energy growth over \
+         E(0), relative to the scale, is: {}.\n",
+        low.join(", ")
+    );
+    s
+}
+
 /// The runs just under and just over the limit.
 fn edges(f: &Failures) -> String {
     let mut s = String::new();
@@ -384,6 +433,7 @@ pub(super) fn markdown(plan: &Plan, map: &CflMap, f: &Failures, points: &[Point]
     s += "\n## Observations\n\n";
     s += &limit_observations(map);
     s += &failure_observations(map);
+    s += &growth_observations(points, f);
     s += "\n## Failure modes\n\n";
     s += &edges(f);
     s += &fixed_dt(&f.fixed);
@@ -396,7 +446,7 @@ pub(super) fn markdown(plan: &Plan, map: &CflMap, f: &Failures, points: &[Point]
          `{}` and `{}` (MLS quadratic), `stability_fixed_dt`, \
          `stability_flip_noise`, `stability_flip_kinetic`, `stability_ppc` (`.png`, `.svg`); \
          every run in `points.csv` and `points.json` (sweeps `cfl`, `cfl-history`, `fixed-dt`, \
-         `fixed-dt-history`, `transfer`, `ppc`).\n",
+         `fixed-dt-history`, `transfer`, `ppc`, `cfl-low`).\n",
         points.len(),
         edge_stem(EDGES[0].0),
         edge_stem(EDGES[1].0),
