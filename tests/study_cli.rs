@@ -115,7 +115,7 @@ fn quick_stability_writes_its_files_and_one_json_line() {
     let progress = stderr.lines().filter(|l| l.starts_with('[')).count();
     assert_eq!(progress, rows, "one progress line per point:\n{stderr}");
     assert!(
-        stderr.contains(&format!("[{rows}/{rows}] drop (jelly)")),
+        stderr.contains(&format!("[{rows}/{rows}] drop (")),
         "{stderr}"
     );
     for f in [

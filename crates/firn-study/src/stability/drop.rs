@@ -358,9 +358,10 @@ pub(crate) struct Run {
     pub wall_s: f64,
     /// `samples` evenly spaced samples, if asked (plus the last state).
     pub history: Vec<Sample>,
-    /// Kinetic energy over the last fifth of the run, relative to the scale (mean).
+    /// Kinetic energy over the last fifth of the run, relative to the scale (mean of the
+    /// samples there; NaN if none).
     pub late_kinetic: f64,
-    /// Velocity noise over the last fifth of the run (mean; only when sampled).
+    /// Velocity noise over the last fifth of the run (mean of the samples there; NaN if none).
     pub late_noise: f64,
 }
 
@@ -476,10 +477,13 @@ pub(crate) fn run(
     out.time = sim.time();
     out.steps = sim.steps();
     out.heap_bytes = out.heap_bytes.max(sim.heap_bytes());
-    if late.2 > 0 {
-        out.late_kinetic = late.0 / late.2 as f64;
-        out.late_noise = late.1 / late.2 as f64;
-    }
+    // Not measured (NaN) when no sample fell in the last fifth: unsampled, or stopped early.
+    let n = late.2 as f64;
+    (out.late_kinetic, out.late_noise) = if late.2 > 0 {
+        (late.0 / n, late.1 / n)
+    } else {
+        (f64::NAN, f64::NAN)
+    };
     out.wall_s = started.elapsed().as_secs_f64();
     Ok(out)
 }

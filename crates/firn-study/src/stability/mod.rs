@@ -197,16 +197,16 @@ fn point(setup: &Setup, sweep: &str, run: &Run) -> Point {
         },
         _ => failure(run).unwrap_or_default(),
     };
-    // Late kinetic energy, noise and the rebound are measured on the sampled histories only.
-    let sampled = |x: f64| if run.history.is_empty() { f64::NAN } else { x };
+    // Late kinetic energy, noise and the rebound are measured on the sampled histories only
+    // (NaN, and so absent, otherwise).
     let bounce = match setup.problem {
         drop::Problem::Drop => rebound(run).unwrap_or(f64::NAN),
         drop::Problem::Slosh => f64::NAN,
     };
     let errors = errors([
         ("energy_growth", run.energy_growth),
-        ("late_kinetic", sampled(run.late_kinetic)),
-        ("late_noise", sampled(run.late_noise)),
+        ("late_kinetic", run.late_kinetic),
+        ("late_noise", run.late_noise),
         ("rebound_energy", bounce),
     ]);
     Point {
