@@ -105,7 +105,7 @@ pub(crate) fn colour(kernel: KernelKind, transfer: Transfer) -> RGBColor {
 }
 
 /// Registers [`FONT_PATH`] as plotters' `sans-serif` once per process.
-fn register_font() -> Result<(), StudyError> {
+pub(crate) fn register_font() -> Result<(), StudyError> {
     static DONE: OnceLock<Result<(), String>> = OnceLock::new();
     let done = DONE.get_or_init(|| {
         let bytes = std::fs::read(FONT_PATH).map_err(|e| e.to_string())?;

@@ -386,5 +386,6 @@ pub fn run(
         markdown,
         charts,
         extra_files: Vec::new(),
+        heatmaps: Vec::new(),
     })
 }

@@ -477,6 +477,7 @@ pub fn run(
         points,
         summary: line,
         charts,
+        heatmaps: Vec::new(),
         extra_files: vec![(HISTORY_FILE.into(), history)],
     })
 }

@@ -1,7 +1,8 @@
 //! Studies of firn's numerical settings. A study is a named sweep of settings (dx, particles
 //! per cell, kernel, transfer, CFL) over problems with known answers: every point records its
 //! settings, its errors, its wall time, particle-steps, substeps and peak memory. `firn study`
-//! runs one and writes `points.csv`, `points.json`, charts (PNG and SVG) and `summary.md`.
+//! runs one and writes `points.csv`, `points.json`, charts and heatmaps (PNG and SVG) and
+//! `summary.md`.
 
 pub mod advise;
 mod chart;
@@ -9,14 +10,17 @@ pub mod convergence;
 pub mod energy;
 mod error;
 mod fit;
+mod heatmap;
 mod hydro;
 pub mod pareto;
 mod point;
 mod runout;
+pub mod stability;
 
 pub use chart::{Chart, FONT_PATH, Scale, Series, Style, write_chart};
 pub use error::StudyError;
 pub use fit::fitted_order;
+pub use heatmap::{Heatmap, write_heatmap};
 pub use point::{OK, Point, points_csv, read_points_csv};
 
 use std::path::{Path, PathBuf};
@@ -48,6 +52,11 @@ pub const STUDIES: &[StudyInfo] = &[
         name: energy::NAME,
         about: "energy budget over time (kinetic, elastic, gravitational, time-centred total) \
                 per transfer for an elastic collision and a dam break; the losses",
+    },
+    StudyInfo {
+        name: stability::NAME,
+        about: "where explicit MPM fails: the largest stable CFL number per transfer, kernel and \
+                material (bisection on a dropped block); fixed dt, FLIP noise, particles per cell",
     },
 ];
 
@@ -86,10 +95,12 @@ pub struct StudyReport {
     pub summary: String,
     /// `summary.md`.
     pub markdown: String,
-    /// The charts.
+    /// The x-y charts.
     pub charts: Vec<Chart>,
     /// Further files of the study, as (file name in the output directory, contents).
     pub extra_files: Vec<(String, Vec<u8>)>,
+    /// The heatmaps.
+    pub heatmaps: Vec<Heatmap>,
 }
 
 /// Runs the study called `name`, reporting each finished point to `progress`.
@@ -102,6 +113,7 @@ pub fn run_study(
         convergence::NAME => convergence::run(opts, progress),
         pareto::NAME => pareto::run(opts, progress),
         energy::NAME => energy::run(opts, progress),
+        stability::NAME => stability::run(opts, progress),
         other => Err(StudyError::UnknownStudy(other.to_string())),
     }
 }
@@ -132,8 +144,8 @@ pub fn read_points_json(bytes: &[u8], path: &Path) -> Result<Vec<Point>, StudyEr
 }
 
 /// Writes `report` into `dir` (created if missing), every file atomically: `points.csv`,
-/// `points.json`, each chart as PNG and SVG, the report's extra files, and `summary.md`.
-/// Returns the paths written.
+/// `points.json`, each chart and heatmap as PNG and SVG, the report's extra files, and
+/// `summary.md`. Returns the paths written.
 pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
     std::fs::create_dir_all(dir).map_err(|source| StudyError::OutDir {
         path: dir.to_path_buf(),
@@ -155,6 +167,9 @@ pub fn write_outputs(report: &StudyReport, dir: &Path) -> Result<Vec<PathBuf>, S
         let path = dir.join(name);
         firn_io::write_atomic(&path, bytes)?;
         written.push(path);
+    }
+    for heatmap in &report.heatmaps {
+        written.extend(write_heatmap(dir, heatmap)?);
     }
     let md = dir.join("summary.md");
     firn_io::write_atomic(&md, report.markdown.as_bytes())?;

@@ -454,6 +454,7 @@ pub fn run(
         summary: line,
         markdown,
         charts,
+        heatmaps: Vec::new(),
         extra_files: Vec::new(),
     })
 }
