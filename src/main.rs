@@ -504,6 +504,10 @@ fn study(a: StudyArgs) -> ExitCode {
     if a.name.as_deref() == Some("advise") && !a.list {
         return advise(&a);
     }
+    if a.scene.is_some() || a.tolerance.is_some() || a.from.is_some() {
+        eprintln!("error: SCENE, --tolerance and --from belong to `firn study advise`");
+        return ExitCode::from(2);
+    }
     let StudyArgs {
         name,
         list,

@@ -19,6 +19,9 @@ fn list_names_every_study_and_an_unknown_one_is_refused() {
     assert!(list.contains("\npareto "), "{list}");
     assert!(list.contains("\nenergy "), "{list}");
     assert!(list.lines().any(|l| l.starts_with("stability ")), "{list}");
+    let stray = firn(&["study", "pareto", "scenes/dam_break_2d.toml"]);
+    assert_eq!(stray.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&stray.stderr).contains("belong to `firn study advise`"));
     let out = firn(&["study", "no-such-study"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("convergence"));
