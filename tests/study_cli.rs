@@ -61,7 +61,7 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
     let progress = stderr.lines().filter(|l| l.starts_with('[')).count();
     assert_eq!(progress, rows, "one progress line per point:\n{stderr}");
     assert!(
-        stderr.contains(&format!("[{rows}/{rows}] vibrating-bar")),
+        stderr.contains(&format!("[{rows}/{rows}] hydrostatic-column")),
         "{stderr}"
     );
     for f in [
