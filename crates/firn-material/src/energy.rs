@@ -23,16 +23,7 @@ fn to_f64<const D: usize>(f: &Matrix<D>) -> nalgebra::SMatrix<f64, D, D> {
 /// # Panics
 /// For `D` other than 2 and 3.
 pub(crate) fn det64<const D: usize>(f: &Matrix<D>) -> f64 {
-    let m = to_f64(f);
-    match D {
-        2 => m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)],
-        3 => {
-            m[(0, 0)] * (m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)])
-                - m[(0, 1)] * (m[(1, 0)] * m[(2, 2)] - m[(1, 2)] * m[(2, 0)])
-                + m[(0, 2)] * (m[(1, 0)] * m[(2, 1)] - m[(1, 1)] * m[(2, 0)])
-        }
-        _ => panic!("firn supports only D = 2 and D = 3, got D = {D}"),
-    }
+    firn_math::det(&to_f64(f))
 }
 
 /// Signed singular values of `f` in `f64`, descending in magnitude, the last negative exactly

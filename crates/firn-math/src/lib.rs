@@ -30,12 +30,17 @@ pub type Matrix2 = Matrix<2>;
 /// A 3x3 matrix.
 pub type Matrix3 = Matrix<3>;
 
-/// Determinant of a small matrix, written out for D = 2 and 3 (the only dimensions firn runs).
+/// Determinant of a small matrix (`f32` or `f64`), written out for D = 2 and 3 (the only
+/// dimensions firn runs).
 ///
 /// # Panics
 /// For any other `D`.
 #[inline(always)]
-pub fn det<const D: usize>(m: &Matrix<D>) -> Real {
+pub fn det<T, const D: usize>(m: &nalgebra::SMatrix<T, D, D>) -> T
+where
+    T: nalgebra::Scalar + Copy + std::ops::Mul<Output = T> + std::ops::Sub<Output = T>,
+    T: std::ops::Add<Output = T>,
+{
     match D {
         2 => m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)],
         3 => {

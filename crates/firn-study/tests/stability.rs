@@ -2,9 +2,11 @@
 //! and files that agree and decode.
 
 use firn_study::stability::{BUDGET, CFL_HI, CFL_LO, Limit, StabilitySummary};
-use firn_study::{Point, StudyOptions, StudyReport, read_points_csv, run_study, write_outputs};
+use firn_study::{Point, StudyReport};
 use std::path::PathBuf;
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
+
+mod common;
 
 /// The bisection's relative width on the quick run.
 const WIDTH: f64 = 0.05;
@@ -12,29 +14,7 @@ const WIDTH: f64 = 0.05;
 /// The quick study, run once for every test of this file, and the directory it was written to.
 fn quick() -> &'static (StudyReport, PathBuf) {
     static RUN: OnceLock<(StudyReport, PathBuf)> = OnceLock::new();
-    RUN.get_or_init(|| {
-        let pool = Arc::new(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(2)
-                .build()
-                .expect("a pool"),
-        );
-        let opts = StudyOptions { quick: true, pool };
-        let (mut seen, mut last_total) = (0, usize::MAX);
-        let report = run_study("stability", &opts, &mut |p| {
-            seen += 1;
-            assert_eq!(p.done, seen);
-            assert!(p.total >= p.done, "{} of {}", p.done, p.total);
-            assert!(p.total <= last_total, "the total never grows");
-            last_total = p.total;
-        })
-        .expect("the quick study runs");
-        assert_eq!(seen, report.points.len());
-        assert_eq!(last_total, seen, "the last point's total is exact");
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("study-stability-quick");
-        write_outputs(&report, &dir).expect("the outputs are written");
-        (report, dir)
-    })
+    RUN.get_or_init(|| common::run_quick("stability"))
 }
 
 fn summary() -> StabilitySummary {
@@ -250,56 +230,13 @@ fn one_particle_per_cell_damps_the_bounce() {
 #[test]
 fn csv_and_json_hold_the_same_points() {
     let (report, dir) = quick();
-    let path = dir.join("points.csv");
-    let csv = std::fs::read(&path).expect("points.csv reads");
-    let from_csv = read_points_csv(&csv, &path).expect("every CSV row is a point");
-    let json = std::fs::read(dir.join("points.json")).expect("points.json reads");
-    let from_json: Vec<Point> = serde_json::from_slice(&json).expect("points.json parses");
-    assert_eq!(from_csv, from_json);
-    assert_eq!(from_csv, report.points);
-    assert!(from_csv.iter().all(|p| p.study == "stability"));
-    assert!(
-        from_csv
-            .iter()
-            .all(|p| p.particle_steps == p.particles * p.substeps)
-    );
-}
-
-/// Decodes `stem.png` (its size, not blank) and `stem.svg` (well-formed, an `svg` root),
-/// returning the SVG's texts.
-fn decode(stem: &str, size: (u32, u32)) -> Vec<String> {
-    let dir = &quick().1;
-    let file = std::fs::File::open(dir.join(format!("{stem}.png"))).expect("the PNG opens");
-    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
-        .read_info()
-        .expect("a PNG header");
-    let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
-    let info = reader.next_frame(&mut buf).expect("a PNG frame");
-    assert_eq!((info.width, info.height), size, "{stem}");
-    let pixels = &buf[..info.buffer_size()];
-    assert!(pixels.iter().any(|&b| b < 128), "{stem}.png is blank");
-    let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).expect("the SVG reads");
-    let mut reader = quick_xml::Reader::from_str(&svg);
-    let (mut root, mut texts) = (None, Vec::new());
-    loop {
-        match reader.read_event().expect("the SVG is well-formed XML") {
-            quick_xml::events::Event::Start(e) if root.is_none() => {
-                root = Some(String::from_utf8_lossy(e.name().as_ref()).into_owned());
-            }
-            quick_xml::events::Event::Text(t) => {
-                texts.push(t.unescape().expect("text").trim().to_string());
-            }
-            quick_xml::events::Event::Eof => break,
-            _ => {}
-        }
-    }
-    assert_eq!(root.as_deref(), Some("svg"), "{stem}");
-    texts
+    common::assert_files_agree(report, dir);
+    assert!(report.points.iter().all(|p| p.study == "stability"));
 }
 
 #[test]
 fn the_heatmap_and_charts_decode_as_png_and_svg() {
-    let texts = decode("stability_cfl_map", (1000, 560));
+    let texts = common::decode_figure(&quick().1, "stability_cfl_map", (1000, 560));
     for name in [
         "water",
         "jelly",
@@ -328,7 +265,7 @@ fn the_heatmap_and_charts_decode_as_png_and_svg() {
         "stability_flip_kinetic",
         "stability_ppc",
     ] {
-        let texts = decode(stem, (900, 620));
+        let texts = common::decode_chart(&quick().1, stem);
         assert!(texts.iter().any(|t| t.contains("time (s)")), "{stem}");
     }
 }

@@ -24,7 +24,7 @@ pub const MARTIN_MOYCE_1952: [(f64, f64); 7] = [
 ];
 
 /// The column's width `a` (m); its height is `2 a`.
-const WIDTH: Real = 0.1;
+pub(crate) const WIDTH: Real = 0.1;
 /// Bulk modulus of the water (Pa): a sound speed of 10 m/s, 5 times the surge's speed, as in
 /// `scenes/dam_break_2d.toml`.
 const BULK: Real = 1.0e5;
@@ -40,13 +40,14 @@ pub struct DamBreakMeasure {
     pub cost: RunCost,
 }
 
-/// Collapses a water column of width 0.1 m and height 0.2 m against the back wall of a tank
-/// with slip walls, at settings `num`, and tracks its surge front over Martin and Moyce's
-/// times.
-pub fn dam_break_run(
+/// The dam break's tank at settings `num`, the column at rest against its back wall: a water
+/// column of width [`WIDTH`] and height `2 WIDTH` on the floor of a tank with slip walls,
+/// long enough for the surge to pass Martin and Moyce's last point; also the walls' thickness
+/// (m), where the tank's floor and back wall stand.
+pub(crate) fn dam_break_tank(
     num: &Numerics,
     pool: Arc<rayon::ThreadPool>,
-) -> Result<DamBreakMeasure, ValidateError> {
+) -> Result<(Simulation<2>, Real), ValidateError> {
     let dx = num.dx;
     let wall = 3.0 * dx;
     let a = WIDTH;
@@ -67,7 +68,18 @@ pub fn dam_break_run(
     let v = vec![Vector2::zeros(); x.len()];
     let water = Fluid::new(BULK, 7.0, 1000.0).map_err(|e| ValidateError::Setup(e.to_string()))?;
     let body: AnyBody<2> = Box::new(Body::new("water", water, x, v, vol));
-    let mut sim = Simulation::new(cfg, vec![body], pool)?;
+    Ok((Simulation::new(cfg, vec![body], pool)?, wall))
+}
+
+/// Collapses a water column of width 0.1 m and height 0.2 m against the back wall of a tank
+/// with slip walls, at settings `num`, and tracks its surge front over Martin and Moyce's
+/// times.
+pub fn dam_break_run(
+    num: &Numerics,
+    pool: Arc<rayon::ThreadPool>,
+) -> Result<DamBreakMeasure, ValidateError> {
+    let (mut sim, wall) = dam_break_tank(num, pool)?;
+    let (dx, a) = (num.dx, WIDTH);
     let seen = sim.heap_bytes();
     let time_scale = (2.0 * 9.8 / f64::from(a)).sqrt();
     let spacing = dx / (num.ppc as Real).sqrt();

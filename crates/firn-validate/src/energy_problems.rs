@@ -9,10 +9,10 @@
 
 use crate::numerics::{Numerics, RunCost};
 use crate::report::ValidateError;
-use firn_material::{Fluid, NeoHookean};
+use firn_material::NeoHookean;
 use firn_math::{Kernel, KernelKind, Real, Vector2};
 use firn_scene::{Sampling, Shape, sample};
-use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation, WallKind};
+use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation};
 use std::sync::Arc;
 
 /// Radius of each disc of the collision (m), as in Sulsky, Chen and Schreyer 1994.
@@ -36,7 +36,7 @@ pub const COLLISION_END: f64 = 3.0;
 const COLLISION_MARGIN: Real = 0.5;
 
 /// The dam break's column width `a` (m); its height is `2 a` (`dam_break_run`'s geometry).
-pub const DAM_WIDTH: f64 = 0.1;
+pub const DAM_WIDTH: f64 = crate::dam_break::WIDTH as f64;
 /// How long the dam break runs (s): the surge reaches the far wall at about 0.4 s, runs up it
 /// and has fallen back onto the floor by 1 s.
 pub const DAM_END: f64 = 1.0;
@@ -44,13 +44,6 @@ pub const DAM_END: f64 = 1.0;
 /// (s): Martin and Moyce's `T = 4.034` (`t sqrt(2 g / a)`), where their front is at 4.9 `a`
 /// and the simulated ones lead it by under a third, short of the far wall at 7.7 `a`.
 pub const DAM_SURGE_TIME: f64 = 4.034 / 14.0;
-/// Bulk modulus of the water (Pa): a sound speed of 10 m/s, as in `dam_break_run`.
-const DAM_BULK: Real = 1.0e5;
-/// The reach of the tank past the back wall, in column widths (`dam_break_run`'s 1.3 times
-/// Martin and Moyce's last front position, 5.881 a).
-const DAM_REACH: Real = 1.3 * 5.881;
-/// Gravity (m/s^2), downward along y.
-const G: f64 = 9.8;
 
 /// The energies of one instant (J), summed in `f64` over every particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -221,27 +214,6 @@ pub fn dam_break_energy_run(
     num: &Numerics,
     pool: Arc<rayon::ThreadPool>,
 ) -> Result<EnergyHistory, ValidateError> {
-    let dx = num.dx;
-    let wall = 3.0 * dx;
-    let a = DAM_WIDTH as Real;
-    let cells = |extent: Real| (extent / dx).ceil() * dx;
-    let mut cfg = SimConfig::<2>::unit_box(dx);
-    cfg.gravity = [0.0, -G as Real];
-    cfg.domain_max = [
-        cells(wall + DAM_REACH * a + 4.0 * dx),
-        cells(wall + 2.4 * a + 4.0 * dx),
-    ];
-    cfg.walls.kind = WallKind::Slip;
-    num.configure(&mut cfg);
-    let shape = Shape::Box {
-        min: Vector2::new(wall, wall),
-        max: Vector2::new(wall + a, wall + 2.0 * a),
-    };
-    let (x, vol) = sample(&shape, dx, num.ppc, Sampling::Lattice, 0);
-    let v = vec![Vector2::zeros(); x.len()];
-    let water =
-        Fluid::new(DAM_BULK, 7.0, 1000.0).map_err(|e| ValidateError::Setup(e.to_string()))?;
-    let body: AnyBody<2> = Box::new(Body::new("water", water, x, v, vol));
-    let sim = Simulation::new(cfg, vec![body], pool)?;
+    let (sim, wall) = crate::dam_break::dam_break_tank(num, pool)?;
     Ok(record(sim, DAM_END, f64::from(wall)))
 }

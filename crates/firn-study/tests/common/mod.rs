@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Runs study `name`'s quick sweep on 2 threads, checking that progress counts every point
-/// once, and writes it into the test's temporary directory.
+/// once and that its total never grows and ends exact (a study whose plan shrinks as it runs,
+/// like the stability bisection, may start from an upper bound), and writes it into the test's
+/// temporary directory.
 pub fn run_quick(name: &str) -> (StudyReport, PathBuf) {
     let pool = Arc::new(
         rayon::ThreadPoolBuilder::new()
@@ -15,13 +17,17 @@ pub fn run_quick(name: &str) -> (StudyReport, PathBuf) {
             .expect("a pool"),
     );
     let opts = StudyOptions { quick: true, pool };
-    let mut seen = 0;
+    let (mut seen, mut last_total) = (0, usize::MAX);
     let report = run_study(name, &opts, &mut |p| {
         seen += 1;
         assert_eq!(p.done, seen);
+        assert!(p.total >= p.done, "{} of {}", p.done, p.total);
+        assert!(p.total <= last_total, "the total never grows");
+        last_total = p.total;
     })
     .expect("the quick study runs");
     assert_eq!(seen, report.points.len());
+    assert_eq!(last_total, seen, "the last point's total is exact");
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("study-{name}-quick"));
     write_outputs(&report, &dir).expect("the outputs are written");
     (report, dir)
@@ -43,16 +49,22 @@ pub fn assert_files_agree(report: &StudyReport, dir: &Path) {
     );
 }
 
-/// `STEM.png` in `dir` decodes to a 900 x 620 image that is not blank, and `STEM.svg` is
-/// well-formed XML with an `svg` root; returns the SVG's texts.
+/// `STEM.png` in `dir` decodes to an x-y chart's 900 x 620 image that is not blank, and
+/// `STEM.svg` is well-formed XML with an `svg` root; returns the SVG's texts.
 pub fn decode_chart(dir: &Path, stem: &str) -> Vec<String> {
+    decode_figure(dir, stem, (900, 620))
+}
+
+/// `STEM.png` in `dir` decodes to an image of `size` that is not blank, and `STEM.svg` is
+/// well-formed XML with an `svg` root; returns the SVG's texts, trimmed.
+pub fn decode_figure(dir: &Path, stem: &str, size: (u32, u32)) -> Vec<String> {
     let file = std::fs::File::open(dir.join(format!("{stem}.png"))).expect("the PNG opens");
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
         .read_info()
         .expect("a PNG header");
     let mut buf = vec![0; reader.output_buffer_size().expect("a size")];
     let info = reader.next_frame(&mut buf).expect("a PNG frame");
-    assert_eq!((info.width, info.height), (900, 620));
+    assert_eq!((info.width, info.height), size, "{stem}");
     let pixels = &buf[..info.buffer_size()];
     assert!(pixels.iter().any(|&b| b < 128), "{stem}.png is blank");
 
@@ -65,7 +77,7 @@ pub fn decode_chart(dir: &Path, stem: &str) -> Vec<String> {
                 root = Some(String::from_utf8_lossy(e.name().as_ref()).into_owned());
             }
             quick_xml::events::Event::Text(t) => {
-                texts.push(t.unescape().expect("text").into_owned());
+                texts.push(t.unescape().expect("text").trim().to_string());
             }
             quick_xml::events::Event::Eof => break,
             _ => {}
