@@ -27,14 +27,16 @@ fn list_names_every_study_and_an_unknown_one_is_refused() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("convergence"));
 }
 
-#[test]
-fn quick_convergence_writes_its_files_and_one_json_line() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-study-quick");
+/// `firn study NAME --quick --out DIR --threads 2 --json` into a fresh directory of the test's
+/// temporary space: it succeeds and prints one JSON line naming the study. Returns the line,
+/// stderr and the directory.
+fn quick_json(name: &str, dir_name: &str) -> (serde_json::Value, String, std::path::PathBuf) {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(dir_name);
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().expect("a UTF-8 path");
     let out = firn(&[
         "study",
-        "convergence",
+        name,
         "--quick",
         "--out",
         d,
@@ -42,12 +44,18 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "2",
         "--json",
     ]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "{stderr}");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(stdout.lines().count(), 1, "{stdout}");
     let line: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-    assert_eq!(line["study"], "convergence");
+    assert_eq!(line["study"], name);
+    (line, stderr, dir)
+}
+
+#[test]
+fn quick_convergence_writes_its_files_and_one_json_line() {
+    let (line, stderr, dir) = quick_json("convergence", "cli-study-quick");
     let fits = line["fits"].as_array().expect("fits");
     assert_eq!(fits.len(), 12);
     for f in fits {
@@ -88,25 +96,7 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
 /// and the time histories' file beside the points.
 #[test]
 fn quick_energy_prints_one_line_of_losses() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-study-energy");
-    let _ = std::fs::remove_dir_all(&dir);
-    let d = dir.to_str().expect("a UTF-8 path");
-    let out = firn(&[
-        "study",
-        "energy",
-        "--quick",
-        "--out",
-        d,
-        "--threads",
-        "2",
-        "--json",
-    ]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(stdout.lines().count(), 1, "{stdout}");
-    let line: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-    assert_eq!(line["study"], "energy");
+    let (line, _, dir) = quick_json("energy", "cli-study-energy");
     let losses = line["losses"].as_array().expect("losses");
     let points = std::fs::read_to_string(dir.join("points.csv")).expect("points.csv");
     assert_eq!(losses.len(), points.lines().count() - 1);
@@ -248,28 +238,12 @@ fn info_states_the_expected_error_of_a_covered_scene() {
 
 #[test]
 fn quick_stability_writes_its_files_and_one_json_line() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-stability-quick");
-    let _ = std::fs::remove_dir_all(&dir);
-    let d = dir.to_str().expect("a UTF-8 path");
     let started = std::time::Instant::now();
-    let out = firn(&[
-        "study",
-        "stability",
-        "--quick",
-        "--out",
-        d,
-        "--threads",
-        "2",
-        "--json",
-    ]);
-    let wall = started.elapsed().as_secs_f64();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    eprintln!("firn study stability --quick: {wall:.1} s");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(stdout.lines().count(), 1, "{stdout}");
-    let line: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
-    assert_eq!(line["study"], "stability");
+    let (line, stderr, dir) = quick_json("stability", "cli-stability-quick");
+    eprintln!(
+        "firn study stability --quick: {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
     let limits = line["limits"].as_array().expect("limits");
     assert_eq!(limits.len(), 40, "5 materials x 2 kernels x 4 transfers");
     for l in limits {
