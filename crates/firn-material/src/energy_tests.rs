@@ -20,7 +20,7 @@ use crate::{
     FractureState, NeoHookean, Sand, SandState, Snow, SnowState, VariedSnow, VariedSnowState,
     ViscousFluid, ViscousState, VonMises, VonMisesState,
 };
-use firn_math::{Matrix, Real, det, polar3_warm};
+use firn_math::{FRAME_IDENTITY, Matrix, Real, det, polar3_warm};
 
 /// Largest accepted relative mismatch between the energy's difference and the stress's work.
 const TOL: f64 = 1e-3;
@@ -325,6 +325,7 @@ fn sand<const D: usize>(m: &Sand, rng: &mut Rng) -> f64 {
     let confined = SandState {
         fe: Matrix::<D>::identity() * 0.98,
         q: 0.0,
+        frame: FRAME_IDENTITY,
     };
     let mut cases = reached::<D, _>(m, &confined, shear, |s| s.fe, rng);
     if m.cohesion > 0.0 {
@@ -342,6 +343,7 @@ fn sand<const D: usize>(m: &Sand, rng: &mut Rng) -> f64 {
         fe: confined.fe,
         q: 0.0,
         vc: 0.01,
+        frame: FRAME_IDENTITY,
     };
     let cases = reached::<D, _>(&corrected, &confined, shear, |s| s.fe, rng);
     let with_f = |s: &CorrectedSandState<D>, f: &Matrix<D>| CorrectedSandState { fe: *f, ..*s };

@@ -4,7 +4,8 @@ use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
-    Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, det, polar, polar3_warm, quat_to_matrix,
+    Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, Svd, det, polar, polar3_warm,
+    quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
@@ -40,6 +41,18 @@ impl FixedCorotated {
             tau[(a, a)] += diag;
         }
         tau
+    }
+
+    /// The same stress from an SVD `F = U diag(sigma) V^T`:
+    /// `tau = U diag(2 mu (sigma_i - 1) sigma_i + lambda (J - 1) J) U^T`, `J = prod sigma_i`
+    /// (`R = U V^T`, so `(F - R) F^T = U diag((sigma_i - 1) sigma_i) U^T`). The plastic models
+    /// that keep `F_E`'s principal frame evaluate it without a new decomposition.
+    #[inline(always)]
+    pub fn kirchhoff_principal<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
+        let j: Real = d.sigma.iter().product();
+        let diag = lambda * (j - 1.0) * j;
+        let t = d.sigma.map(|s| (2.0 * mu) * (s - 1.0) * s + diag);
+        d.left_tensor(&t)
     }
 }
 

@@ -8,7 +8,7 @@ use crate::error::{MaterialError, positive};
 use crate::hencky::SIGMA_MIN;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
-use firn_math::{Matrix, Real, Vector, det, svd};
+use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Vector, det, frame_of, svd_kept, svd_warm};
 
 /// Elastic solid (Hencky energy) that cracks under tension.
 ///
@@ -35,6 +35,9 @@ pub struct FractureState<const D: usize> {
     pub f: Matrix<D>,
     /// Largest principal log-strain reached so far.
     pub kappa: Real,
+    /// Right singular vectors of `f` from the damage update (a hint for the stress,
+    /// `firn_math::frame`; a frame that does not fit `f` is ignored).
+    pub frame: Quat,
 }
 
 impl Fracture {
@@ -152,13 +155,16 @@ impl<const D: usize> Constitutive<D> for Fracture {
         FractureState {
             f: Matrix::<D>::identity(),
             kappa: 0.0,
+            frame: FRAME_IDENTITY,
         }
     }
 
     #[inline(always)]
     fn kirchhoff(&self, s: &FractureState<D>) -> Matrix<D> {
         let d = self.damage(s.kappa);
-        crate::hencky::kirchhoff(&svd(&s.f), |eps| self.principal_stress(eps, d))
+        crate::hencky::kirchhoff(&svd_kept(&s.f, &s.frame), |eps| {
+            self.principal_stress(eps, d)
+        })
     }
 
     /// The degraded energy of the split, `psi = (1 - d) psi+ + psi-` with
@@ -194,8 +200,10 @@ impl<const D: usize> Constitutive<D> for Fracture {
     #[inline(always)]
     fn advance(&self, s: &mut FractureState<D>, grad_v: &Matrix<D>, dt: Real) {
         s.f = advance_f(&s.f, grad_v, dt);
-        let dec = svd(&s.f);
-        let eps_max = dec.sigma[0].abs().max(1e-6).ln();
+        let dec = svd_warm(&s.f, &s.frame);
+        s.frame = frame_of(&dec.v);
+        // The warm SVD keeps the frame's column order: the largest stretch may be any of them.
+        let eps_max = dec.sigma.abs().max().max(1e-6).ln();
         s.kappa = s.kappa.max(eps_max);
         if self.damage(s.kappa) >= 1.0 {
             // A fully broken particle's opening strain carries neither energy nor stress but,
@@ -212,7 +220,7 @@ impl<const D: usize> Constitutive<D> for Fracture {
                         sigma[i] = kept[i].exp();
                     }
                 }
-                s.f = dec.u * Matrix::<D>::from_diagonal(&sigma) * dec.v.transpose();
+                s.f = dec.rebuild(&sigma);
             }
         }
     }
@@ -235,6 +243,7 @@ impl<const D: usize> Constitutive<D> for Fracture {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use firn_math::svd;
     use firn_math::{Matrix3, Vector3};
 
     fn glass(h: Real) -> Fracture {
@@ -264,6 +273,7 @@ mod tests {
         let broken = |f: Matrix3| FractureState {
             f,
             kappa: 2.0 * m.eps_f,
+            frame: FRAME_IDENTITY,
         };
         let pulled = <Fracture as Constitutive<3>>::kirchhoff(
             &m,
@@ -309,6 +319,7 @@ mod tests {
         let mut s = FractureState {
             f: Matrix3::identity(),
             kappa: 2.0 * m.eps_f,
+            frame: FRAME_IDENTITY,
         };
         let stretch = Matrix3::from_diagonal(&Vector3::new(2000.0, 0.0, 0.0));
         for _ in 0..10_000 {
@@ -345,6 +356,7 @@ mod tests {
             let mut s = FractureState {
                 f,
                 kappa: 2.0 * m.eps_f,
+                frame: FRAME_IDENTITY,
             };
             let (psi, tau) = (
                 m.energy_density(&s),

@@ -23,7 +23,17 @@ pub(crate) fn kirchhoff<const D: usize>(
     for i in 0..D {
         scaled[i] = t[i] * d.sigma[i] / s[i];
     }
-    d.u * Matrix::<D>::from_diagonal(&scaled) * d.u.transpose()
+    d.left_tensor(&scaled)
+}
+
+/// The isotropic Hencky stress (St. Venant-Kirchhoff in log strain) of Lamé parameters `mu`,
+/// `lambda` (Pa): `tau = U (2 mu ln S + lambda tr(ln S) I) U^T`, of sand's and von Mises' elastic
+/// part (Klar 2016, eq. 26 with `tau = P F^T`).
+#[inline(always)]
+pub(crate) fn lame<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
+    kirchhoff(d, |eps| {
+        *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
+    })
 }
 
 /// Smallest stretch whose logarithm [`hencky_strain`] takes: a degenerate `F` gives a large
@@ -35,7 +45,7 @@ const STRETCH_FLOOR: Real = 1e-6;
 pub fn hencky_strain<const D: usize>(f: &Matrix<D>) -> Matrix<D> {
     let d = svd(f);
     let ln = d.sigma.map(|x| x.abs().max(STRETCH_FLOOR).ln());
-    d.u * Matrix::<D>::from_diagonal(&ln) * d.u.transpose()
+    d.left_tensor(&ln)
 }
 
 /// Hencky strain of a pure volume change `J`: `(ln J / D) I`, what a model that stores only

@@ -11,7 +11,9 @@
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
-use firn_math::{Matrix, Real, Vector, det, svd};
+use firn_math::{
+    FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, frame_of, svd, svd_kept, svd_warm,
+};
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
 /// eq. 29) of the friction angle with the accumulated plastic strain `q`.
@@ -125,6 +127,9 @@ pub struct SandState<const D: usize> {
     pub fe: Matrix<D>,
     /// Hardening state (accumulated plastic log-strain).
     pub q: Real,
+    /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
+    /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
+    pub frame: Quat,
 }
 
 impl Sand {
@@ -273,10 +278,13 @@ impl Sand {
     /// Kirchhoff stress of the Hencky (St. Venant-Kirchhoff in log strain) energy:
     /// `tau = U (2 mu ln S + lambda tr(ln S) I) U^T` (Klar 2016, eq. 26 with `tau = P F^T`).
     pub fn kirchhoff_of<const D: usize>(&self, fe: &Matrix<D>) -> Matrix<D> {
-        let (mu, lambda) = (self.lame.mu, self.lame.lambda);
-        crate::hencky::kirchhoff(&svd(fe), |eps| {
-            *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
-        })
+        self.kirchhoff_svd(&svd(fe))
+    }
+
+    /// [`Sand::kirchhoff_of`] from an SVD of `F_E` (in any column order).
+    #[inline(always)]
+    pub fn kirchhoff_svd<const D: usize>(&self, d: &Svd<D>) -> Matrix<D> {
+        crate::hencky::lame(self.lame.mu, self.lame.lambda, d)
     }
 
     /// Hencky energy per unit reference volume (J/m^3) of the elastic part `fe`,
@@ -304,12 +312,13 @@ impl<const D: usize> Constitutive<D> for Sand {
         SandState {
             fe: Matrix::<D>::identity(),
             q: 0.0,
+            frame: FRAME_IDENTITY,
         }
     }
 
     #[inline(always)]
     fn kirchhoff(&self, s: &SandState<D>) -> Matrix<D> {
-        self.kirchhoff_of(&s.fe)
+        self.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
     }
 
     /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
@@ -326,9 +335,10 @@ impl<const D: usize> Constitutive<D> for Sand {
             s.fe = trial;
             return;
         }
-        let d = svd(&trial);
+        let d = svd_warm(&trial, &s.frame);
         let (sigma, dq) = self.project(&d.sigma, self.alpha::<D>(s.q), 0.0, dt);
-        s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
+        s.fe = d.rebuild(&sigma);
+        s.frame = frame_of(&d.v);
         s.q += dq;
     }
 
@@ -364,6 +374,8 @@ pub struct CorrectedSandState<const D: usize> {
     pub q: Real,
     /// Log volume removed by plasticity and not yet recovered, `v_c >= 0`.
     pub vc: Real,
+    /// Right singular vectors of `fe`, as in [`SandState::frame`].
+    pub frame: Quat,
 }
 
 impl<const D: usize> Constitutive<D> for CorrectedSand {
@@ -382,13 +394,14 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         CorrectedSandState {
             fe: Matrix::<D>::identity(),
             q: 0.0,
+            frame: FRAME_IDENTITY,
             vc: 0.0,
         }
     }
 
     #[inline(always)]
     fn kirchhoff(&self, s: &CorrectedSandState<D>) -> Matrix<D> {
-        self.0.kirchhoff_of(&s.fe)
+        self.0.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
     }
 
     /// As [`Sand`]'s, of `F_E` only: the volume correction `v_c` enters no stress, so it
@@ -404,12 +417,13 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
             s.fe = trial;
             return;
         }
-        let d = svd(&trial);
+        let d = svd_warm(&trial, &s.frame);
         let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha::<D>(s.q), s.vc, dt);
         // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
         let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
         s.vc = (s.vc + ln_det(&d.sigma) - ln_det(&sigma)).max(0.0);
-        s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
+        s.fe = d.rebuild(&sigma);
+        s.frame = frame_of(&d.v);
         s.q += dq;
     }
 
@@ -534,6 +548,7 @@ mod tests {
         let mut s = SandState::<D> {
             fe: Matrix::<D>::identity() * 0.99,
             q: 0.0,
+            frame: FRAME_IDENTITY,
         };
         let mut grad_v = Matrix::<D>::zeros();
         grad_v[(0, 1)] = 1.0;

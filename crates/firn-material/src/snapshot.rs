@@ -70,6 +70,9 @@ fn get_matrix<const D: usize>(w: &[f32]) -> Matrix<D> {
     Matrix::<D>::from_column_slice(&w[..D * D])
 }
 
+/// Words of a kept principal frame (`firn_math::frame`, a unit quaternion).
+const FRAME_WORDS: usize = 4;
+
 fn get_quat(w: &[f32]) -> Quat {
     [w[0], w[1], w[2], w[3]]
 }
@@ -119,16 +122,18 @@ impl Snapshot<3> for FixedCorotated {
 }
 
 impl<const D: usize> Snapshot<D> for Snow {
-    const WORDS: usize = D * D + 1;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[JP];
     fn pack(s: &SnowState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.jp);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> SnowState<D> {
         SnowState {
             fe: get_matrix(w),
             jp: w[D * D],
+            frame: get_quat(&w[D * D + 1..]),
         }
     }
     fn column_values(&self, s: &SnowState<D>, out: &mut [f32]) {
@@ -137,18 +142,20 @@ impl<const D: usize> Snapshot<D> for Snow {
 }
 
 impl<const D: usize> Snapshot<D> for VariedSnow {
-    const WORDS: usize = D * D + 2;
+    const WORDS: usize = D * D + 2 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[JP];
     fn pack(s: &VariedSnowState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.jp);
         out.push(s.hardness);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> VariedSnowState<D> {
         VariedSnowState {
             fe: get_matrix(w),
             jp: w[D * D],
             hardness: w[D * D + 1],
+            frame: get_quat(&w[D * D + 2..]),
         }
     }
     fn column_values(&self, s: &VariedSnowState<D>, out: &mut [f32]) {
@@ -157,16 +164,18 @@ impl<const D: usize> Snapshot<D> for VariedSnow {
 }
 
 impl<const D: usize> Snapshot<D> for Sand {
-    const WORDS: usize = D * D + 1;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     fn pack(s: &SandState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.q);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> SandState<D> {
         SandState {
             fe: get_matrix(w),
             q: w[D * D],
+            frame: get_quat(&w[D * D + 1..]),
         }
     }
     fn column_values(&self, s: &SandState<D>, out: &mut [f32]) {
@@ -175,18 +184,20 @@ impl<const D: usize> Snapshot<D> for Sand {
 }
 
 impl<const D: usize> Snapshot<D> for CorrectedSand {
-    const WORDS: usize = D * D + 2;
+    const WORDS: usize = D * D + 2 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     fn pack(s: &CorrectedSandState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.q);
         out.push(s.vc);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> CorrectedSandState<D> {
         CorrectedSandState {
             fe: get_matrix(w),
             q: w[D * D],
             vc: w[D * D + 1],
+            frame: get_quat(&w[D * D + 2..]),
         }
     }
     fn column_values(&self, s: &CorrectedSandState<D>, out: &mut [f32]) {
@@ -209,16 +220,18 @@ impl<const D: usize> Snapshot<D> for ViscousFluid {
 }
 
 impl<const D: usize> Snapshot<D> for VonMises {
-    const WORDS: usize = D * D + 1;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     fn pack(s: &VonMisesState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.alpha);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> VonMisesState<D> {
         VonMisesState {
             fe: get_matrix(w),
             alpha: w[D * D],
+            frame: get_quat(&w[D * D + 1..]),
         }
     }
     fn column_values(&self, s: &VonMisesState<D>, out: &mut [f32]) {
@@ -227,16 +240,18 @@ impl<const D: usize> Snapshot<D> for VonMises {
 }
 
 impl<const D: usize> Snapshot<D> for Fracture {
-    const WORDS: usize = D * D + 1;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[DAMAGE];
     fn pack(s: &FractureState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.f, out);
         out.push(s.kappa);
+        out.extend_from_slice(&s.frame);
     }
     fn unpack(w: &[f32]) -> FractureState<D> {
         FractureState {
             f: get_matrix(w),
             kappa: w[D * D],
+            frame: get_quat(&w[D * D + 1..]),
         }
     }
     fn column_values(&self, s: &FractureState<D>, out: &mut [f32]) {
@@ -276,20 +291,24 @@ mod tests {
         round_trip::<3, Snow>(SnowState {
             fe: odd_matrix::<3>(),
             jp: 0.93,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
         round_trip::<2, VariedSnow>(VariedSnowState {
             fe: odd_matrix::<2>(),
             jp: 1.01,
             hardness: 0.731,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
         round_trip::<2, Sand>(SandState {
             fe: odd_matrix::<2>(),
             q: 0.01,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
         round_trip::<3, CorrectedSand>(CorrectedSandState {
             fe: odd_matrix::<3>(),
             q: 0.02,
             vc: 0.003,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
         round_trip::<2, ViscousFluid>(ViscousState {
             j: 0.99,
@@ -298,10 +317,12 @@ mod tests {
         round_trip::<3, VonMises>(VonMisesState {
             fe: Matrix3::identity(),
             alpha: 0.2,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
         round_trip::<2, Fracture>(FractureState {
             f: odd_matrix::<2>(),
             kappa: 3e-4,
+            frame: [0.5, -0.5, 0.5, 0.5],
         });
     }
 
@@ -314,6 +335,7 @@ mod tests {
             &SnowState {
                 fe: Matrix3::identity(),
                 jp: 0.8,
+                frame: [0.5, -0.5, 0.5, 0.5],
             },
             &mut out,
         );
@@ -322,6 +344,7 @@ mod tests {
         let broken = FractureState::<2> {
             f: Matrix::<2>::identity(),
             kappa: 1.0,
+            frame: [0.5, -0.5, 0.5, 0.5],
         };
         Snapshot::<2>::column_values(&glass, &broken, &mut out);
         assert_eq!(out[0], 1.0, "a particle far past eps_f is fully damaged");

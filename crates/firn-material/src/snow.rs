@@ -9,7 +9,7 @@ use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
-use firn_math::{Matrix, Real, Vector, det, svd};
+use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Vector, det, frame_of, svd_kept, svd_warm};
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
 /// with singular values of `F_E` clamped to `[1 - theta_c, 1 + theta_s]` after each elastic
@@ -35,13 +35,17 @@ pub struct Snow {
 /// The hardening factor's range when none is given (the paper's unbounded factor).
 const NO_HARDENING_BOUNDS: [Real; 2] = [0.0, Real::INFINITY];
 
-/// Per-particle snow state: elastic deformation `F_E` and plastic volume ratio `J_P`.
+/// Per-particle snow state: elastic deformation `F_E`, plastic volume ratio `J_P`, and the
+/// principal frame of `F_E` that the return mapping found (so the stress needs no second
+/// decomposition, `firn_math::frame`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SnowState<const D: usize> {
     /// Elastic part of the deformation gradient.
     pub fe: Matrix<D>,
     /// Plastic volume ratio `det F_P` (< 1: compacted, harder).
     pub jp: Real,
+    /// Right singular vectors of `fe` (a hint: a frame that does not fit `fe` is ignored).
+    pub frame: Quat,
 }
 
 impl Snow {
@@ -130,17 +134,19 @@ impl Snow {
     }
 
     /// Elastic trial step of `fe` under `grad_v` over `dt` (s), then the clamp of its singular
-    /// values (sec. 5, eq. 10-11); `jp` absorbs what the clamp removed.
+    /// values (sec. 5, eq. 10-11); `jp` absorbs what the clamp removed, `frame` keeps the
+    /// decomposition's right singular vectors for the stress.
     #[inline(always)]
     fn return_map<const D: usize>(
         &self,
         fe: &mut Matrix<D>,
         jp: &mut Real,
+        frame: &mut Quat,
         grad_v: &Matrix<D>,
         dt: Real,
     ) {
         let trial = advance_f(fe, grad_v, dt);
-        let d = svd(&trial);
+        let d = svd_warm(&trial, frame);
         let mut clamped = Vector::<D>::zeros();
         let (mut j_trial, mut j_clamped) = (1.0, 1.0);
         for a in 0..D {
@@ -148,7 +154,8 @@ impl Snow {
             j_trial *= d.sigma[a];
             j_clamped *= clamped[a];
         }
-        *fe = d.u * Matrix::<D>::from_diagonal(&clamped) * d.v.transpose();
+        *fe = d.rebuild(&clamped);
+        *frame = frame_of(&d.v);
         // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
         *jp *= j_trial / j_clamped;
     }
@@ -185,13 +192,14 @@ impl<const D: usize> Constitutive<D> for Snow {
         SnowState {
             fe: Matrix::<D>::identity(),
             jp: 1.0,
+            frame: FRAME_IDENTITY,
         }
     }
 
     #[inline(always)]
     fn kirchhoff(&self, s: &SnowState<D>) -> Matrix<D> {
         let (mu, lambda) = self.hardened(s.jp);
-        FixedCorotated::kirchhoff_with(mu, lambda, &s.fe)
+        FixedCorotated::kirchhoff_principal(mu, lambda, &svd_kept(&s.fe, &s.frame))
     }
 
     /// Fixed-corotated energy of the elastic part with the hardened moduli of the stress,
@@ -205,7 +213,7 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn advance(&self, s: &mut SnowState<D>, grad_v: &Matrix<D>, dt: Real) {
-        self.return_map(&mut s.fe, &mut s.jp, grad_v, dt);
+        self.return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -243,6 +251,8 @@ pub struct VariedSnowState<const D: usize> {
     pub jp: Real,
     /// Factor on the initial Lamé parameters (> 0; 1 is the plain snow).
     pub hardness: Real,
+    /// Right singular vectors of `fe`, as in [`SnowState::frame`].
+    pub frame: Quat,
 }
 
 impl VariedSnow {
@@ -262,6 +272,7 @@ impl VariedSnow {
         Ok(VariedSnowState {
             fe: Matrix::<D>::identity(),
             jp: 1.0,
+            frame: FRAME_IDENTITY,
             hardness: positive("hardness", hardness)?,
         })
     }
@@ -290,6 +301,7 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         VariedSnowState {
             fe: Matrix::<D>::identity(),
             jp: 1.0,
+            frame: FRAME_IDENTITY,
             hardness: 1.0,
         }
     }
@@ -297,7 +309,8 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     #[inline(always)]
     fn kirchhoff(&self, s: &VariedSnowState<D>) -> Matrix<D> {
         let (mu, lambda) = self.snow.hardened(s.jp);
-        FixedCorotated::kirchhoff_with(mu * s.hardness, lambda * s.hardness, &s.fe)
+        let d = svd_kept(&s.fe, &s.frame);
+        FixedCorotated::kirchhoff_principal(mu * s.hardness, lambda * s.hardness, &d)
     }
 
     /// As [`Snow`]'s, with the moduli also scaled by the particle's hardness:
@@ -309,7 +322,8 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
 
     #[inline(always)]
     fn advance(&self, s: &mut VariedSnowState<D>, grad_v: &Matrix<D>, dt: Real) {
-        self.snow.return_map(&mut s.fe, &mut s.jp, grad_v, dt);
+        self.snow
+            .return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
     }
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {
@@ -391,6 +405,7 @@ mod tests {
             &SnowState {
                 fe: probe,
                 jp: s.jp,
+                frame: FRAME_IDENTITY,
             },
         );
         let grad = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, -1.0));
@@ -403,6 +418,7 @@ mod tests {
             &SnowState {
                 fe: probe,
                 jp: s.jp,
+                frame: FRAME_IDENTITY,
             },
         );
         let ratio = packed.norm() / fresh.norm();

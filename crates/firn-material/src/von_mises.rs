@@ -5,7 +5,9 @@
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
-use firn_math::{Matrix, Real, Vector, det, svd};
+use firn_math::{
+    FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, frame_of, svd, svd_kept, svd_warm,
+};
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
 /// `|dev tau| > sqrt(2/3) (sigma_y + H alpha)`, `alpha` the equivalent plastic strain.
@@ -28,6 +30,9 @@ pub struct VonMisesState<const D: usize> {
     pub fe: Matrix<D>,
     /// Equivalent plastic strain.
     pub alpha: Real,
+    /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
+    /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
+    pub frame: Quat,
 }
 
 impl VonMises {
@@ -78,10 +83,13 @@ impl VonMises {
 
     /// Hencky Kirchhoff stress `tau = U (2 mu ln S + lambda tr(ln S) I) U^T`.
     pub fn kirchhoff_of<const D: usize>(&self, fe: &Matrix<D>) -> Matrix<D> {
-        let (mu, lambda) = (self.lame.mu, self.lame.lambda);
-        crate::hencky::kirchhoff(&svd(fe), |eps| {
-            *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
-        })
+        self.kirchhoff_svd(&svd(fe))
+    }
+
+    /// [`VonMises::kirchhoff_of`] from an SVD of `F_E` (in any column order).
+    #[inline(always)]
+    pub fn kirchhoff_svd<const D: usize>(&self, d: &Svd<D>) -> Matrix<D> {
+        crate::hencky::lame(self.lame.mu, self.lame.lambda, d)
     }
 }
 
@@ -101,12 +109,13 @@ impl<const D: usize> Constitutive<D> for VonMises {
         VonMisesState {
             fe: Matrix::<D>::identity(),
             alpha: 0.0,
+            frame: FRAME_IDENTITY,
         }
     }
 
     #[inline(always)]
     fn kirchhoff(&self, s: &VonMisesState<D>) -> Matrix<D> {
-        self.kirchhoff_of(&s.fe)
+        self.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
     }
 
     /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
@@ -124,9 +133,10 @@ impl<const D: usize> Constitutive<D> for VonMises {
             s.fe = trial;
             return;
         }
-        let d = svd(&trial);
+        let d = svd_warm(&trial, &s.frame);
         let (sigma, alpha) = self.project(&d.sigma, s.alpha);
-        s.fe = d.u * Matrix::<D>::from_diagonal(&sigma) * d.v.transpose();
+        s.fe = d.rebuild(&sigma);
+        s.frame = frame_of(&d.v);
         s.alpha = alpha;
     }
 

@@ -5,11 +5,13 @@
 //! Everything is generic over the spatial dimension `D` (2 or 3) so one code path serves plane
 //! strain validation runs and production 3D scenes.
 
+pub mod frame;
 pub mod kernel;
 pub mod num;
 pub mod rotation;
 pub mod svd;
 
+pub use frame::{FRAME_IDENTITY, frame_matrix, frame_of, svd_in_frame, svd_kept, svd_warm};
 pub use kernel::{Cubic, Kernel, KernelKind, Quadratic, Weights};
 pub use num::{Approx, Num};
 pub use rotation::{QUAT_IDENTITY, Quat, polar3_warm, quat_to_matrix};

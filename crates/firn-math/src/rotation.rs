@@ -43,8 +43,9 @@ pub fn quat_to_matrix(q: &Quat) -> Matrix3 {
     )
 }
 
+/// Unit quaternion of a rotation matrix.
 #[inline(always)]
-fn matrix_to_quat(r: &Matrix3) -> Quat {
+pub(crate) fn matrix_to_quat(r: &Matrix3) -> Quat {
     // Shepperd's method: pick the largest of w, x, y, z to divide by.
     let t = r[(0, 0)] + r[(1, 1)] + r[(2, 2)];
     let q = if t > 0.0 {

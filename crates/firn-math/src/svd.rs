@@ -55,6 +55,28 @@ pub struct Svd<const D: usize> {
     pub v: Matrix<D>,
 }
 
+impl<const D: usize> Svd<D> {
+    /// `U diag(s) V^T`: the matrix with these singular vectors and the singular values `s`
+    /// (a return mapping's projected `F_E`).
+    #[inline(always)]
+    pub fn rebuild(&self, s: &Vector<D>) -> Matrix<D> {
+        scale_columns(&self.u, s) * self.v.transpose()
+    }
+
+    /// `U diag(t) U^T`: the symmetric tensor with principal values `t` along the left singular
+    /// vectors (an isotropic model's Kirchhoff stress or Hencky strain).
+    #[inline(always)]
+    pub fn left_tensor(&self, t: &Vector<D>) -> Matrix<D> {
+        scale_columns(&self.u, t) * self.u.transpose()
+    }
+}
+
+/// `m diag(s)`, column `j` of `m` times `s_j`.
+#[inline(always)]
+fn scale_columns<const D: usize>(m: &Matrix<D>, s: &Vector<D>) -> Matrix<D> {
+    Matrix::<D>::from_fn(|i, j| m[(i, j)] * s[j])
+}
+
 /// `(3 + 2 sqrt 2) = cot^2(pi / 8)`: approximate Givens half angles are trusted only while below
 /// `pi / 8` (McAdams et al. 2011, sec. 2).
 const GAMMA: Real = 3.0 + 2.0 * std::f32::consts::SQRT_2;

@@ -1,0 +1,145 @@
+//! One decomposition per plastic step: the return mapping (or fracture's damage update) keeps
+//! the principal frame of the deformation it stores, and the next stress evaluation uses it
+//! instead of a second SVD. Pinned here: after every `advance` the kept frame fits (so the
+//! cheap path is the one taken), and the stress it gives equals the full-SVD stress.
+
+use firn_material::{
+    Constitutive, CorrectedSand, CorrectedSandState, Fracture, FractureState, Sand, SandState,
+    Snow, SnowState, VariedSnow, VariedSnowState, VonMises, VonMisesState,
+};
+use firn_math::{Matrix, Quat, Real, svd_in_frame};
+
+/// A frame that never fits: the stress then takes the full SVD (the reference).
+const NO_FRAME: Quat = [Real::NAN; 4];
+
+/// Deterministic velocity gradients (1/s) of mixed stretch, shear and rotation.
+fn gradients<const D: usize>(steps: usize, scale: Real) -> Vec<Matrix<D>> {
+    let mut seed = 0x2545f491u32;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed as Real / u32::MAX as Real) * 2.0 - 1.0
+    };
+    (0..steps)
+        .map(|_| Matrix::<D>::from_fn(|_, _| next() * scale))
+        .collect()
+}
+
+/// Advance `m` from rest through the gradients; after each step the kept frame must fit the
+/// stored deformation and the stress must match the full-SVD stress to `2e-6` of the state's
+/// P-wave modulus (`rho c^2`, hardening included), a strain-equivalent error of 16 `f32`
+/// epsilons: both paths round the singular values near 1 at that level (`sigma - 1` and
+/// `ln sigma` cancel there). Measured: at most 1.24e-6 (3D von Mises), 0.3e-6 to 1.09e-6 for
+/// the others; against an `f64` SVD the kept frame's sand stress is within 2.7e-6 before the
+/// Gram-Schmidt step of `svd_in_frame` and 1.1e-6 after it.
+fn check<const D: usize, M: Constitutive<D>>(
+    name: &str,
+    m: &M,
+    scale: Real,
+    parts: impl Fn(&M::State) -> (Matrix<D>, Quat),
+    without_frame: impl Fn(&M::State) -> M::State,
+) {
+    let mut s = m.rest_state();
+    let dt = 1e-3;
+    let mut worst: Real = 0.0;
+    for (k, g) in gradients::<D>(400, scale).iter().enumerate() {
+        m.advance(&mut s, g, dt);
+        assert!(
+            m.check(&s).is_ok(),
+            "{name} D={D}: step {k} left the state inadmissible"
+        );
+        let (f, q) = parts(&s);
+        assert!(
+            svd_in_frame(&f, &q).is_some(),
+            "{name} D={D}: step {k}: the kept frame does not fit the stored deformation"
+        );
+        let kept = m.kirchhoff(&s);
+        let full = m.kirchhoff(&without_frame(&s));
+        let modulus = m.density() * m.wave_speed_at(&s).powi(2);
+        worst = worst.max((kept - full).norm() / modulus);
+    }
+    assert!(
+        worst < 2e-6,
+        "{name} D={D}: kept-frame stress off by {worst:e} of the modulus"
+    );
+    eprintln!("{name} D={D}: largest difference {worst:.2e} of the modulus");
+}
+
+fn all_models<const D: usize>() {
+    let snow = Snow::stomakhin_2013();
+    check::<D, _>(
+        "snow",
+        &snow,
+        40.0,
+        |s: &SnowState<D>| (s.fe, s.frame),
+        |s| SnowState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+    let varied = VariedSnow::new(snow, 2.0).unwrap();
+    check::<D, _>(
+        "varied snow",
+        &varied,
+        40.0,
+        |s: &VariedSnowState<D>| (s.fe, s.frame),
+        |s| VariedSnowState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+    let sand = Sand::klar_2016();
+    check::<D, _>(
+        "sand",
+        &sand,
+        60.0,
+        |s: &SandState<D>| (s.fe, s.frame),
+        |s| SandState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+    check::<D, _>(
+        "corrected sand",
+        &CorrectedSand(sand),
+        60.0,
+        |s: &CorrectedSandState<D>| (s.fe, s.frame),
+        |s| CorrectedSandState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+    let steel = VonMises::new(2e11, 0.3, 7800.0, 2.5e8, 1e9).unwrap();
+    check::<D, _>(
+        "von Mises",
+        &steel,
+        20.0,
+        |s: &VonMisesState<D>| (s.fe, s.frame),
+        |s| VonMisesState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+    let glass = Fracture::new(1e6, 0.2, 2000.0, 1e4, 10.0, 0.01).unwrap();
+    check::<D, _>(
+        "fracture",
+        &glass,
+        5.0,
+        |s: &FractureState<D>| (s.f, s.frame),
+        |s| FractureState {
+            frame: NO_FRAME,
+            ..*s
+        },
+    );
+}
+
+#[test]
+fn plastic_models_reuse_the_frame_of_their_return_mapping_in_2d() {
+    all_models::<2>();
+}
+
+#[test]
+fn plastic_models_reuse_the_frame_of_their_return_mapping_in_3d() {
+    all_models::<3>();
+}
