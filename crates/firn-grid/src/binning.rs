@@ -12,6 +12,7 @@
 
 use crate::key::BlockKey;
 use hashbrown::HashMap;
+use rayon::prelude::*;
 
 /// Delta code of a particle that moved more than one block along some axis.
 pub const FAR: u8 = u8::MAX;
@@ -131,90 +132,90 @@ impl<const D: usize> Binning<D> {
     /// block it is binned in now; `far_block(i)` gives the real block of a [`FAR`] particle.
     ///
     /// Returns `None` when no particle changed block (the order is unchanged), otherwise the
-    /// gather order as in [`Binning::full_sort`].
+    /// gather order as in [`Binning::full_sort`]. Every pass over the particles runs in
+    /// parallel over the blocks, and the result does not depend on the thread count.
     pub fn rebin(
         &mut self,
         codes: &[u8],
-        mut far_block: impl FnMut(usize) -> [i32; D],
+        far_block: impl Fn(usize) -> [i32; D] + Sync,
     ) -> Option<&[u32]> {
         let stay = stay_code(D);
-        if codes.iter().all(|&c| c == stay) {
+        if codes.par_iter().all(|&c| c == stay) {
             return None;
         }
         let n = codes.len();
         let nb = self.keys.len();
+        let starts = &self.starts;
+        let range = |b: usize| starts[b] as usize..starts[b + 1] as usize;
         // Present codes per block as a bit mask (bit CODES marks a FAR particle).
         let mut masks = std::mem::take(&mut self.masks);
-        masks.clear();
-        masks.resize(nb, 0);
-        for b in 0..nb {
-            let (s, e) = (self.starts[b] as usize, self.starts[b + 1] as usize);
-            let mut m = 0u32;
-            for &c in &codes[s..e] {
-                m |= if c == FAR { 1 << Self::CODES } else { 1 << c };
-            }
-            masks[b] = m;
-        }
-        // Candidate destination blocks.
-        self.new_map.clear();
+        (0..nb)
+            .into_par_iter()
+            .map(|b| {
+                codes[range(b)].iter().fold(0u32, |m, &c| {
+                    m | if c == FAR { 1 << Self::CODES } else { 1 << c }
+                })
+            })
+            .collect_into_vec(&mut masks);
+        // Candidate destination blocks: the neighbours each block's codes name, and the real
+        // blocks of its far particles; sorted and deduplicated, they are the new key list.
+        let coords = &self.coords;
+        let per_block: Vec<Vec<BlockKey>> = (0..nb)
+            .into_par_iter()
+            .map(|b| {
+                let m = masks[b];
+                let mut keys: Vec<BlockKey> = (0..Self::CODES)
+                    .filter(|code| m & (1 << code) != 0)
+                    .map(|code| BlockKey::from_coord(apply_code(coords[b], code as u8)))
+                    .collect();
+                if m & (1 << Self::CODES) != 0 {
+                    let r = range(b);
+                    let far = codes[r.clone()].iter().zip(r).filter(|(c, _)| **c == FAR);
+                    keys.extend(far.map(|(_, i)| BlockKey::from_coord(far_block(i))));
+                }
+                keys
+            })
+            .collect();
         self.new_keys.clear();
-        let mut far_keys = Vec::new();
-        for b in 0..nb {
-            let m = masks[b];
-            for code in 0..Self::CODES {
-                if m & (1 << code) != 0 {
-                    let k = BlockKey::from_coord(apply_code(self.coords[b], code as u8));
-                    if !self.new_map.contains_key(&k) {
-                        self.new_map.insert(k, 0);
-                        self.new_keys.push(k);
-                    }
-                }
-            }
-            if m & (1 << Self::CODES) != 0 {
-                let (s, e) = (self.starts[b] as usize, self.starts[b + 1] as usize);
-                for (i, &c) in codes[s..e].iter().enumerate() {
-                    if c == FAR {
-                        let k = BlockKey::from_coord(far_block(s + i));
-                        far_keys.push(k);
-                        if !self.new_map.contains_key(&k) {
-                            self.new_map.insert(k, 0);
-                            self.new_keys.push(k);
-                        }
-                    }
-                }
-            }
-        }
-        self.new_keys.sort_unstable();
+        self.new_keys.extend(per_block.into_iter().flatten());
+        self.new_keys.par_sort_unstable();
+        self.new_keys.dedup();
+        self.new_map.clear();
         for (r, k) in self.new_keys.iter().enumerate() {
             self.new_map.insert(*k, r as u32);
         }
         // Per-block destination table, then each particle's bucket.
+        let new_map = &self.new_map;
         self.table.clear();
         self.table.resize(nb * Self::CODES, u32::MAX);
-        for b in 0..nb {
-            for code in 0..Self::CODES {
-                if masks[b] & (1 << code) != 0 {
-                    let k = BlockKey::from_coord(apply_code(self.coords[b], code as u8));
-                    self.table[b * Self::CODES + code] = self.new_map[&k];
+        self.table
+            .par_chunks_mut(Self::CODES)
+            .enumerate()
+            .for_each(|(b, row)| {
+                for (code, slot) in row.iter_mut().enumerate() {
+                    if masks[b] & (1 << code) != 0 {
+                        let k = BlockKey::from_coord(apply_code(coords[b], code as u8));
+                        *slot = new_map[&k];
+                    }
                 }
-            }
-        }
+            });
         self.bucket.clear();
-        self.bucket.reserve(n);
-        let mut far_iter = far_keys.into_iter();
-        for b in 0..nb {
-            let (s, e) = (self.starts[b] as usize, self.starts[b + 1] as usize);
-            let row = &self.table[b * Self::CODES..(b + 1) * Self::CODES];
-            for &c in &codes[s..e] {
-                let r = if c == FAR {
-                    let k = far_iter.next().unwrap_or_default();
-                    self.new_map[&k]
-                } else {
-                    row[c as usize]
-                };
-                self.bucket.push(r);
-            }
-        }
+        self.bucket.resize(n, 0);
+        let table = &self.table;
+        split_at_starts(&mut self.bucket, starts)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(b, out)| {
+                let r = range(b);
+                let row = &table[b * Self::CODES..(b + 1) * Self::CODES];
+                for ((slot, &c), i) in out.iter_mut().zip(&codes[r.clone()]).zip(r) {
+                    *slot = if c == FAR {
+                        new_map[&BlockKey::from_coord(far_block(i))]
+                    } else {
+                        row[c as usize]
+                    };
+                }
+            });
         self.masks = masks;
         std::mem::swap(&mut self.keys, &mut self.new_keys);
         Some(self.finish_sort(n))
@@ -240,7 +241,10 @@ impl<const D: usize> Binning<D> {
         n as usize
     }
 
-    /// Stable counting sort of `bucket` (ranks into `keys`) into `order`, rebuilding ranges and map.
+    /// Stable counting sort of `bucket` (ranks into `keys`) into `order`, rebuilding ranges and
+    /// map. In parallel over chunks of the particles: each chunk counts and sorts its own
+    /// particles, then each block gathers its particles chunk by chunk, which is the stable
+    /// order whatever the chunking (so whatever the thread count).
     fn finish_sort(&mut self, n: usize) -> &[u32] {
         let nb = self.keys.len();
         self.coords.clear();
@@ -249,25 +253,90 @@ impl<const D: usize> Binning<D> {
         for (b, k) in self.keys.iter().enumerate() {
             self.map.insert(*k, b as u32);
         }
+        let chunks = (n / MIN_CHUNK).clamp(1, 4 * rayon::current_num_threads());
+        let chunk_len = n.div_ceil(chunks).max(1);
+        let chunks = n.div_ceil(chunk_len).max(1);
+        // Per chunk: the count of each block, then its local start (prefix over the blocks).
+        let bucket = &self.bucket;
         self.cursor.clear();
-        self.cursor.resize(nb + 1, 0);
-        for &b in &self.bucket {
-            self.cursor[b as usize + 1] += 1;
+        self.cursor.resize(chunks * nb, 0);
+        self.cursor
+            .par_chunks_mut(nb.max(1))
+            .zip(bucket.par_chunks(chunk_len))
+            .for_each(|(count, part)| {
+                for &b in part {
+                    count[b as usize] += 1;
+                }
+            });
+        self.starts.clear();
+        self.starts.resize(nb + 1, 0);
+        for c in 0..chunks {
+            for b in 0..nb {
+                self.starts[b + 1] += self.cursor[c * nb + b];
+            }
         }
         for b in 0..nb {
-            self.cursor[b + 1] += self.cursor[b];
+            self.starts[b + 1] += self.starts[b];
         }
-        self.starts.clear();
-        self.starts.extend_from_slice(&self.cursor);
+        // Each chunk sorts its particles by block into its own range of `order` (scratch here).
+        let counts = &self.cursor;
         self.order.clear();
         self.order.resize(n, 0);
-        for (i, &b) in self.bucket.iter().enumerate() {
-            let slot = &mut self.cursor[b as usize];
-            self.order[*slot as usize] = i as u32;
-            *slot += 1;
-        }
+        let local_starts: Vec<Vec<u32>> = self
+            .order
+            .par_chunks_mut(chunk_len)
+            .zip(bucket.par_chunks(chunk_len))
+            .enumerate()
+            .map(|(c, (out, part))| {
+                let count = &counts[c * nb..(c + 1) * nb];
+                let mut start = Vec::with_capacity(nb + 1);
+                start.push(0u32);
+                for &k in count {
+                    start.push(start[start.len() - 1] + k);
+                }
+                let mut cursor = start.clone();
+                let base = (c * chunk_len) as u32;
+                for (k, &b) in part.iter().enumerate() {
+                    let slot = &mut cursor[b as usize];
+                    out[*slot as usize] = base + k as u32;
+                    *slot += 1;
+                }
+                start
+            })
+            .collect();
+        // Each block gathers its particles from the chunks, in chunk order, into `bucket` (no
+        // longer needed), which then becomes the order.
+        let sorted = &self.order;
+        split_at_starts(&mut self.bucket, &self.starts)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(b, out)| {
+                let mut at = 0;
+                for (c, start) in local_starts.iter().enumerate() {
+                    let (s, e) = (start[b] as usize, start[b + 1] as usize);
+                    let from = &sorted[c * chunk_len + s..c * chunk_len + e];
+                    out[at..at + from.len()].copy_from_slice(from);
+                    at += from.len();
+                }
+            });
+        std::mem::swap(&mut self.bucket, &mut self.order);
         &self.order
     }
+}
+
+/// Particles per chunk below which the parallel counting sort takes fewer chunks.
+const MIN_CHUNK: usize = 1 << 14;
+
+/// `data` cut into the ranges `starts[b] .. starts[b + 1]` (`starts` increasing from 0 to
+/// `data.len()`), for writing each block's range in parallel.
+fn split_at_starts<'a, T>(mut data: &'a mut [T], starts: &[u32]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
+    for w in starts.windows(2) {
+        let (head, rest) = std::mem::take(&mut data).split_at_mut((w[1] - w[0]) as usize);
+        out.push(head);
+        data = rest;
+    }
+    out
 }
 
 #[cfg(test)]
@@ -282,6 +351,68 @@ mod tests {
         assert_eq!(order, vec![1, 4, 0, 2, 3]);
         assert_eq!(b.coords(), &[[0, 0], [1, 0], [0, 1]]);
         assert_eq!(b.starts(), &[0, 2, 4, 5]);
+    }
+
+    /// Blocks of `n` particles spread over a few blocks, then moved by random deltas with a
+    /// few far jumps: the current bins and the moved ones.
+    fn moved_blocks(n: usize, seed: u64) -> (Vec<[i32; 3]>, Vec<[i32; 3]>) {
+        let mut state = seed;
+        let mut rnd = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as i32
+        };
+        let blocks: Vec<[i32; 3]> = (0..n).map(|_| [rnd() % 9, rnd() % 7, rnd() % 5]).collect();
+        let moved = blocks
+            .iter()
+            .map(|c| match rnd() % 100 {
+                0..70 => *c,
+                70..99 => [
+                    c[0] + rnd() % 3 - 1,
+                    c[1] + rnd() % 3 - 1,
+                    c[2] + rnd() % 3 - 1,
+                ],
+                _ => [c[0] - 6, c[1] + 4, c[2] + 9],
+            })
+            .collect();
+        (blocks, moved)
+    }
+
+    #[test]
+    fn the_parallel_sort_gives_one_order_whatever_the_thread_count() {
+        // 300k particles: several chunks of the counting sort on any thread count.
+        let (blocks, moved) = moved_blocks(300_000, 99);
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut b = Binning::<3>::default();
+                let first = b.full_sort(&blocks).to_vec();
+                let binned: Vec<[i32; 3]> = first.iter().map(|&i| blocks[i as usize]).collect();
+                let now: Vec<[i32; 3]> = first.iter().map(|&i| moved[i as usize]).collect();
+                let codes: Vec<u8> = (0..binned.len())
+                    .map(|i| delta_code(binned[i], now[i]))
+                    .collect();
+                let order = b.rebin(&codes, |i| now[i]).expect("moved").to_vec();
+                (first, order, b.starts().to_vec(), b.keys().to_vec())
+            })
+        };
+        let one = run(1);
+        for threads in [2, 3, 8] {
+            assert!(run(threads) == one, "{threads} threads");
+        }
+        // And it is the stable sort: against a plain sort by (block key, old position).
+        let (first, order, _, _) = one;
+        let now: Vec<BlockKey> = first
+            .iter()
+            .map(|&i| BlockKey::from_coord(moved[i as usize]))
+            .collect();
+        let mut reference: Vec<u32> = (0..now.len() as u32).collect();
+        reference.sort_by_key(|&i| (now[i as usize], i));
+        assert_eq!(order, reference);
     }
 
     #[test]

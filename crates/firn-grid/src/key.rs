@@ -29,22 +29,47 @@ const KEY_BITS: u32 = 21;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 pub struct BlockKey(pub u64);
 
+/// `v`'s low [`KEY_BITS`] bits spread to every `d`-th bit (`d` = 2 or 3), by the usual
+/// shift-and-mask steps instead of a loop over the bits.
 #[inline(always)]
 fn spread(v: u64, d: usize) -> u64 {
-    let mut out = 0u64;
-    for bit in 0..KEY_BITS as u64 {
-        out |= ((v >> bit) & 1) << (bit * d as u64);
+    let mut x = v & ((1 << KEY_BITS) - 1);
+    if d == 3 {
+        x = (x | x << 32) & 0x001f_0000_0000_ffff;
+        x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+    } else {
+        x = (x | x << 16) & 0x0000_ffff_0000_ffff;
+        x = (x | x << 8) & 0x00ff_00ff_00ff_00ff;
+        x = (x | x << 4) & 0x0f0f_0f0f_0f0f_0f0f;
+        x = (x | x << 2) & 0x3333_3333_3333_3333;
+        x = (x | x << 1) & 0x5555_5555_5555_5555;
     }
-    out
+    x
 }
 
+/// The inverse of [`spread`]: every `d`-th bit of `k`, packed.
 #[inline(always)]
 fn compact(k: u64, d: usize) -> u64 {
-    let mut out = 0u64;
-    for bit in 0..KEY_BITS as u64 {
-        out |= ((k >> (bit * d as u64)) & 1) << bit;
+    let mut x = k;
+    if d == 3 {
+        x &= 0x1249_2492_4924_9249;
+        x = (x ^ (x >> 2)) & 0x10c3_0c30_c30c_30c3;
+        x = (x ^ (x >> 4)) & 0x100f_00f0_0f00_f00f;
+        x = (x ^ (x >> 8)) & 0x001f_0000_ff00_00ff;
+        x = (x ^ (x >> 16)) & 0x001f_0000_0000_ffff;
+        x = (x ^ (x >> 32)) & 0x001f_ffff;
+    } else {
+        x &= 0x5555_5555_5555_5555;
+        x = (x | x >> 1) & 0x3333_3333_3333_3333;
+        x = (x | x >> 2) & 0x0f0f_0f0f_0f0f_0f0f;
+        x = (x | x >> 4) & 0x00ff_00ff_00ff_00ff;
+        x = (x | x >> 8) & 0x0000_ffff_0000_ffff;
+        x = (x | x >> 16) & 0x0000_0000_ffff_ffff;
     }
-    out
+    x & ((1 << KEY_BITS) - 1)
 }
 
 impl BlockKey {
@@ -78,6 +103,25 @@ impl BlockKey {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bit_spreading_matches_the_bit_by_bit_definition() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..10_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let v = seed & ((1 << KEY_BITS) - 1);
+            for d in [2usize, 3] {
+                let mut slow = 0u64;
+                for bit in 0..KEY_BITS as u64 {
+                    slow |= ((v >> bit) & 1) << (bit * d as u64);
+                }
+                assert_eq!(spread(v, d), slow, "spread {v:#x}, d = {d}");
+                assert_eq!(compact(slow, d), v, "compact {slow:#x}, d = {d}");
+            }
+        }
+    }
     use proptest::prelude::*;
 
     proptest! {
