@@ -2,9 +2,11 @@
 //!
 //! The core cases are Taichi's `mpm3d` cube: `n_grid^3 / 2` particles placed uniformly at random
 //! in a cube of side 0.4 at (0.15, 0.15, 0.15) of a unit box, `dx = 1 / n_grid`, gravity 9.8,
-//! quadratic MLS-MPM, f32. `snow-1m` and `sand-1m` use the Stomakhin 2013 and Klar 2016
-//! presets on the same cube. `*-sparse` cases put the same cube in a domain of 4096^3 cells to show
-//! that empty space costs nothing.
+//! quadratic MLS-MPM, f32. `snow-*` and `sand-*` use the Stomakhin 2013 and Klar 2016 presets
+//! on the same cube. The `-8m` and `-64m` cases are the same cube at dx = 1/256 and 1/512; a
+//! case that would not fit in the memory this machine has available is refused before
+//! anything is allocated. `*-sparse` cases put the same cube in a domain of 4096^3 cells to
+//! show that empty space costs nothing.
 
 use firn_material::{FixedCorotated, Fluid, Sand, Snow};
 use firn_math::{KernelKind, Real, Vector};
@@ -23,13 +25,18 @@ pub const CASES: &[&str] = &[
     "corotated-1m",
     "snow-1m",
     "sand-1m",
+    "fluid-8m",
+    "fluid-64m",
+    "corotated-8m",
+    "snow-8m",
+    "sand-8m",
     "fluid-131k-sparse",
     "fluid-2d-262k",
     "fluid-weak-131k",
 ];
 
 /// One bench result, printed as a JSON line.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq)]
 pub struct BenchReport {
     /// Case name.
     pub case: String,
@@ -101,6 +108,54 @@ pub enum BenchError {
     /// The simulation failed.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The case needs more memory than this machine has available.
+    #[error(
+        "bench case `{case}` needs about {need} but this machine has {available} available; \
+         run a smaller case"
+    )]
+    TooLarge {
+        /// Case name.
+        case: String,
+        /// Estimated bytes, formatted.
+        need: String,
+        /// Available bytes, formatted.
+        available: String,
+    },
+}
+
+/// Estimated peak bytes of a cube case of `n_grid` cells per unit length whose material costs
+/// `per_particle` bytes of body arrays ([`Body::bytes_per_particle`]): the particles, the
+/// binning's scratch (4 bytes each), the sampling buffer (12) and the tiles and grid of the
+/// blocks around the cube (side 0.4 m, grown by the stencil's reach).
+fn cube_bytes(n_grid: u32, per_particle: usize) -> f64 {
+    let particles = (n_grid as f64).powi(3) / 2.0;
+    let side = (0.4 * n_grid as f64 / firn_grid::BLOCK_SIDE as f64).ceil() + 3.0;
+    let blocks = side.powi(3);
+    let channels = 4.0;
+    let tiles = blocks * firn_grid::nodes_per_tile(3) as f64 * channels * 4.0;
+    let grid = 2.0 * blocks * firn_grid::nodes_per_block(3) as f64 * channels * 4.0;
+    particles * (per_particle as f64 + 4.0 + 12.0) + tiles + grid
+}
+
+/// Refuse a cube case that would not fit in the available memory.
+fn check_fits(case: &str, n_grid: u32, per_particle: usize) -> Result<(), BenchError> {
+    fits(
+        case,
+        cube_bytes(n_grid, per_particle),
+        firn_scene::available_memory(),
+    )
+}
+
+/// `Err` when `need` bytes exceed `available` (no limit when that is unknown).
+fn fits(case: &str, need: f64, available: Option<f64>) -> Result<(), BenchError> {
+    match available {
+        Some(available) if need > available => Err(BenchError::TooLarge {
+            case: case.to_string(),
+            need: firn_scene::fmt_bytes(need),
+            available: firn_scene::fmt_bytes(available),
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// Peak resident set size of this process (bytes), from `/proc/self/status` (Linux).
@@ -149,6 +204,13 @@ pub fn build_case(
     let corot =
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<CaseSim, BenchError> {
+        let per_particle = match material {
+            "corotated" => Body::<3, FixedCorotated>::bytes_per_particle(),
+            "snow" => Body::<3, Snow>::bytes_per_particle(),
+            "sand" => Body::<3, Sand>::bytes_per_particle(),
+            _ => Body::<3, Fluid>::bytes_per_particle(),
+        };
+        check_fits(name, n_grid, per_particle)?;
         let (cfg, x, pvol) = cube::<3>(n_grid, cells);
         let v = vec![Vector::<3>::zeros(); x.len()];
         let body: AnyBody<3> = match material {
@@ -166,6 +228,11 @@ pub fn build_case(
         "corotated-1m" => make3(128, 128, "corotated"),
         "snow-1m" => make3(128, 128, "snow"),
         "sand-1m" => make3(128, 128, "sand"),
+        "fluid-8m" => make3(256, 256, "fluid"),
+        "fluid-64m" => make3(512, 512, "fluid"),
+        "corotated-8m" => make3(256, 256, "corotated"),
+        "snow-8m" => make3(256, 256, "snow"),
+        "sand-8m" => make3(256, 256, "sand"),
         "fluid-131k-sparse" => make3(64, 4096, "fluid"),
         "fluid-weak-131k" => {
             let (mut cfg, x, pvol) = cube::<3>(64, 64);
@@ -328,4 +395,24 @@ fn bench_sim<const D: usize>(
         per_rank,
         imbalance,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {
+        // fluid-64m's plan: 64M particles of 141 + 16 bytes, plus its tiles and grid.
+        let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle());
+        assert!((1.0e10..1.3e10).contains(&need), "{need}");
+        let e = fits("fluid-64m", need, Some(8.0 * (1u64 << 30) as f64)).unwrap_err();
+        let text = e.to_string();
+        assert!(
+            text.contains("fluid-64m") && text.contains("8.0 GiB"),
+            "{text}"
+        );
+        assert!(fits("fluid-64m", need, Some(2.0 * need)).is_ok());
+        assert!(fits("fluid-64m", need, None).is_ok());
+    }
 }

@@ -52,6 +52,7 @@ pub mod render;
 pub mod run;
 pub mod stepper;
 pub mod study;
+pub mod sweep;
 
 #[doc(inline)]
 pub use firn_grid as grid;

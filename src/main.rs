@@ -139,11 +139,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Time a named case and print one JSON line.
+    /// Time a named case and print one JSON line; or, with --sweep, time a series of cases
+    /// (each in its own process) and chart throughput and memory against particle count.
     Bench {
         /// Case name (fluid-131k, fluid-1m, corotated-131k, corotated-1m, ...).
-        #[arg(long)]
-        case: String,
+        #[arg(long, required_unless_present = "sweep")]
+        case: Option<String>,
+        /// Run the sweep: the cases named with --cases, or fluid and fixed-corotated from 131k
+        /// to 64M particles; writes sweep.csv, sweep.json and two charts into --out.
+        #[arg(long, conflicts_with = "case")]
+        sweep: bool,
+        /// The sweep's cases, comma-separated.
+        #[arg(long, value_delimiter = ',', requires = "sweep")]
+        cases: Vec<String>,
+        /// The sweep's output directory.
+        #[arg(long, default_value = "bench-sweep", requires = "sweep")]
+        out: PathBuf,
         /// Timed steps.
         #[arg(long, default_value_t = 20)]
         steps: u32,
@@ -390,11 +401,64 @@ fn main() -> ExitCode {
             }
         },
         Command::Bench {
+            sweep: true,
+            cases,
+            out,
+            steps,
+            threads,
+            ..
+        } => {
+            let cases: Vec<String> = if cases.is_empty() {
+                firn::sweep::SWEEP_CASES
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect()
+            } else {
+                cases
+            };
+            if let Some(bad) = cases
+                .iter()
+                .find(|c| !firn::bench::CASES.contains(&c.as_str()))
+            {
+                eprintln!(
+                    "error: unknown bench case `{bad}` in --cases; known cases: {}",
+                    firn::bench::CASES.join(", ")
+                );
+                return ExitCode::from(2);
+            }
+            let exe = match std::env::current_exe() {
+                Ok(e) => e,
+                Err(e) => {
+                    eprintln!("error: cannot find the firn executable to run the cases: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            let done = |r: &firn::bench::BenchReport| {
+                eprintln!(
+                    "{}: {:.2}M particle-steps/s, {:.0} bytes/particle",
+                    r.case,
+                    r.particle_steps_per_s / 1e6,
+                    firn::sweep::bytes_per_particle(r)
+                )
+            };
+            match firn::sweep::run_sweep(&exe, &cases, steps, threads, &out, done) {
+                Ok(_) => {
+                    println!("wrote {}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Bench {
             case,
             steps,
             threads,
-            json: _,
+            ..
         } => {
+            let case = case.unwrap_or_default();
             // Under mpirun: every rank times its part; rank 0 prints the whole job's line.
             let comm = match world() {
                 Ok(c) => c,

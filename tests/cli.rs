@@ -153,6 +153,42 @@ fn bench_prints_one_json_line_with_the_contract_keys() {
 }
 
 #[test]
+fn bench_sweep_runs_each_case_in_its_own_process_and_charts_them() {
+    let dir = tempdir("bench-sweep");
+    let out = dir.join("sweep");
+    let o = firn()
+        .args(["bench", "--sweep", "--cases", "fluid-131k,corotated-131k"])
+        .args(["--steps", "1", "--threads", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!((rows[0][0], rows[1][0]), ("fluid-131k", "corotated-131k"));
+    // Each case's own peak: the corotated cube holds a 3x3 F and a quaternion more per
+    // particle than the fluid's J, so it must not report the same (a shared process would).
+    let per = |r: &Vec<&str>| r[10].parse::<f64>().unwrap();
+    assert!(per(&rows[1]) > per(&rows[0]) + 40.0, "{csv}");
+    for f in ["sweep.json", "sweep_throughput.png", "sweep_memory.svg"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    // An unknown case is refused before any runs.
+    let o = firn()
+        .args(["bench", "--sweep", "--cases", "fluid-1m,nope", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("`nope`"));
+}
+
+#[test]
 fn validate_prints_pass_for_a_case() {
     let o = firn()
         .args(["validate", "zero-stress-at-rest", "--json"])
