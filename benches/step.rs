@@ -121,6 +121,23 @@ fn svd(c: &mut Criterion) {
     c.bench_function("polar3", |b| {
         b.iter(|| black_box(firn::math::polar3(black_box(&f))))
     });
+    // The plastic models' two decompositions per step since the kept frame: the return
+    // mapping's SVD of the trial `(I + dt grad v) F_E`, warm-started from the frame of `F_E`,
+    // and the stress's SVD of `F_E` from that frame.
+    let kept = firn::math::frame_of(&firn::math::svd3(&f).v);
+    // A step's deformation increment `I + dt grad v` of a few 1e-4 (a CFL-limited step of a
+    // slowly deforming body; larger increments need more Jacobi sweeps).
+    let l = firn::math::Matrix3::new(1.0, 4e-4, -2e-4, 1e-4, 0.9997, 3e-4, -2e-4, 1e-4, 1.0002);
+    let trial = l * f;
+    c.bench_function("svd3_warm (trial of a kept frame)", |b| {
+        b.iter(|| black_box(firn::math::svd_warm(black_box(&trial), black_box(&kept))))
+    });
+    c.bench_function("svd3_warm (no rotation needed)", |b| {
+        b.iter(|| black_box(firn::math::svd_warm(black_box(&f), black_box(&kept))))
+    });
+    c.bench_function("svd3_in_frame (stress of a kept frame)", |b| {
+        b.iter(|| black_box(firn::math::svd_in_frame(black_box(&f), black_box(&kept))))
+    });
 }
 
 criterion_group!(benches, sort, phases, svd);

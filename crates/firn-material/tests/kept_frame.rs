@@ -30,8 +30,8 @@ fn gradients<const D: usize>(steps: usize, scale: Real) -> Vec<Matrix<D>> {
 /// stored deformation and the stress must match the full-SVD stress to `2e-6` of the state's
 /// P-wave modulus (`rho c^2`, hardening included), a strain-equivalent error of 16 `f32`
 /// epsilons: both paths round the singular values near 1 at that level (`sigma - 1` and
-/// `ln sigma` cancel there). Measured: at most 1.24e-6 (3D von Mises), 0.3e-6 to 1.09e-6 for
-/// the others; against an `f64` SVD the kept frame's sand stress is within 2.7e-6 before the
+/// `ln sigma` cancel there). Measured: at most 1.37e-6 (3D corrected sand), 0.3e-6 to 1.15e-6
+/// for the others; against an `f64` SVD the kept frame's sand stress is within 2.7e-6 before the
 /// Gram-Schmidt step of `svd_in_frame` and 1.1e-6 after it.
 fn check<const D: usize, M: Constitutive<D>>(
     name: &str,

@@ -135,6 +135,9 @@ pub fn svd_kept<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {
     svd_in_frame(f, q).unwrap_or_else(|| svd(f))
 }
 
+/// Largest `tan theta` of a Jacobi rotation that [`svd_warm`] takes to first order.
+const SMALL_ANGLE: Real = 1e-3;
+
 /// Largest number of Jacobi sweeps [`svd_warm`] takes before it gives up on the warm start.
 pub const MAX_SWEEPS: usize = 4;
 
@@ -178,11 +181,20 @@ fn jacobi3(f: &Matrix3, q: &Quat) -> Option<Svd<3>> {
             }
             rotated = true;
             // The rotation of columns i, j that zeroes their dot product (Golub & Van Loan,
-            // sec. 8.6.3, the smaller of the two angles).
-            let zeta = (beta - alpha) / (2.0 * gamma);
-            let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
-            let c = 1.0 / (1.0 + t * t).sqrt();
-            let s = c * t;
+            // sec. 8.6.3, the smaller of the two angles): `t = tan theta` from
+            // `tan 2 theta = 2 gamma / (beta - alpha)`. Near the kept frame the angle is tiny,
+            // and `t = gamma / (beta - alpha)`, `c = 1 - t^2 / 2`, `s = t` are exact to
+            // `t^3` (below `1e-9` here, and `c^2 + s^2 - 1 = t^4 / 4`), without the square
+            // roots.
+            let small = gamma / (beta - alpha);
+            let (c, s) = if small.abs() < SMALL_ANGLE {
+                (1.0 - 0.5 * small * small, small)
+            } else {
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                (c, c * t)
+            };
             for m in [&mut a, &mut v] {
                 for r in 0..3 {
                     let (x, y) = (m[(r, i)], m[(r, j)]);
