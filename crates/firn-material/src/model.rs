@@ -1,6 +1,6 @@
 //! The constitutive model abstraction shared by every material.
 
-use firn_math::{Matrix, Real, det};
+use firn_math::{Matrix, Quat, Real, Vector, det, frame_of, svd_warm};
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -106,6 +106,25 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
 #[inline(always)]
 pub(crate) fn advance_f<const D: usize>(f: &Matrix<D>, grad_v: &Matrix<D>, dt: Real) -> Matrix<D> {
     f + (grad_v * f) * dt
+}
+
+/// The projection step every plastic model shares (trial `F_E` -> SVD -> project -> rebuild):
+/// the SVD of `trial` warm-started from the kept `frame`, the model's `project` of its singular
+/// values (in the frame's column order), then `fe = U diag(projected) V^T` and the new frame.
+/// `project` returns the projected singular values and what the model keeps of the step (a
+/// plastic strain increment, the volume the clamp removed, ...), which is returned.
+#[inline(always)]
+pub(crate) fn project_trial<const D: usize, R>(
+    trial: &Matrix<D>,
+    fe: &mut Matrix<D>,
+    frame: &mut Quat,
+    project: impl FnOnce(&Vector<D>) -> (Vector<D>, R),
+) -> R {
+    let d = svd_warm(trial, frame);
+    let (sigma, kept) = project(&d.sigma);
+    *fe = d.rebuild(&sigma);
+    *frame = frame_of(&d.v);
+    kept
 }
 
 /// The check every model shares: a finite state (`finite`, which the model computes from all

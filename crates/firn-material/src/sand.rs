@@ -10,10 +10,10 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
-use firn_math::{
-    FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, frame_of, svd, svd_kept, svd_warm,
+use crate::model::{
+    Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
+use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, svd, svd_kept};
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
 /// eq. 29) of the friction angle with the accumulated plastic strain `q`.
@@ -335,11 +335,10 @@ impl<const D: usize> Constitutive<D> for Sand {
             s.fe = trial;
             return;
         }
-        let d = svd_warm(&trial, &s.frame);
-        let (sigma, dq) = self.project(&d.sigma, self.alpha::<D>(s.q), 0.0, dt);
-        s.fe = d.rebuild(&sigma);
-        s.frame = frame_of(&d.v);
-        s.q += dq;
+        let alpha = self.alpha::<D>(s.q);
+        s.q += project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
+            self.project(sigma, alpha, 0.0, dt)
+        });
     }
 
     fn volume_ratio(&self, s: &SandState<D>) -> Real {
@@ -417,13 +416,14 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
             s.fe = trial;
             return;
         }
-        let d = svd_warm(&trial, &s.frame);
-        let (sigma, dq) = self.0.project(&d.sigma, self.0.alpha::<D>(s.q), s.vc, dt);
-        // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
-        let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
-        s.vc = (s.vc + ln_det(&d.sigma) - ln_det(&sigma)).max(0.0);
-        s.fe = d.rebuild(&sigma);
-        s.frame = frame_of(&d.v);
+        let (alpha, vc) = (self.0.alpha::<D>(s.q), s.vc);
+        let (dq, removed) = project_trial(&trial, &mut s.fe, &mut s.frame, |trial_sigma| {
+            let (sigma, dq) = self.0.project(trial_sigma, alpha, vc, dt);
+            // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
+            let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
+            (sigma, (dq, (ln_det(trial_sigma), ln_det(&sigma))))
+        });
+        s.vc = (s.vc + removed.0 - removed.1).max(0.0);
         s.q += dq;
     }
 

@@ -8,8 +8,8 @@
 use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
-use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Vector, det, frame_of, svd_kept, svd_warm};
+use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
+use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Vector, det, svd_kept};
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
 /// with singular values of `F_E` clamped to `[1 - theta_c, 1 + theta_s]` after each elastic
@@ -146,18 +146,18 @@ impl Snow {
         dt: Real,
     ) {
         let trial = advance_f(fe, grad_v, dt);
-        let d = svd_warm(&trial, frame);
-        let mut clamped = Vector::<D>::zeros();
-        let (mut j_trial, mut j_clamped) = (1.0, 1.0);
-        for a in 0..D {
-            clamped[a] = d.sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
-            j_trial *= d.sigma[a];
-            j_clamped *= clamped[a];
-        }
-        *fe = d.rebuild(&clamped);
-        *frame = frame_of(&d.v);
+        let ratio = project_trial(&trial, fe, frame, |sigma| {
+            let mut clamped = Vector::<D>::zeros();
+            let (mut j_trial, mut j_clamped) = (1.0, 1.0);
+            for a in 0..D {
+                clamped[a] = sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
+                j_trial *= sigma[a];
+                j_clamped *= clamped[a];
+            }
+            (clamped, j_trial / j_clamped)
+        });
         // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
-        *jp *= j_trial / j_clamped;
+        *jp *= ratio;
     }
 }
 

@@ -4,10 +4,10 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, admissible, advance_f, finite, inverted_trial};
-use firn_math::{
-    FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, frame_of, svd, svd_kept, svd_warm,
+use crate::model::{
+    Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
+use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, svd, svd_kept};
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
 /// `|dev tau| > sqrt(2/3) (sigma_y + H alpha)`, `alpha` the equivalent plastic strain.
@@ -133,11 +133,10 @@ impl<const D: usize> Constitutive<D> for VonMises {
             s.fe = trial;
             return;
         }
-        let d = svd_warm(&trial, &s.frame);
-        let (sigma, alpha) = self.project(&d.sigma, s.alpha);
-        s.fe = d.rebuild(&sigma);
-        s.frame = frame_of(&d.v);
-        s.alpha = alpha;
+        let alpha = s.alpha;
+        s.alpha = project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
+            self.project(sigma, alpha)
+        });
     }
 
     fn volume_ratio(&self, s: &VonMisesState<D>) -> Real {

@@ -4,15 +4,16 @@
 //!
 //! A plastic model's return mapping decomposes its trial `F_E` and rebuilds
 //! `F_E = U diag(sigma) V^T` from the projected singular values. Keeping `V` makes the next
-//! stress evaluation cheap: `F_E V = U diag(sigma)`, so `sigma` are the column norms of `F_E V`
-//! and `U` its normalised columns (27 multiply-adds and three square roots in 3D, against a
-//! full SVD). In 2D the frame is the quaternion of a rotation about `z`, so both dimensions
+//! stress evaluation cheap: `F_E V = U diag(sigma)`, so `U` and `sigma` follow from the columns
+//! of `F_E V` by one Gram-Schmidt step and a cross product (45 ns against 141 ns for the full
+//! polar decomposition, `docs/algorithms.md` sec. 9). In 2D the frame is the quaternion of a rotation about `z`, so both dimensions
 //! store the same four words.
 //!
 //! The kept frame is an optimisation, never a source of truth: [`svd_in_frame`] checks that
 //! the columns of `F V` are orthogonal (off-diagonal of `(F V)^T (F V)` within
-//! [`FIT_TOLERANCE`] of `|F|^2`) and that `det F > 0`, and [`svd_kept`] falls back to [`crate::svd`] when
-//! they are not (a state built by hand, an inverted trial kept for the divergence guard).
+//! [`FIT_TOLERANCE`] of `|F|^2`) and that every `sigma_i > 0` (so `det F > 0`), and
+//! [`svd_kept`] falls back to [`crate::svd`] when they are not (a state built by hand, an
+//! inverted trial kept for the divergence guard).
 
 use crate::rotation::matrix_to_quat;
 use crate::{Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, Svd, Vector, quat_to_matrix, svd};
@@ -59,7 +60,8 @@ pub fn frame_matrix<const D: usize>(q: &Quat) -> Matrix<D> {
 pub fn svd_in_frame<const D: usize>(f: &Matrix<D>, q: &Quat) -> Option<Svd<D>> {
     let v = frame_matrix::<D>(q);
     let a = f * v;
-    let scale = a.norm_squared();
+    let len = column_lengths(&a);
+    let scale = len.sum();
     for i in 0..D {
         for j in i + 1..D {
             let dot = a.column(i).dot(&a.column(j));
@@ -69,18 +71,23 @@ pub fn svd_in_frame<const D: usize>(f: &Matrix<D>, q: &Quat) -> Option<Svd<D>> {
             }
         }
     }
-    from_columns(&a, v)
+    from_columns(&a, &len, v)
+}
+
+/// Squared lengths of the columns of `a`.
+#[inline(always)]
+fn column_lengths<const D: usize>(a: &Matrix<D>) -> Vector<D> {
+    Vector::<D>::from_fn(|i, _| a.column(i).norm_squared())
 }
 
 /// `U` and `sigma` of `A = F V = U diag(sigma)` whose columns are orthogonal, built as in the
 /// QR step of an SVD: the longest column normalised, the next longest orthogonalised against
 /// it, the shortest their cross product (in 2D the perpendicular of the first), so `U` is a
 /// rotation to rounding and the small singular values, whose columns are the worst
-/// determined, do not tilt it; `sigma_i = u_i . a_i`. `None` unless every `sigma_i > 0`
-/// (a degenerate, inverted or non-finite `F`).
+/// determined, do not tilt it; `sigma_i = u_i . a_i`. `len` are the squared column lengths.
+/// `None` unless every `sigma_i > 0` (a degenerate, inverted or non-finite `F`).
 #[inline(always)]
-fn from_columns<const D: usize>(a: &Matrix<D>, v: Matrix<D>) -> Option<Svd<D>> {
-    let len = Vector::<D>::from_fn(|i, _| a.column(i).norm_squared());
+fn from_columns<const D: usize>(a: &Matrix<D>, len: &Vector<D>, v: Matrix<D>) -> Option<Svd<D>> {
     let mut u = Matrix::<D>::zeros();
     if D == 2 {
         let (i, j) = if len[0] >= len[1] { (0, 1) } else { (1, 0) };
@@ -154,11 +161,7 @@ pub fn svd_warm<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {
     if D == 3 {
         let f3 = Matrix3::from_fn(|i, j| f[(i, j)]);
         if let Some(d) = jacobi3(&f3, q) {
-            return Svd {
-                u: Matrix::<D>::from_fn(|i, j| d.u[(i, j)]),
-                sigma: Vector::<D>::from_fn(|i, _| d.sigma[i]),
-                v: Matrix::<D>::from_fn(|i, j| d.v[(i, j)]),
-            };
+            return d.as_dim();
         }
     }
     svd(f)
@@ -204,7 +207,7 @@ fn jacobi3(f: &Matrix3, q: &Quat) -> Option<Svd<3>> {
             }
         }
         if !rotated {
-            return from_columns(&a, v);
+            return from_columns(&a, &column_lengths(&a), v);
         }
     }
     None

@@ -71,6 +71,19 @@ impl<const D: usize> Svd<D> {
     }
 }
 
+impl<const A: usize> Svd<A> {
+    /// The same SVD typed for dimension `B` (`B == A`, for generic code that has matched `D`).
+    #[inline(always)]
+    pub(crate) fn as_dim<const B: usize>(&self) -> Svd<B> {
+        debug_assert_eq!(A, B);
+        Svd {
+            u: Matrix::<B>::from_fn(|i, j| self.u[(i, j)]),
+            sigma: Vector::<B>::from_fn(|i, _| self.sigma[i]),
+            v: Matrix::<B>::from_fn(|i, j| self.v[(i, j)]),
+        }
+    }
+}
+
 /// `m diag(s)`, column `j` of `m` times `s_j`.
 #[inline(always)]
 fn scale_columns<const D: usize>(m: &Matrix<D>, s: &Vector<D>) -> Matrix<D> {
@@ -616,22 +629,8 @@ pub fn svd2(f: &Matrix2) -> Svd<2> {
 /// Panics for any other dimension `D`.
 pub fn svd<const D: usize>(f: &Matrix<D>) -> Svd<D> {
     match D {
-        2 => {
-            let r = svd2(&Matrix2::from_fn(|i, j| f[(i, j)]));
-            Svd {
-                u: Matrix::<D>::from_fn(|i, j| r.u[(i, j)]),
-                sigma: Vector::<D>::from_fn(|i, _| r.sigma[i]),
-                v: Matrix::<D>::from_fn(|i, j| r.v[(i, j)]),
-            }
-        }
-        3 => {
-            let r = svd3(&Matrix3::from_fn(|i, j| f[(i, j)]));
-            Svd {
-                u: Matrix::<D>::from_fn(|i, j| r.u[(i, j)]),
-                sigma: Vector::<D>::from_fn(|i, _| r.sigma[i]),
-                v: Matrix::<D>::from_fn(|i, j| r.v[(i, j)]),
-            }
-        }
+        2 => svd2(&Matrix2::from_fn(|i, j| f[(i, j)])).as_dim(),
+        3 => svd3(&Matrix3::from_fn(|i, j| f[(i, j)])).as_dim(),
         _ => panic!("firn_math::svd supports only D = 2 or D = 3, got D = {D}"),
     }
 }
