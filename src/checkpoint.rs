@@ -26,7 +26,8 @@ pub const FORMAT_VERSION: u32 = 2;
 pub const KEEP: usize = 3;
 const MAGIC: &[u8; 8] = b"FIRNCKPT";
 const HEADER: usize = 8 + 4 + 4 + 4 + 8;
-const EXT: &str = "firnckpt";
+/// Extension of checkpoint files (whole, and the parts of a part set).
+pub const EXT: &str = "firnckpt";
 
 /// A checkpoint read back and verified.
 #[derive(Clone, Debug, PartialEq)]
@@ -123,13 +124,55 @@ pub fn write(out: &Path, c: &Checkpoint) -> Result<PathBuf, firn_io::IoError> {
     })?;
     let path = checkpoint_path(out, c.frame);
     firn_io::write_atomic(&path, &encode(c))?;
-    let mut all = list(out);
-    all.retain(|(f, _)| *f <= c.frame);
-    for (_, old) in all.iter().rev().skip(KEEP) {
-        // A checkpoint that cannot be removed only costs disk space.
-        let _ = std::fs::remove_file(old);
-    }
+    prune(out, c.frame);
     Ok(path)
+}
+
+/// The frame a checkpoint directory entry belongs to, and whether it is a whole checkpoint
+/// (`Some(true)`), a part set's manifest (`Some(false)`) or another file of a checkpoint
+/// (`None`: a part).
+fn entry(name: &str) -> Option<(u32, Option<bool>)> {
+    let rest = name.strip_prefix("checkpoint_")?;
+    let (frame, tail) = rest.split_once('.')?;
+    let frame = frame.parse().ok()?;
+    let kind = if tail == EXT {
+        Some(true)
+    } else if tail == crate::checkpoint_parts::MANIFEST_EXT {
+        Some(false)
+    } else {
+        None
+    };
+    Some((frame, kind))
+}
+
+/// Remove every checkpoint file of a frame up to `newest` that is not one of the [`KEEP`]
+/// newest checkpoints (whole files and part sets alike; parts without a manifest go too).
+/// A file that cannot be removed only costs disk space.
+pub fn prune(out: &Path, newest: u32) {
+    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
+        return;
+    };
+    let files: Vec<(u32, Option<bool>, PathBuf)> = rd
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let (frame, kind) = entry(e.file_name().to_str()?)?;
+            Some((frame, kind, e.path()))
+        })
+        .filter(|f| f.0 <= newest)
+        .collect();
+    let mut frames: Vec<u32> = files
+        .iter()
+        .filter(|f| f.1.is_some())
+        .map(|f| f.0)
+        .collect();
+    frames.sort_unstable();
+    frames.dedup();
+    let keep = &frames[frames.len().saturating_sub(KEEP)..];
+    for (frame, _, path) in files {
+        if !keep.contains(&frame) {
+            let _ = std::fs::remove_file(path);
+        }
+    }
 }
 
 /// Checkpoint files of `out` with their frame numbers, oldest first (unverified).
@@ -139,27 +182,84 @@ pub fn list(out: &Path) -> Vec<(u32, PathBuf)> {
     };
     let mut v: Vec<(u32, PathBuf)> = rd
         .filter_map(|e| e.ok())
-        .filter_map(|e| {
-            let name = e.file_name().into_string().ok()?;
-            let frame = name
-                .strip_prefix("checkpoint_")?
-                .strip_suffix(&format!(".{EXT}"))?
-                .parse()
-                .ok()?;
-            Some((frame, e.path()))
+        .filter_map(|e| match entry(e.file_name().to_str()?)? {
+            (frame, Some(true)) => Some((frame, e.path())),
+            _ => None,
         })
         .collect();
     v.sort();
     v
 }
 
-/// What [`newest_valid`] found.
-#[derive(Debug, Default)]
-pub struct Search {
-    /// The newest checkpoint that reads back intact, with its path.
-    pub found: Option<(PathBuf, Checkpoint)>,
-    /// Every newer checkpoint that did not, newest first, with the reason.
-    pub rejected: Vec<(PathBuf, String)>,
+/// A checkpoint found on disk.
+#[derive(Debug)]
+pub enum Found {
+    /// A whole checkpoint, read and verified.
+    Whole(Checkpoint),
+    /// A part set's manifest, its parts present with the lengths and checksums it lists.
+    Parts(crate::checkpoint_parts::Manifest),
+}
+
+impl Found {
+    /// The last frame written before the snapshot.
+    pub fn frame(&self) -> u32 {
+        match self {
+            Found::Whole(c) => c.frame,
+            Found::Parts(m) => m.frame,
+        }
+    }
+
+    /// CRC-32 of the scene text it was written for.
+    pub fn scene_crc(&self) -> u32 {
+        match self {
+            Found::Whole(c) => c.scene_crc,
+            Found::Parts(m) => m.scene_crc,
+        }
+    }
+}
+
+/// A checkpoint on disk, not yet read.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Candidate {
+    /// The frame it was taken after (from its name).
+    pub frame: u32,
+    /// The whole checkpoint file, or a part set's manifest.
+    pub path: PathBuf,
+    /// Whether it is a part set.
+    pub parts: bool,
+}
+
+/// The checkpoints of `out`, newest first. A frame with both a whole checkpoint and a part set
+/// lists the part set first: restoring it costs each rank of a distributed run only its share.
+pub fn candidates(out: &Path) -> Vec<Candidate> {
+    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
+        return Vec::new();
+    };
+    let mut all: Vec<(u32, bool, PathBuf)> = rd
+        .filter_map(|e| e.ok())
+        .filter_map(|e| match entry(e.file_name().to_str()?)? {
+            (frame, Some(whole)) => Some((frame, !whole, e.path())),
+            _ => None,
+        })
+        .collect();
+    all.sort();
+    all.into_iter()
+        .rev()
+        .map(|(frame, parts, path)| Candidate { frame, path, parts })
+        .collect()
+}
+
+/// Read and verify candidate `c` of `out`: a whole checkpoint is read whole; a part set's
+/// manifest is read and its parts checked against it (lengths and checksums, not contents:
+/// each rank verifies the parts it reads when it restores).
+pub fn load(out: &Path, c: &Candidate) -> Result<Found, String> {
+    if c.parts {
+        let m = crate::checkpoint_parts::read_manifest(&c.path)?;
+        crate::checkpoint_parts::check_parts(out, &m)?;
+        Ok(Found::Parts(m))
+    } else {
+        read(&c.path).map(Found::Whole)
+    }
 }
 
 /// Read and verify the checkpoint file at `path`. Only a regular file (links are followed)
@@ -189,21 +289,6 @@ pub fn read(path: &Path) -> Result<Checkpoint, String> {
         .read_to_end(&mut b)
         .map_err(cannot)?;
     decode(&b)
-}
-
-/// The newest checkpoint of `out` that reads back intact, and the newer ones that did not.
-pub fn newest_valid(out: &Path) -> Search {
-    let mut s = Search::default();
-    for (_, path) in list(out).into_iter().rev() {
-        match read(&path) {
-            Ok(c) => {
-                s.found = Some((path, c));
-                break;
-            }
-            Err(reason) => s.rejected.push((path, reason)),
-        }
-    }
-    s
 }
 
 #[cfg(test)]

@@ -39,6 +39,7 @@
 pub mod advise;
 pub mod bench;
 pub mod checkpoint;
+pub mod checkpoint_parts;
 pub mod claim;
 mod frame;
 mod info;

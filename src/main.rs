@@ -46,8 +46,10 @@ struct RunArgs {
     /// Print one JSON line per frame on stdout (frame, time, substeps, rate, wall time, files).
     #[arg(long)]
     log_json: bool,
-    /// Under mpirun: write each frame as one PLY part per rank plus a manifest, without
-    /// gathering the particles (no volumes or previews; `firn merge DIR` joins the parts).
+    /// Under mpirun: write each frame as one PLY part per rank plus a manifest, and each
+    /// checkpoint as one part per rank, without gathering the particles (no volumes or
+    /// previews; `firn merge DIR` joins the PLY parts; --resume reads a part set at any rank
+    /// count).
     #[arg(long)]
     parts: bool,
     /// Memory budget ("8GiB", "512 MiB", bytes): a scene whose resource plan needs more is

@@ -8,7 +8,7 @@ use crate::progress::{FrameDone, Progress};
 use crate::stepper::Stepper;
 
 use firn_grid::BlockKey;
-use firn_mpi::{Comm, Partition};
+use firn_mpi::{Comm, CommExt, Partition};
 use firn_scene::{BuiltScene, Scene, SceneError};
 use firn_sim::{SimError, Simulation};
 use std::path::{Path, PathBuf};
@@ -140,7 +140,8 @@ pub struct RunOptions {
     pub log_json: bool,
     /// In a distributed run, write each frame's particles as one PLY part per rank and a
     /// manifest instead of gathering them onto rank 0 (no volumes or previews then; `firn
-    /// merge` makes the single files). Checkpoints are still gathered.
+    /// merge` makes the single files), and checkpoints as part sets
+    /// ([`crate::checkpoint_parts`]): nothing is gathered.
     pub parts: bool,
     /// Memory budget in bytes, overriding the scene's `sim.max_memory` (`--max-memory`).
     pub max_memory: Option<f64>,
@@ -403,24 +404,36 @@ fn run_built<const D: usize>(
         firn_io::remove_stale_temps(out)?;
         firn_io::remove_stale_temps(&checkpoint::checkpoint_dir(out))?;
     }
+    let mut comm = comm;
+    if let Some((c, _)) = comm.as_mut() {
+        // No rank writes before the writer has cleared the stale temporary files.
+        c.any(false);
+    }
     let frames = opts.frames.unwrap_or(b.frames);
     let every = opts.checkpoint_every.unwrap_or(b.checkpoint_every);
     let layout = FrameLayout::of(&b);
-    let resumed_from = if opts.resume {
-        resume(&mut b, out, scene_crc, writes)?
+    let resumed = if opts.resume {
+        resume(&mut b, out, scene_crc, comm.as_mut().map(|c| &mut *c.0))?
     } else {
         None
     };
+    let resumed_from = resumed.as_ref().map(|r| r.0);
     let first = resumed_from.map_or(1, |f| f + 1);
     if let Some(f) = resumed_from.filter(|&f| f >= frames && writes) {
         eprintln!("note: the checkpoint is at frame {f}, at or past frame {frames}: nothing to do");
     }
-    // A resumed rank holds the whole restored state: it is cut again from it.
+    // A rank resumed from a whole checkpoint holds the whole restored state: it is cut again
+    // from it. One resumed from parts holds its share of the partition they were read for.
+    // With `--parts` nothing is gathered, so rank 0 builds no second copy of the scene.
+    let parts = opts.parts;
     let mut stepper = match comm {
         None => Stepper::Serial,
         Some((c, part)) => {
-            let part = resumed_from.is_none().then_some(part);
-            Stepper::distributed(c, &mut b.sim, part, whole)
+            let part = match resumed {
+                None => Some(part),
+                Some((_, p)) => p,
+            };
+            Stepper::distributed(c, &mut b.sim, part, move || (!parts).then(whole).flatten())
                 .map_err(|e| sim_error(e, first - 1, out))?
         }
     };
@@ -430,7 +443,12 @@ fn run_built<const D: usize>(
         checkpoint: resumed_from,
     };
     if resumed_from.is_none() {
-        let written = write_gathered(
+        let write = if opts.parts && stepper.is_distributed() {
+            write_parts
+        } else {
+            write_gathered
+        };
+        let written = write(
             &mut stepper,
             &mut b,
             out,
@@ -467,27 +485,20 @@ fn run_built<const D: usize>(
         particle_steps += work;
         let rate = work / dt.max(1e-9);
         let checkpoint = (every > 0 && frame % every == 0) || frame == frames;
-        let written = if opts.parts && stepper.is_distributed() {
-            write_parts(
-                &mut stepper,
-                &mut b,
-                out,
-                frame,
-                &layout,
-                checkpoint,
-                scene_crc,
-            )
+        let write = if opts.parts && stepper.is_distributed() {
+            write_parts
         } else {
-            write_gathered(
-                &mut stepper,
-                &mut b,
-                out,
-                frame,
-                &layout,
-                checkpoint,
-                scene_crc,
-            )
-        }
+            write_gathered
+        };
+        let written = write(
+            &mut stepper,
+            &mut b,
+            out,
+            frame,
+            &layout,
+            checkpoint,
+            scene_crc,
+        )
         .map_err(|e| sim_error(e, frame - 1, out))?
         .map(|w| w.map_err(|u| u.error(on_disk, frame, out)));
         if let Some(files) = agree(&mut stepper, written, frame)?.filter(|_| writes) {
@@ -556,8 +567,9 @@ fn write_gathered<const D: usize>(
     Ok(Some(write()))
 }
 
-/// `--parts`: every rank writes its PLY part, rank 0 the manifest and (gathered) the
-/// checkpoint. Every rank gets its own writes' outcome.
+/// `--parts`: every rank writes its PLY part and its checkpoint part, rank 0 the manifests
+/// ([`crate::checkpoint_parts`]). Nothing is gathered. Every rank gets its own writes'
+/// outcome.
 #[allow(clippy::type_complexity)] // as write_gathered
 fn write_parts<const D: usize>(
     stepper: &mut Stepper<D>,
@@ -579,12 +591,11 @@ fn write_parts<const D: usize>(
     let any_part_failed = stepper.any_failed(part.is_err());
     let counts = stepper.all_counts(&b.sim);
     let ranks = counts.len();
-    let ck = if checkpoint {
-        stepper
-            .gathered(b)?
-            .map(|whole| write_checkpoint(&whole.sim, out, frame, scene_crc))
-    } else {
-        None
+    let ck = match stepper.comm().filter(|_| checkpoint) {
+        Some(comm) => Some(crate::checkpoint_parts::write(
+            comm, &mut b.sim, out, frame, scene_crc,
+        )),
+        None => None,
     };
     let finish = || -> Result<(), Unwritten> {
         part.map_err(Unwritten::Frame)?;
@@ -601,7 +612,7 @@ fn write_parts<const D: usize>(
             );
         }
         if let Some(ck) = ck {
-            files.push(ck.map_err(Unwritten::Checkpoint)?);
+            files.extend(ck.map_err(Unwritten::Checkpoint)?);
         }
         Ok(())
     };
@@ -611,48 +622,96 @@ fn write_parts<const D: usize>(
 
 /// Restore the newest valid checkpoint of `out`; returns its frame, or `None` when there is
 /// none (the run starts from frame 0). Corrupt checkpoints are named on stderr and skipped.
+/// A whole checkpoint is restored whole (a distributed run then cuts it); a part set is
+/// restored as this rank's share of its balanced partition for `comm`'s ranks, which is
+/// returned, and the ranks agree on whether that worked (collective).
+#[allow(clippy::type_complexity)] // the frame, and the partition of a part set
 fn resume<const D: usize>(
     b: &mut BuiltScene<D>,
     out: &Path,
     scene_crc: u32,
-    say: bool,
-) -> Result<Option<u32>, RunError> {
-    let checkpoint::Search { found, rejected } = checkpoint::newest_valid(out);
-    for (path, reason) in rejected.iter().filter(|_| say) {
-        eprintln!("warning: skipping checkpoint {}: {reason}", path.display());
-    }
-    let Some((path, ck)) = found else {
-        say.then(|| {
+    comm: Option<&mut (dyn Comm + 'static)>,
+) -> Result<Option<(u32, Option<Partition>)>, RunError> {
+    let say = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    let at = comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
+    let mut comm = comm;
+    // A part set that failed to restore leaves the simulation unusable: if no older
+    // checkpoint restores either, the run stops with that failure instead of frame 0.
+    let mut failure = None;
+    for c in checkpoint::candidates(out) {
+        let skip = |reason: &dyn std::fmt::Display| {
             eprintln!(
-                "note: no valid checkpoint in {}; starting from frame 0",
-                checkpoint::checkpoint_dir(out).display()
+                "warning: skipping checkpoint {}: {reason}",
+                c.path.display()
             )
-        });
-        return Ok(None);
-    };
-    if ck.scene_crc != scene_crc {
-        return Err(RunError::Resume {
-            path,
-            reason: "it was written for a different scene file (the scene text changed); \
-                     rerun without --resume, or resume with the original scene"
-                .into(),
-        });
+        };
+        let found = match checkpoint::load(out, &c) {
+            Ok(found) => found,
+            Err(reason) => {
+                say.then(|| skip(&reason));
+                continue;
+            }
+        };
+        if found.scene_crc() != scene_crc {
+            return Err(RunError::Resume {
+                path: c.path,
+                reason: "it was written for a different scene file (the scene text changed); \
+                         rerun without --resume, or resume with the original scene"
+                    .into(),
+            });
+        }
+        let part = match &found {
+            checkpoint::Found::Whole(ck) => {
+                b.sim
+                    .restore_state(&ck.state)
+                    .map_err(|e| RunError::Resume {
+                        path: c.path.clone(),
+                        reason: e.to_string(),
+                    })?;
+                None
+            }
+            checkpoint::Found::Parts(m) => {
+                // A part only the ranks that read it can find damaged: they agree, and all
+                // fall back to the next older checkpoint.
+                let restored = crate::checkpoint_parts::restore(&mut b.sim, out, m, at);
+                let failed = match comm.as_mut() {
+                    Some(comm) => comm.any(restored.is_err()),
+                    None => restored.is_err(),
+                };
+                match restored {
+                    Err(e) => {
+                        skip(&e);
+                        failure = Some(e);
+                        continue;
+                    }
+                    Ok(_) if failed => {
+                        failure = Some(RunError::Peer { frame: m.frame });
+                        continue;
+                    }
+                    Ok(part) => Some(part),
+                }
+            }
+        };
+        if say {
+            eprintln!(
+                "resuming from {} (frame {}, t = {:.6} s)",
+                c.path.display(),
+                found.frame(),
+                b.sim.time()
+            );
+        }
+        return Ok(Some((found.frame(), part)));
     }
-    b.sim
-        .restore_state(&ck.state)
-        .map_err(|e| RunError::Resume {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
     if say {
         eprintln!(
-            "resuming from {} (frame {}, t = {:.6} s)",
-            path.display(),
-            ck.frame,
-            b.sim.time()
+            "note: no valid checkpoint in {}; starting from frame 0",
+            checkpoint::checkpoint_dir(out).display()
         );
     }
-    Ok(Some(ck.frame))
+    Ok(None)
 }
 
 fn write_checkpoint<const D: usize>(

@@ -1,5 +1,6 @@
 //! How `firn run` advances a scene: in one process, or as one rank of a distributed run that
-//! gathers onto rank 0 for output (the same files, byte for byte).
+//! gathers onto rank 0 for output (the same files, byte for byte) or, with `--parts`, writes
+//! its own share.
 
 use firn_mpi::gather::gather_to_root;
 use firn_mpi::{Comm, CommExt, DistributedHalo, Rebalance};
@@ -110,6 +111,14 @@ impl<const D: usize> Stepper<D> {
                     &*w
                 }))
             }
+        }
+    }
+
+    /// The communicator of a distributed run (`None` in one process).
+    pub fn comm(&mut self) -> Option<&mut dyn Comm> {
+        match self {
+            Stepper::Serial => None,
+            Stepper::Distributed { halo, .. } => Some(&mut **halo.comm()),
         }
     }
 

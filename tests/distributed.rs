@@ -10,6 +10,9 @@ use firn::scene::{BuiltScene, Scene};
 use firn::sim::SimError;
 use std::path::Path;
 
+mod common;
+use common::ranks::{POUR_2D, options, run_ranks, run_ranks_with, walk};
+
 fn build<const D: usize>(src: &str) -> BuiltScene<D>
 where
     FixedCorotated: Snapshot<D>,
@@ -198,36 +201,6 @@ fn water_and_jelly_3d_match_one_process() {
 
 /// Sand poured by an emitter onto a water pool, across the cut of the partition, past a moving
 /// sphere collider.
-const POUR_2D: &str = r#"
-dim = 2
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 1.0]
-dx = 0.015625
-walls = "sticky"
-[[body]]
-name = "water"
-preset = "water"
-[body.shape]
-type = "box"
-min = [0.1, 0.05]
-max = [0.9, 0.3]
-[[body]]
-name = "sand"
-preset = "sand"
-[[emitter]]
-body = "sand"
-min = [0.3, 0.6]
-max = [0.7, 0.65]
-flow_rate = 0.05
-velocity = [0.0, -2.0]
-[[collider]]
-velocity = [0.5, 0.0]
-[collider.shape]
-type = "sphere"
-centre = [0.3, 0.45]
-radius = 0.06
-"#;
 
 #[test]
 fn an_emitter_and_a_moving_collider_across_rank_boundaries_match_one_process() {
@@ -373,34 +346,6 @@ fn a_collapse_gives_the_one_process_error_on_one_and_three_ranks() {
     }
 }
 
-mod common;
-
-fn options(scene: &Path, out: &Path, frames: u32, resume: bool) -> firn::run::RunOptions {
-    firn::run::RunOptions {
-        frames: Some(frames),
-        threads: 1,
-        quiet: true,
-        resume,
-        checkpoint_every: Some(1),
-        ..firn::run::RunOptions::new(Some(scene.to_path_buf()), out.to_path_buf())
-    }
-}
-
-/// `firn run` on `ranks` in-process ranks; every rank must succeed.
-fn run_ranks(ranks: usize, scene: &Path, out: &Path, frames: u32, resume: bool) {
-    run_ranks_with(ranks, options(scene, out, frames, resume));
-}
-
-fn run_ranks_with(ranks: usize, opts: firn::run::RunOptions) {
-    for (rank, r) in local::run(ranks, |c| firn::run::run_with(&opts, Some(Box::new(c))))
-        .into_iter()
-        .enumerate()
-    {
-        r.unwrap()
-            .unwrap_or_else(|e| panic!("rank {rank} of {ranks}: {e}"));
-    }
-}
-
 /// Every file under `a` equals the one of the same name under `b`, and both hold the same names.
 fn assert_same_files(a: &Path, b: &Path) {
     let list = |d: &Path| {
@@ -421,19 +366,6 @@ fn assert_same_files(a: &Path, b: &Path) {
         );
         assert!(x == y, "{n} differs ({} vs {} bytes)", x.len(), y.len());
     }
-}
-
-fn walk(d: &Path) -> Vec<std::path::PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(d).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            out.extend(walk(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
 }
 
 #[test]
@@ -503,11 +435,13 @@ fn per_rank_parts_merge_into_the_one_process_files() {
             ..options(&scene, &out, 3, false)
         },
     );
-    // Frames 1.. are parts (no volume or preview), frame 0 whole; checkpoints gathered.
+    // Every frame is parts (no volume or preview), frame 0 included; so are the checkpoints
+    // (tests/checkpoint_parts.rs).
     assert!(out.join("particles_0002.part_0001.ply").exists());
     assert!(!out.join("particles_0002.ply").exists() && !out.join("volume_0002.vdb").exists());
+    assert!(!out.join("particles_0000.ply").exists() && !out.join("volume_0000.vdb").exists());
     let merged = firn::parts::merge(&out, false).unwrap();
-    assert_eq!(merged.frames, vec![1, 2, 3]);
+    assert_eq!(merged.frames, vec![0, 1, 2, 3]);
     assert!(
         !out.join("particles_0002.part_0001.ply").exists(),
         "parts are removed"
@@ -519,11 +453,6 @@ fn per_rank_parts_merge_into_the_one_process_files() {
             std::fs::read(out.join(&name)).unwrap(),
         );
         assert!(a == b, "{name} differs after merging");
-    }
-    for ck in walk(&one.join("checkpoint")) {
-        let name = ck.file_name().unwrap();
-        let other = std::fs::read(out.join("checkpoint").join(name)).unwrap();
-        assert!(std::fs::read(&ck).unwrap() == other, "{name:?} differs");
     }
     // A damaged part is refused with its name.
     run_ranks_with(
@@ -561,10 +490,11 @@ fn houdini_parts_with_opt_in_columns_merge_into_the_one_process_files() {
     assert!(out.join("particles_0003.part_0001.ply").exists());
     assert!(out.join("particles_0003.parts").exists());
     let merged = firn::parts::merge(&out, false).unwrap();
-    assert_eq!(merged.frames, vec![1, 2]);
+    assert_eq!(merged.frames, vec![0, 1, 2]);
     assert_eq!(
         merged.files,
         vec![
+            out.join("particles_0001.ply"),
             out.join("particles_0002.ply"),
             out.join("particles_0003.ply")
         ]
@@ -596,10 +526,10 @@ fn per_rank_vtk_pieces_hold_the_one_process_particles_and_the_collection_lists_t
             ..options(&scene, &out, 2, false)
         },
     );
-    // Frame 0 is gathered (whole), frames 1 and 2 are three pieces each; merging the PLY
-    // parts leaves the pieces, which the collection names.
+    // Every frame is three pieces; merging the PLY parts leaves the pieces, which the
+    // collection names.
     firn::parts::merge(&out, false).unwrap();
-    assert!(out.join("particles_0000.vtu").exists() && !out.join("particles_0001.vtu").exists());
+    assert!(!out.join("particles_0000.vtu").exists() && !out.join("particles_0001.vtu").exists());
     let script = format!(
         r#"
 import json, numpy, meshio, xml.etree.ElementTree as ET
@@ -635,7 +565,9 @@ print(json.dumps(dict(sets=sets, same=same)))
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let expect = serde_json::json!([
-        [0.0, 0, "particles_0000.vtu"],
+        [0.0, 0, "particles_0000.part_0000.vtu"],
+        [0.0, 1, "particles_0000.part_0001.vtu"],
+        [0.0, 2, "particles_0000.part_0002.vtu"],
         [1.0 / 48.0, 0, "particles_0001.part_0000.vtu"],
         [1.0 / 48.0, 1, "particles_0001.part_0001.vtu"],
         [1.0 / 48.0, 2, "particles_0001.part_0002.vtu"],

@@ -1,6 +1,8 @@
 //! Helpers the end-to-end tests share: the `firn` binary, a fresh scratch directory, and a
 //! quiet two-thread `firn run` that must succeed.
 
+pub mod ranks;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -26,6 +26,7 @@ pub mod place;
 mod report;
 mod simulation;
 pub mod snapshot;
+mod state;
 mod stencil;
 mod step;
 pub mod transfer;

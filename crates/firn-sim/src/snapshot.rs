@@ -48,6 +48,11 @@ impl StateWriter {
             self.bytes.extend_from_slice(&x.to_le_bytes());
         }
     }
+    /// A length-prefixed run of bytes.
+    pub fn blob(&mut self, b: &[u8]) {
+        self.u64(b.len() as u64);
+        self.bytes.extend_from_slice(b);
+    }
     /// A length-prefixed run of `u32`s.
     pub fn u32s(&mut self, v: &[u32]) {
         self.u64(v.len() as u64);
@@ -120,6 +125,11 @@ impl<'a> StateReader<'a> {
         let s = self.take(n, what)?;
         String::from_utf8(s.to_vec()).map_err(|_| format!("{what} is not UTF-8"))
     }
+    /// A length-prefixed run of bytes (borrowed from the input).
+    pub fn blob(&mut self, what: &str) -> Result<&'a [u8], String> {
+        let n = self.u64(what)?;
+        self.take(usize::try_from(n).unwrap_or(usize::MAX), what)
+    }
     /// A length-prefixed run of `f32`s, which must hold `expect` values.
     pub fn f32s(&mut self, expect: usize, what: &str) -> Result<Vec<f32>, String> {
         Ok(self
@@ -160,6 +170,7 @@ mod tests {
         w.str("jelly");
         w.f32s(&[1.5, f32::MIN_POSITIVE, -0.0]);
         w.u32s(&[u32::MAX, 0]);
+        w.blob(b"raw");
         let mut r = StateReader::new(&w.bytes);
         assert_eq!(r.u32("a").unwrap(), 7);
         assert_eq!(r.f64("b").unwrap().to_bits(), (-0.1f64).to_bits());
@@ -167,6 +178,7 @@ mod tests {
         let v = r.f32s(3, "d").unwrap();
         assert_eq!(v[2].to_bits(), (-0.0f32).to_bits());
         assert_eq!(r.u32s(2, "e").unwrap(), [u32::MAX, 0]);
+        assert_eq!(r.blob("f").unwrap(), b"raw");
         assert!(r.is_done());
 
         let cut = &w.bytes[..w.bytes.len() - 1];
@@ -175,8 +187,9 @@ mod tests {
         r.f64("b").unwrap();
         r.str("c").unwrap();
         r.f32s(3, "d").unwrap();
-        let e = r.u32s(2, "ids").unwrap_err();
-        assert!(e.contains("ids"), "{e}");
+        r.u32s(2, "ids").unwrap();
+        let e = r.blob("raw bytes").unwrap_err();
+        assert!(e.contains("raw bytes"), "{e}");
         let mut r = StateReader::new(&w.bytes);
         r.u32("a").unwrap();
         r.f64("b").unwrap();
