@@ -8,10 +8,13 @@
 //! anything is allocated. `*-sparse` cases put the same cube in a domain of 4096^3 cells to
 //! show that empty space costs nothing.
 
+use firn_grid::BlockKey;
 use firn_material::{FixedCorotated, Fluid, Sand, Snow};
 use firn_math::{KernelKind, Real, Vector};
-use firn_mpi::{Comm, DistributedHalo, Rebalance};
+use firn_mpi::partition::cost_per_particle;
+use firn_mpi::{Comm, DistributedHalo, Partition, Rebalance};
 use firn_scene::{Sampling, Shape, sample};
+use firn_sim::place::particle_key;
 use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation, Transfer};
 use serde::Serialize;
 use std::sync::Arc;
@@ -193,17 +196,65 @@ fn cube<const D: usize>(n_grid: u32, domain_cells: u32) -> (SimConfig<D>, Vec<Ve
     (cfg, x, pvol)
 }
 
-/// Build the simulation of a named case on `pool` for a run on `ranks` ranks (only the
+/// The particles of `x` that rank `rank` of `ranks` owns under the balanced partition of
+/// the whole case (the weights a distributed run computes, for a body of `model`), and that
+/// partition. A rank of a distributed bench builds only its share, so its memory figures are
+/// its own; the positions are sampled whole first (`4 D` bytes per particle of the whole
+/// case, plus 8 for the keys), and freed before the body is built.
+fn cut<const D: usize>(
+    cfg: &SimConfig<D>,
+    x: Vec<Vector<D>>,
+    model: &str,
+    (rank, ranks): (usize, usize),
+) -> (Vec<Vector<D>>, Partition) {
+    if ranks <= 1 {
+        return (x, Partition::single());
+    }
+    let origin = Vector::<D>::from(cfg.domain_min);
+    let keys: Vec<BlockKey> = x
+        .iter()
+        .map(|p| particle_key(&origin, cfg.dx, cfg.kernel, p))
+        .collect();
+    let mut weights: std::collections::BTreeMap<BlockKey, u64> = Default::default();
+    for k in &keys {
+        *weights.entry(*k).or_default() += cost_per_particle(model);
+    }
+    let weights: Vec<(BlockKey, u64)> = weights.into_iter().collect();
+    // `ranks >= 1` here, the one case `balanced` refuses.
+    let part = Partition::balanced(&weights, ranks).unwrap_or_else(|_| Partition::single());
+    let mine: Vec<Vector<D>> = x
+        .iter()
+        .zip(keys)
+        .filter(|(_, k)| part.owner(*k) == rank)
+        .map(|(p, _)| *p)
+        .collect();
+    (mine, part)
+}
+
+/// Build the whole simulation of a named case on `pool` for a run on `ranks` ranks (only the
 /// weak-scaling case depends on it: 131k particles per rank in a row of cubes along x).
 pub fn build_case(
     name: &str,
     pool: Arc<rayon::ThreadPool>,
     ranks: usize,
 ) -> Result<CaseSim, BenchError> {
+    let (sim, _, _) = build_share(name, pool, (0, 1), ranks)?;
+    Ok(sim)
+}
+
+/// The share of rank `share.0` of `share.1` of the case [`build_case`] builds for `ranks`
+/// ranks, the partition it belongs to ([`Partition::single`] for one share), and the whole
+/// case's particle count.
+fn build_share(
+    name: &str,
+    pool: Arc<rayon::ThreadPool>,
+    share: (usize, usize),
+    ranks: usize,
+) -> Result<(CaseSim, Partition, usize), BenchError> {
     let fluid = Fluid::new(400.0, 1.0, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let corot =
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
-    let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<CaseSim, BenchError> {
+    let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<_, BenchError> {
         let per_particle = match material {
             "corotated" => Body::<3, FixedCorotated>::bytes_per_particle(),
             "snow" => Body::<3, Snow>::bytes_per_particle(),
@@ -212,6 +263,12 @@ pub fn build_case(
         };
         check_fits(name, n_grid, per_particle)?;
         let (cfg, x, pvol) = cube::<3>(n_grid, cells);
+        let total = x.len();
+        let model = match material {
+            "corotated" => "fixed-corotated",
+            m => m,
+        };
+        let (x, part) = cut(&cfg, x, model, share);
         let v = vec![Vector::<3>::zeros(); x.len()];
         let body: AnyBody<3> = match material {
             "corotated" => Box::new(Body::new("cube", corot, x, v, pvol)),
@@ -219,7 +276,8 @@ pub fn build_case(
             "sand" => Box::new(Body::new("cube", Sand::klar_2016(), x, v, pvol)),
             _ => Box::new(Body::new("cube", fluid, x, v, pvol)),
         };
-        Ok(CaseSim::D3(Simulation::new(cfg, vec![body], pool.clone())?))
+        let sim = Simulation::new(cfg, vec![body], pool.clone())?;
+        Ok((CaseSim::D3(sim), part, total))
     };
     match name {
         "fluid-131k" => make3(64, 64, "fluid"),
@@ -245,15 +303,21 @@ pub fn build_case(
                         .map(|p| p + Vector::<3>::new(0.5 * r as Real, 0.0, 0.0)),
                 );
             }
+            let total = xs.len();
+            let (xs, part) = cut(&cfg, xs, "fluid", share);
             let v = vec![Vector::<3>::zeros(); xs.len()];
             let body: AnyBody<3> = Box::new(Body::new("cubes", fluid, xs, v, pvol));
-            Ok(CaseSim::D3(Simulation::new(cfg, vec![body], pool.clone())?))
+            let sim = Simulation::new(cfg, vec![body], pool.clone())?;
+            Ok((CaseSim::D3(sim), part, total))
         }
         "fluid-2d-262k" => {
             let (cfg, x, pvol) = cube::<2>(724, 724);
+            let total = x.len();
+            let (x, part) = cut(&cfg, x, "fluid", share);
             let v = vec![Vector::<2>::zeros(); x.len()];
             let body: AnyBody<2> = Box::new(Body::new("square", fluid, x, v, pvol));
-            Ok(CaseSim::D2(Simulation::new(cfg, vec![body], pool.clone())?))
+            let sim = Simulation::new(cfg, vec![body], pool.clone())?;
+            Ok((CaseSim::D2(sim), part, total))
         }
         other => Err(BenchError::UnknownCase(other.to_string())),
     }
@@ -327,9 +391,9 @@ pub fn run_case(name: &str, steps: u32, threads: usize) -> Result<BenchReport, B
     run_case_with(name, steps, threads, None)
 }
 
-/// [`run_case`] as one rank of a distributed run over `comm`: every rank builds the case,
-/// keeps its part of the balanced partition and times the same steps; rank 0's report holds
-/// every rank's figures, the others' only their own.
+/// [`run_case`] as one rank of a distributed run over `comm`: every rank builds only its
+/// share of the balanced partition of the case and times the same steps; rank 0's report
+/// holds every rank's figures, the others' only their own.
 pub fn run_case_with(
     name: &str,
     steps: u32,
@@ -338,24 +402,24 @@ pub fn run_case_with(
 ) -> Result<BenchReport, BenchError> {
     let pool = crate::run::pool(threads);
     let threads = pool.current_num_threads();
-    let ranks = comm.as_ref().map_or(1, |c| c.size());
-    match build_case(name, pool, ranks)? {
-        CaseSim::D2(s) => bench_sim(name, s, steps, threads, comm),
-        CaseSim::D3(s) => bench_sim(name, s, steps, threads, comm),
+    let share = comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
+    let (sim, part, total) = build_share(name, pool, share, share.1)?;
+    let comm = comm.map(|c| (c, part));
+    match sim {
+        CaseSim::D2(s) => bench_sim(name, s, (steps, threads, total), comm),
+        CaseSim::D3(s) => bench_sim(name, s, (steps, threads, total), comm),
     }
 }
 
 fn bench_sim<const D: usize>(
     name: &str,
     mut sim: Simulation<D>,
-    steps: u32,
-    threads: usize,
-    comm: Option<Box<dyn Comm>>,
+    (steps, threads, total_particles): (u32, usize, usize),
+    comm: Option<(Box<dyn Comm>, Partition)>,
 ) -> Result<BenchReport, BenchError> {
-    let total_particles = sim.num_particles();
     let material = sim.bodies()[0].model_name();
     let mut halo = match comm {
-        Some(c) => Some(DistributedHalo::balanced(c, Rebalance::Never, &mut sim)?),
+        Some((c, part)) => Some(DistributedHalo::new(c, part, Rebalance::Never, &mut sim)?),
         None => None,
     };
     let (median, blocks, mine) = time_steps(&mut sim, steps, halo.as_mut())?;
@@ -400,6 +464,30 @@ fn bench_sim<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rank_of_a_distributed_bench_builds_and_holds_only_its_share() {
+        let one = run_case("fluid-131k", 1, 1).unwrap();
+        let reports = firn_mpi::local::run(2, |c| {
+            run_case_with("fluid-131k", 1, 1, Some(Box::new(c))).unwrap()
+        });
+        let reports: Vec<BenchReport> = reports.into_iter().map(|r| r.unwrap()).collect();
+        let per = reports[0].per_rank.as_ref().unwrap();
+        assert_eq!(reports[0].particles, one.particles);
+        assert_eq!(
+            per.iter().map(|r| r.particles).sum::<usize>(),
+            one.particles
+        );
+        for (r, p) in reports.iter().zip(per) {
+            // About half the particles each (the cut balances blocks), and about half the
+            // heap (measured 0.51 and 0.47): the share was built alone, not cut from a whole
+            // build, and migration does not double the arrays' capacity (0.85 and 0.91 before).
+            let share = p.particles as f64 / one.particles as f64;
+            let heap = r.sim_heap_bytes as f64 / one.sim_heap_bytes as f64;
+            assert!((0.4..0.6).contains(&share), "{share}");
+            assert!(heap < 0.6, "rank heap {heap} of one process's");
+        }
+    }
 
     #[test]
     fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {

@@ -164,6 +164,11 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     fn fit_buffers(&mut self) {
         let n = self.x.len();
         let rest = self.material.rest_state();
+        reserve_for(&mut self.out_x, n);
+        reserve_for(&mut self.out_v, n);
+        reserve_for(&mut self.out_c, n);
+        reserve_for(&mut self.out_s, n);
+        reserve_for(&mut self.out_id, n);
         self.out_x.resize(n, Vector::<D>::zeros());
         self.out_v.resize(n, Vector::<D>::zeros());
         self.out_c.resize(n, Matrix::<D>::zeros());
@@ -676,5 +681,15 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.order.clear();
         self.order.extend(0..n as u32);
         Ok(())
+    }
+}
+
+/// Make room in `v` for `n` elements with at most 1/64 to spare, instead of the doubling of
+/// `Vec`'s own growth: a body of a distributed run gains a few migrated particles in most
+/// steps, and doubling would leave its arrays (and their G2P double buffers, which swap with
+/// them) up to twice the memory the particles need.
+pub(crate) fn reserve_for<T>(v: &mut Vec<T>, n: usize) {
+    if n > v.capacity() {
+        v.reserve_exact(n + n / 64 - v.len());
     }
 }

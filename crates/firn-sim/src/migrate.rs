@@ -6,7 +6,7 @@
 //! ([`firn_material::Snapshot::WORDS`]) as little-endian `f32`, then the `u32` id: every
 //! bit of the particle, so a migrated particle continues exactly as if it had stayed.
 
-use crate::body::{Body, BodyDyn};
+use crate::body::{Body, BodyDyn, reserve_for};
 use firn_grid::BlockKey;
 use firn_material::Snapshot;
 use firn_math::{Matrix, Vector};
@@ -134,7 +134,18 @@ impl<const D: usize, M: Snapshot<D>> Body<D, M> {
             .collect();
         holes.sort_unstable();
         // Received particles fill the lowest holes, then go to the end.
-        let mut placed: Vec<u32> = Vec::new();
+        let received: usize = parts
+            .iter()
+            .filter(|p| matches!(p.src, PartSrc::Packed(_)))
+            .map(|p| p.count as usize)
+            .sum();
+        let grown = n + received.saturating_sub(holes.len());
+        reserve_for(&mut self.x, grown);
+        reserve_for(&mut self.v, grown);
+        reserve_for(&mut self.c, grown);
+        reserve_for(&mut self.s, grown);
+        reserve_for(&mut self.id, grown);
+        let mut placed: Vec<u32> = Vec::with_capacity(received);
         let mut next_hole = 0;
         for p in parts {
             let PartSrc::Packed(bytes) = p.src else {
