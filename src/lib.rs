@@ -50,6 +50,7 @@ pub mod parts;
 pub mod plan;
 mod progress;
 pub mod render;
+mod resume;
 pub mod run;
 pub mod stepper;
 pub mod study;
