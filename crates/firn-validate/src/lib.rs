@@ -10,6 +10,7 @@ mod energy_problems;
 pub mod fracture;
 mod granular;
 mod hydrostatic;
+mod mms;
 mod numerics;
 mod report;
 mod viscous;
@@ -28,5 +29,8 @@ pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
 };
 pub use hydrostatic::{HydrostaticMeasure, hydrostatic_run};
+pub use mms::{
+    MMS_AMPLITUDE, MMS_E, MMS_END_PERIODS, MMS_LENGTH, MMS_NU, MMS_RHO, MmsMeasure, mms_run,
+};
 pub use numerics::{Numerics, RunCost};
 pub use report::{CaseReport, ValidateError};
