@@ -57,7 +57,8 @@ fn quick_json(name: &str, dir_name: &str) -> (serde_json::Value, String, std::pa
 fn quick_convergence_writes_its_files_and_one_json_line() {
     let (line, stderr, dir) = quick_json("convergence", "cli-study-quick");
     let fits = line["fits"].as_array().expect("fits");
-    assert_eq!(fits.len(), 12);
+    // Both bars for every kernel and transfer, and the manufactured solution's quadratic MLS.
+    assert_eq!(fits.len(), 13);
     for f in fits {
         for key in ["problem", "kernel", "transfer"] {
             assert!(f[key].is_string(), "{f}");
@@ -83,6 +84,8 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "convergence_amplitude.svg",
         "convergence_ppc.png",
         "convergence_ppc.svg",
+        "convergence_mms.png",
+        "convergence_mms.svg",
         "convergence_runout.png",
         "convergence_runout.svg",
         "convergence_hydrostatic.png",

@@ -1,6 +1,8 @@
 //! The `convergence` study: error of the vibrating bar's first mode against dx, for both
 //! kernels and the MLS, APIC and PIC transfers, with fitted orders; and, at one dx, against
-//! particles per cell and the CFL number (what sets the error's order).
+//! particles per cell and the CFL number (what sets the error's order). With it, against dx:
+//! a 2D manufactured solution with large deformation (`mms.rs`), a sand column's runout
+//! (`runout.rs`) and a hydrostatic column's stress (`hydro.rs`).
 
 use crate::chart::{Chart, Scale, Series, colour};
 use crate::fit::fitted_order;
@@ -8,7 +10,9 @@ use crate::point::{OK, Point, Run, errors, wide};
 use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
-use firn_validate::{BAR_LENGTH, BarEnds, BarSettings, Numerics, vibrating_bar_run};
+use firn_validate::{
+    BAR_LENGTH, BarEnds, BarSettings, MMS_END_PERIODS, MMS_LENGTH, Numerics, vibrating_bar_run,
+};
 use plotters::chart::SeriesLabelPosition;
 use serde::{Deserialize, Serialize};
 
@@ -43,7 +47,8 @@ pub struct Fit {
     pub kernel: String,
     /// Transfer name.
     pub transfer: String,
-    /// The error measure (`period`, `amplitude`).
+    /// The error measure (`period`, `amplitude`; `displacement` for the manufactured
+    /// solution).
     pub measure: String,
     /// Least-squares slope of ln(error) against ln(dx); `None` if fewer than two points had a
     /// finite, positive error.
@@ -57,8 +62,9 @@ pub struct Fit {
 pub struct ConvergenceSummary {
     /// `convergence`.
     pub study: String,
-    /// Fitted orders of the period error, per problem (fixed-free, then free-free), kernel and
-    /// transfer.
+    /// Fitted orders per problem, kernel and transfer: the period error of the fixed-free bar,
+    /// then of the free-free bar, then the manufactured solution's displacement error (its
+    /// quick sweep runs quadratic MLS alone).
     pub fits: Vec<Fit>,
     /// Fitted orders of the amplitude error of the fixed-free bar, per kernel and transfer.
     pub amplitude_fits: Vec<Fit>,
@@ -168,11 +174,15 @@ fn dx_series(
         .collect()
 }
 
+/// The fitted order of `measure` for every kernel and transfer that `problem` ran.
 fn fits(points: &[Point], problem: &str, measure: &str) -> Vec<Fit> {
     let mut out = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
             let series = dx_series(points, problem, kernel, transfer, measure);
+            if series.is_empty() {
+                continue;
+            }
             out.push(Fit {
                 problem: problem.into(),
                 kernel: kernel.to_string(),
@@ -191,12 +201,15 @@ fn order_text(order: Option<f64>) -> String {
 }
 
 /// The error-against-dx chart of one measure of `problem`, the fitted order of each line in
-/// its legend.
+/// its legend (a line for every kernel and transfer that `problem` ran).
 fn dx_chart(points: &[Point], problem: &str, measure: &str, legend: SeriesLabelPosition) -> Chart {
     let mut series = Vec::new();
     for kernel in KERNELS {
         for transfer in TRANSFERS {
             let pts = dx_series(points, problem, kernel, transfer, measure);
+            if pts.is_empty() {
+                continue;
+            }
             let label = format!(
                 "{kernel} {}: {}",
                 transfer.to_string().to_uppercase(),
@@ -206,6 +219,13 @@ fn dx_chart(points: &[Point], problem: &str, measure: &str, legend: SeriesLabelP
         }
     }
     let (stem, title, x_desc) = match problem {
+        crate::mms::PROBLEM => (
+            "convergence_mms".into(),
+            format!(
+                "2D manufactured solution, stretches 0.68-1.32: {measure} error at t = {MMS_END_PERIODS} T"
+            ),
+            format!("grid spacing dx (m); neo-Hookean square of side {MMS_LENGTH} m"),
+        ),
         FREE_FREE => (
             format!("convergence_{measure}_free"),
             format!("Free-free bar: {measure} error of the first mode against dx"),
@@ -217,11 +237,15 @@ fn dx_chart(points: &[Point], problem: &str, measure: &str, legend: SeriesLabelP
             "grid spacing dx (m); bar length 25 m".into(),
         ),
     };
+    let y_desc = match problem {
+        crate::mms::PROBLEM => format!("RMS {measure} error / amplitude (1)"),
+        _ => format!("relative {measure} error (1)"),
+    };
     Chart {
         stem,
         title,
         x_desc,
-        y_desc: format!("relative {measure} error (1)"),
+        y_desc,
         x_scale: Scale::Log,
         y_scale: Scale::Log,
         series,
@@ -261,7 +285,8 @@ fn ppc_chart(points: &[Point]) -> Chart {
     }
 }
 
-fn cell(x: Option<f64>) -> String {
+/// A measured value for a markdown table, `-` where it was not measured.
+pub(crate) fn cell(x: Option<f64>) -> String {
     x.map_or("-".into(), |x| format!("{x:.3e}"))
 }
 
@@ -284,7 +309,7 @@ fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> Stri
             .find(|a| a.problem == f.problem && a.kernel == f.kernel && a.transfer == f.transfer)
             .and_then(|a| a.order)
     };
-    for f in &summary.fits {
+    for f in summary.fits.iter().filter(|f| f.measure == "period") {
         s += &format!(
             "| {} | {} | {} | {} | {} |\n",
             f.problem,
@@ -303,7 +328,8 @@ fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> Stri
     );
     s += "\n## Points\n\n| problem | sweep | dx (m) | ppc | kernel | transfer | cfl | period error | amplitude error \
           | history error | particles | steps | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-    for p in points {
+    // The manufactured solution's points have their own table (`mms::markdown`).
+    for p in points.iter().filter(|p| p.problem != crate::mms::PROBLEM) {
         s += &format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} |\n",
             p.problem,
@@ -321,8 +347,9 @@ fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> Stri
             p.wall_s
         );
     }
-    s += "\nCharts: `convergence_period`, `convergence_period_free`, `convergence_amplitude`, `convergence_ppc` (`.png`, `.svg`); \
-          every point in `points.csv` and `points.json`.\n";
+    s += "\nCharts: `convergence_period`, `convergence_period_free`, `convergence_amplitude`, `convergence_ppc`, \
+          `convergence_mms`, `convergence_runout`, `convergence_hydrostatic` (`.png`, `.svg`); every point in \
+          `points.csv` and `points.json`.\n";
     s
 }
 
@@ -332,7 +359,10 @@ pub fn run(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<StudyReport, StudyError> {
     let runs = plan(opts.quick);
-    let total = runs.len() + crate::runout::len(opts.quick) + crate::hydro::len(opts.quick);
+    let total = runs.len()
+        + crate::mms::len(opts.quick)
+        + crate::runout::len(opts.quick)
+        + crate::hydro::len(opts.quick);
     let mut points = Vec::with_capacity(total);
     for (i, (sweep, s)) in runs.iter().enumerate() {
         let p = run_point(sweep, s, opts)?;
@@ -343,6 +373,8 @@ pub fn run(
         });
         points.push(p);
     }
+    let manufactured = crate::mms::sweep(opts, points.len(), total, progress)?;
+    points.extend(manufactured);
     let (granular, runouts) = crate::runout::sweep(opts, points.len(), total, progress)?;
     points.extend(granular);
     let hydrostatic = crate::hydro::sweep(opts, points.len(), total, progress)?;
@@ -352,6 +384,7 @@ pub fn run(
         fits: [FIXED_FREE, FREE_FREE]
             .iter()
             .flat_map(|problem| fits(&points, problem, "period"))
+            .chain(fits(&points, crate::mms::PROBLEM, crate::mms::MEASURE))
             .collect(),
         amplitude_fits: fits(&points, FIXED_FREE, "amplitude"),
         hydrostatic_order: crate::hydro::order(&points),
@@ -371,10 +404,18 @@ pub fn run(
             SeriesLabelPosition::LowerLeft,
         ),
         ppc_chart(&points),
+        dx_chart(
+            &points,
+            crate::mms::PROBLEM,
+            crate::mms::MEASURE,
+            SeriesLabelPosition::LowerRight,
+        ),
         crate::runout::chart(&runouts),
         crate::hydro::chart(&points),
     ];
-    let markdown = markdown(&points, &summary, opts.quick) + &crate::runout::markdown(&runouts);
+    let markdown = markdown(&points, &summary, opts.quick)
+        + &crate::mms::markdown(&points, &summary.fits)
+        + &crate::runout::markdown(&runouts);
     let line = serde_json::to_string(&summary).map_err(|source| StudyError::Json {
         path: "<summary line>".into(),
         source,

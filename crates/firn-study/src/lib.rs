@@ -12,6 +12,7 @@ mod error;
 mod fit;
 mod heatmap;
 mod hydro;
+mod mms;
 pub mod pareto;
 mod point;
 mod runout;
@@ -40,8 +41,9 @@ pub const STUDIES: &[StudyInfo] = &[
     StudyInfo {
         name: convergence::NAME,
         about: "vibrating bar: error against dx for quadratic and cubic kernels, MLS, APIC and PIC; \
-            fitted orders; error against particles per cell and CFL at one dx; a sand column's \
-            runout and a hydrostatic column's stress against dx",
+            fitted orders; error against particles per cell and CFL at one dx; a 2D manufactured \
+            solution with large deformation, a sand column's runout and a hydrostatic column's \
+            stress against dx",
     },
     StudyInfo {
         name: pareto::NAME,

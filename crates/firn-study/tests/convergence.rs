@@ -47,7 +47,9 @@ fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
 fn the_bar_period_converges_at_first_order_with_the_quadratic_kernel() {
     let s = summary();
     assert_eq!(s.study, "convergence");
-    assert_eq!(s.fits.len(), 12);
+    // Both bars for every kernel and transfer, and the quick manufactured solution's quadratic
+    // MLS.
+    assert_eq!(s.fits.len(), 13);
     for transfer in ["mls", "apic", "pic"] {
         let f = fit(&s.fits, "vibrating-bar", "quadratic", transfer);
         assert_eq!((f.problem.as_str(), f.points), ("vibrating-bar", 4));
@@ -153,6 +155,7 @@ fn the_charts_decode_as_png_and_svg() {
         "convergence_period_free",
         "convergence_amplitude",
         "convergence_ppc",
+        "convergence_mms",
         "convergence_runout",
         "convergence_hydrostatic",
     ] {
@@ -166,6 +169,38 @@ fn the_charts_decode_as_png_and_svg() {
         period.contains("quadratic MLS: order 1.0"),
         "the legend carries the fitted order"
     );
+}
+
+/// The 2D manufactured solution with large deformation (principal stretches 0.68 to 1.32)
+/// converges at second order with quadratic MLS on the quick sweep: fitted order 1.82 over
+/// 8 to 64 cells along the square (errors 7.47e-2, 2.33e-2, 6.30e-3, 1.71e-3 of the amplitude,
+/// each halving of dx dividing the error by 3.2, 3.7 and 3.7). The bars: order at least 1.6 and
+/// every halving dividing the error by at least 2.8, which a first-order scheme fails (2 per
+/// halving; quadratic PIC, in a scratch run of the same dx, divides it by 2.3, 1.8 and 1.8,
+/// fitted order 0.97).
+#[test]
+fn the_manufactured_solution_converges_at_second_order_with_quadratic_mls() {
+    let f = fit(&summary().fits, "mms-2d", "quadratic", "mls").clone();
+    assert_eq!((f.measure.as_str(), f.points), ("displacement", 4));
+    let order = f.order.expect("a fitted order");
+    assert!(order >= 1.6, "order {order}");
+    let mut errors: Vec<(f64, f64)> = quick()
+        .0
+        .points
+        .iter()
+        .filter(|p| p.problem == "mms-2d")
+        .map(|p| (p.dx, p.error("displacement").expect("measured")))
+        .collect();
+    errors.sort_by(|a, b| b.0.total_cmp(&a.0));
+    assert_eq!(errors.len(), 4);
+    for pair in errors.windows(2) {
+        let ((coarse_dx, coarse), (fine_dx, fine)) = (pair[0], pair[1]);
+        assert_eq!(coarse_dx, 2.0 * fine_dx);
+        assert!(
+            coarse > 2.8 * fine,
+            "dx {coarse_dx} -> {fine_dx}: {coarse:.3e} -> {fine:.3e}"
+        );
+    }
 }
 
 /// A sand column's runout is short of Lube et al. 2005's at 10 cells over its height and grows
