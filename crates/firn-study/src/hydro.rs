@@ -59,12 +59,7 @@ pub fn sweep(
             started.elapsed().as_secs_f64(),
             m.cost,
         );
-        progress(Progress {
-            done: done + points.len() + 1,
-            total,
-            point: &p,
-        });
-        points.push(p);
+        crate::record(&mut points, p, (done, total), progress);
     }
     Ok(points)
 }

@@ -87,6 +87,22 @@ pub struct Progress<'a> {
     pub point: &'a Point,
 }
 
+/// Append `p` to a sweep's `points` and report it as point `done + points.len()` of `total`
+/// (`done` counts the study's points finished before the sweep).
+pub(crate) fn record(
+    points: &mut Vec<Point>,
+    p: Point,
+    (done, total): (usize, usize),
+    progress: &mut dyn FnMut(Progress<'_>),
+) {
+    progress(Progress {
+        done: done + points.len() + 1,
+        total,
+        point: &p,
+    });
+    points.push(p);
+}
+
 /// What a study produced, before it is written.
 pub struct StudyReport {
     /// The study's name.
