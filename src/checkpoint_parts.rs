@@ -403,8 +403,11 @@ pub fn restore<const D: usize>(
         for (t, (keys, bytes)) in m.bodies.iter().zip(mine.iter_mut()) {
             let records = r.blob("particle records").map_err(bad)?;
             let rec = t.record as usize;
-            let total: usize = t.blocks[p].iter().map(|b| b.1 as usize).sum();
-            if records.len() != total * rec {
+            let total = t.blocks[p]
+                .iter()
+                .try_fold(0usize, |n, b| n.checked_add(b.1 as usize));
+            let total = total.unwrap_or(usize::MAX);
+            if total.checked_mul(rec) != Some(records.len()) {
                 return Err(bad(format!(
                     "body `{}`: {} bytes of records; the manifest says {total} particles of {rec} bytes",
                     t.name,
