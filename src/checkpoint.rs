@@ -128,41 +128,54 @@ pub fn write(out: &Path, c: &Checkpoint) -> Result<PathBuf, firn_io::IoError> {
     Ok(path)
 }
 
-/// The frame a checkpoint directory entry belongs to, and whether it is a whole checkpoint
-/// (`Some(true)`), a part set's manifest (`Some(false)`) or another file of a checkpoint
-/// (`None`: a part).
-fn entry(name: &str) -> Option<(u32, Option<bool>)> {
+/// What a file of the checkpoint directory is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// A whole checkpoint.
+    Whole,
+    /// A part set's manifest.
+    Manifest,
+    /// A part of a part set.
+    Part,
+}
+
+/// The frame a checkpoint directory entry belongs to, and what it is.
+fn entry(name: &str) -> Option<(u32, Kind)> {
     let rest = name.strip_prefix("checkpoint_")?;
     let (frame, tail) = rest.split_once('.')?;
     let frame = frame.parse().ok()?;
     let kind = if tail == EXT {
-        Some(true)
+        Kind::Whole
     } else if tail == crate::checkpoint_parts::MANIFEST_EXT {
-        Some(false)
+        Kind::Manifest
     } else {
-        None
+        Kind::Part
     };
     Some((frame, kind))
+}
+
+/// Every checkpoint file of `out` with its frame and kind, unsorted.
+fn entries(out: &Path) -> Vec<(u32, Kind, PathBuf)> {
+    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
+        return Vec::new();
+    };
+    rd.filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let (frame, kind) = entry(e.file_name().to_str()?)?;
+            Some((frame, kind, e.path()))
+        })
+        .collect()
 }
 
 /// Remove every checkpoint file of a frame up to `newest` that is not one of the [`KEEP`]
 /// newest checkpoints (whole files and part sets alike; parts without a manifest go too).
 /// A file that cannot be removed only costs disk space.
 pub fn prune(out: &Path, newest: u32) {
-    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
-        return;
-    };
-    let files: Vec<(u32, Option<bool>, PathBuf)> = rd
-        .filter_map(|e| e.ok())
-        .filter_map(|e| {
-            let (frame, kind) = entry(e.file_name().to_str()?)?;
-            Some((frame, kind, e.path()))
-        })
-        .filter(|f| f.0 <= newest)
-        .collect();
+    let files: Vec<(u32, Kind, PathBuf)> =
+        entries(out).into_iter().filter(|f| f.0 <= newest).collect();
     let mut frames: Vec<u32> = files
         .iter()
-        .filter(|f| f.1.is_some())
+        .filter(|f| f.1 != Kind::Part)
         .map(|f| f.0)
         .collect();
     frames.sort_unstable();
@@ -177,15 +190,10 @@ pub fn prune(out: &Path, newest: u32) {
 
 /// Checkpoint files of `out` with their frame numbers, oldest first (unverified).
 pub fn list(out: &Path) -> Vec<(u32, PathBuf)> {
-    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
-        return Vec::new();
-    };
-    let mut v: Vec<(u32, PathBuf)> = rd
-        .filter_map(|e| e.ok())
-        .filter_map(|e| match entry(e.file_name().to_str()?)? {
-            (frame, Some(true)) => Some((frame, e.path())),
-            _ => None,
-        })
+    let mut v: Vec<(u32, PathBuf)> = entries(out)
+        .into_iter()
+        .filter(|f| f.1 == Kind::Whole)
+        .map(|(frame, _, path)| (frame, path))
         .collect();
     v.sort();
     v
@@ -232,15 +240,10 @@ pub struct Candidate {
 /// The checkpoints of `out`, newest first. A frame with both a whole checkpoint and a part set
 /// lists the part set first: restoring it costs each rank of a distributed run only its share.
 pub fn candidates(out: &Path) -> Vec<Candidate> {
-    let Ok(rd) = std::fs::read_dir(checkpoint_dir(out)) else {
-        return Vec::new();
-    };
-    let mut all: Vec<(u32, bool, PathBuf)> = rd
-        .filter_map(|e| e.ok())
-        .filter_map(|e| match entry(e.file_name().to_str()?)? {
-            (frame, Some(whole)) => Some((frame, !whole, e.path())),
-            _ => None,
-        })
+    let mut all: Vec<(u32, bool, PathBuf)> = entries(out)
+        .into_iter()
+        .filter(|f| f.1 != Kind::Part)
+        .map(|(frame, kind, path)| (frame, kind == Kind::Manifest, path))
         .collect();
     all.sort();
     all.into_iter()
