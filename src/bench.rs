@@ -15,7 +15,7 @@ use firn_mpi::partition::cost_per_particle;
 use firn_mpi::{Comm, DistributedHalo, Partition, Rebalance};
 use firn_scene::{Sampling, Shape, sample};
 use firn_sim::place::particle_key;
-use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation, Transfer};
+use firn_sim::{AnyBody, Body, Lanes, SimConfig, SimError, Simulation, Transfer};
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -388,7 +388,7 @@ fn time_steps<const D: usize>(
 
 /// Run a case for `steps` timed steps on `threads` workers.
 pub fn run_case(name: &str, steps: u32, threads: usize) -> Result<BenchReport, BenchError> {
-    run_case_with(name, steps, threads, None)
+    run_case_with(name, steps, threads, Lanes::Vector, None)
 }
 
 /// [`run_case`] as one rank of a distributed run over `comm`: every rank builds only its
@@ -398,6 +398,7 @@ pub fn run_case_with(
     name: &str,
     steps: u32,
     threads: usize,
+    lanes: Lanes,
     comm: Option<Box<dyn Comm>>,
 ) -> Result<BenchReport, BenchError> {
     let pool = crate::run::pool(threads);
@@ -406,8 +407,14 @@ pub fn run_case_with(
     let (sim, part, total) = build_share(name, pool, share, share.1)?;
     let comm = comm.map(|c| (c, part));
     match sim {
-        CaseSim::D2(s) => bench_sim(name, s, (steps, threads, total), comm),
-        CaseSim::D3(s) => bench_sim(name, s, (steps, threads, total), comm),
+        CaseSim::D2(mut s) => {
+            s.set_lanes(lanes);
+            bench_sim(name, s, (steps, threads, total), comm)
+        }
+        CaseSim::D3(mut s) => {
+            s.set_lanes(lanes);
+            bench_sim(name, s, (steps, threads, total), comm)
+        }
     }
 }
 
@@ -469,7 +476,7 @@ mod tests {
     fn a_rank_of_a_distributed_bench_builds_and_holds_only_its_share() {
         let one = run_case("fluid-131k", 1, 1).unwrap();
         let reports = firn_mpi::local::run(2, |c| {
-            run_case_with("fluid-131k", 1, 1, Some(Box::new(c))).unwrap()
+            run_case_with("fluid-131k", 1, 1, Lanes::Vector, Some(Box::new(c))).unwrap()
         });
         let reports: Vec<BenchReport> = reports.into_iter().map(|r| r.unwrap()).collect();
         let per = reports[0].per_rank.as_ref().unwrap();

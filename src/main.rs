@@ -163,6 +163,10 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// The MLS-MPM scatter and gather kernels: `vector` (8 lanes) or `scalar` (the 4-lane
+        /// reference), to time one against the other.
+        #[arg(long, default_value = "vector", value_parser = ["vector", "scalar"])]
+        lanes: String,
         /// Print JSON (the only format; accepted for scripts).
         #[arg(long)]
         json: bool,
@@ -458,8 +462,14 @@ fn main() -> ExitCode {
             case,
             steps,
             threads,
+            lanes,
             ..
         } => {
+            let lanes = if lanes == "scalar" {
+                firn_sim::Lanes::Scalar
+            } else {
+                firn_sim::Lanes::Vector
+            };
             let case = case.unwrap_or_default();
             // Under mpirun: every rank times its part; rank 0 prints the whole job's line.
             let comm = match world() {
@@ -468,7 +478,7 @@ fn main() -> ExitCode {
             };
             let rank = comm.as_ref().map_or(0, |c| c.rank());
             let threads = firn::mpi::launcher::threads_per_rank(threads);
-            match firn::bench::run_case_with(&case, steps, threads, comm) {
+            match firn::bench::run_case_with(&case, steps, threads, lanes, comm) {
                 Ok(r) => {
                     if rank == 0 {
                         println!("{}", serde_json::to_string(&r).unwrap_or_default());

@@ -233,6 +233,7 @@ impl Scene {
             emitters,
             max_speed: set.max_speed,
             min_volume_ratio: set.min_volume_ratio,
+            lanes: firn_sim::Lanes::default(),
         };
         // As `Simulation::new`: the configuration first, then the first particle of the whole
         // scene that starts too close to the boundary (kept here or not).

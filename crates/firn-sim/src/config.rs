@@ -45,6 +45,20 @@ impl Transfer {
     }
 }
 
+/// Which kernels run the MLS-MPM scatter (P2G) and gather (G2P) of the fast path.
+///
+/// Both compute the same sums; they differ in rounding, not in method. APIC, PIC and FLIP use
+/// the generic node loop either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Lanes {
+    /// 8-lane vectors over pairs of nodes with all their channels (`lanes.rs`).
+    #[default]
+    Vector,
+    /// 4-lane rows, one channel at a time (`fast.rs`): the reference the tests compare the
+    /// vector kernels against.
+    Scalar,
+}
+
 /// How the domain walls treat grid velocities.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum WallKind {
@@ -177,6 +191,8 @@ pub struct SimConfig<const D: usize> {
     /// 0 turns the floor off (an inverted particle, `J <= 0`, is still reported). Default
     /// [`DEFAULT_MIN_VOLUME_RATIO`].
     pub min_volume_ratio: Real,
+    /// Which scatter and gather kernels the fast path runs ([`Lanes::Vector`] by default).
+    pub lanes: Lanes,
 }
 
 /// Default of [`SimConfig::min_volume_ratio`]: no real material is crushed to 1/100 of its
@@ -205,6 +221,7 @@ impl<const D: usize> SimConfig<D> {
             emitters: Vec::new(),
             max_speed: None,
             min_volume_ratio: DEFAULT_MIN_VOLUME_RATIO,
+            lanes: Lanes::Vector,
         }
     }
 

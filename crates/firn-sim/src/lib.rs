@@ -21,6 +21,7 @@ mod error;
 mod fast;
 mod grid_update;
 pub mod halo;
+mod lanes;
 pub mod migrate;
 pub mod place;
 mod report;
@@ -33,7 +34,7 @@ pub mod transfer;
 
 pub use body::{AnyBody, Body, BodyDyn, ParticleTensor};
 pub use collider::{Collider, ColliderShape, ContactKind};
-pub use config::{DEFAULT_MIN_VOLUME_RATIO, Face, SimConfig, Transfer, WallKind, Walls};
+pub use config::{DEFAULT_MIN_VOLUME_RATIO, Face, Lanes, SimConfig, Transfer, WallKind, Walls};
 pub use diagnostics::Diagnostics;
 pub use emitter::{EmissionTooLarge, Emitter, InsideTest, MAX_EMITTED_PER_STEP};
 pub use error::SimError;

@@ -131,6 +131,11 @@ impl<const D: usize> Simulation<D> {
         &self.config
     }
 
+    /// Choose the scatter and gather kernels ([`SimConfig::lanes`]); the state is untouched.
+    pub fn set_lanes(&mut self, lanes: crate::Lanes) {
+        self.config.lanes = lanes;
+    }
+
     /// The bodies.
     pub fn bodies(&self) -> &[AnyBody<D>] {
         &self.bodies
@@ -240,6 +245,7 @@ impl<const D: usize> Simulation<D> {
             hi,
             max_speed: self.runaway,
             min_volume_ratio: self.config.min_volume_ratio,
+            lanes: self.config.lanes,
         }
     }
 }

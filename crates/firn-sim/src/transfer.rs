@@ -4,8 +4,9 @@
 //! offsets `o_i` of stencil node `i` from the particle's first node and `f = x_p / dx - base`,
 //! the node offset is `x_i - x_p = (o_i - f) dx`.
 
-use crate::config::Transfer;
+use crate::config::{Lanes, Transfer};
 use crate::fast::{self, T2, T3};
+use crate::lanes;
 use crate::stencil::{Stencil, node_offset, node_tile_offset, particle_block, stencil};
 use firn_grid::{Channels, delta_code, nodes_per_tile};
 use firn_material::{Constitutive, Failure};
@@ -32,6 +33,8 @@ pub struct StepCtx<const D: usize> {
     pub max_speed: Real,
     /// Floor on the volume ratio `J` (0: off); see [`crate::SimConfig::min_volume_ratio`].
     pub min_volume_ratio: Real,
+    /// Which kernels run the MLS-MPM scatter and gather; see [`crate::SimConfig::lanes`].
+    pub lanes: Lanes,
 }
 
 /// What went wrong with one particle in G2P.
@@ -185,7 +188,6 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
     tile: &mut [f32],
 ) {
     let nt = nodes_per_tile(D);
-    tile.fill(0.0);
     let affine_on: Real = if ctx.transfer.is_affine() { 1.0 } else { 0.0 };
     // Per particle: stencil, b = m v - A_bar f, A_bar = A dx, and (for GRAD) the force matrix;
     // node momentum = w (b + A_bar o_i) (+ force . g_i).
@@ -208,6 +210,42 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let b = p.v[i] * mass - abar * st.fx;
         (st, b, abar, force)
     };
+    let vector = ctx.lanes == Lanes::Vector;
+    if !GRAD && D == 3 && vector {
+        // Node-major scratch (lanes.rs), then the channel-major tile the grid folds.
+        let mut nm = [0.0f32; lanes::I3];
+        for i in 0..p.idx.len() {
+            let (st, b, abar, _) = prepare(i);
+            let cols = [
+                [abar[(0, 0)], abar[(1, 0)], abar[(2, 0)]],
+                [abar[(0, 1)], abar[(1, 1)], abar[(2, 1)]],
+                [abar[(0, 2)], abar[(1, 2)], abar[(2, 2)]],
+            ];
+            let b = [b[0], b[1], b[2]];
+            lanes::scatter3(K::WIDTH, &st.w, st.tile_base, mass, b, cols, &mut nm);
+        }
+        lanes::to_channels(&nm, 1 + D, tile);
+        return;
+    }
+    if !GRAD && D == 2 && vector {
+        let mut nm = [0.0f32; lanes::I2];
+        for i in 0..p.idx.len() {
+            let (st, b, abar, _) = prepare(i);
+            let cols = [[abar[(0, 0)], abar[(1, 0)]], [abar[(0, 1)], abar[(1, 1)]]];
+            lanes::scatter2(
+                K::WIDTH,
+                &st.w,
+                st.tile_base,
+                mass,
+                [b[0], b[1]],
+                cols,
+                &mut nm,
+            );
+        }
+        lanes::to_channels(&nm, 1 + D, tile);
+        return;
+    }
+    tile.fill(0.0);
     // Mass is channel 0, then the velocity (momentum) channels: see `Channels`.
     let (mass_ch, mom_ch) = tile.split_at_mut(Channels::VELOCITY * nt);
     if !GRAD && D == 3 {
@@ -326,12 +364,23 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         _ => None,
     };
     let affine = ctx.transfer.is_affine();
-    let fast3 = if !GRAD && D == 3 {
+    let vector = ctx.lanes == Lanes::Vector;
+    let vec3 = (!GRAD && D == 3 && vector).then(|| {
+        let mut nm = [0.0f32; lanes::I3];
+        lanes::to_nodes(&tile[..D * T3], D, &mut nm);
+        nm
+    });
+    let vec2 = (!GRAD && D == 2 && vector).then(|| {
+        let mut nm = [0.0f32; lanes::I2];
+        lanes::to_nodes(&tile[..D * T2], D, &mut nm);
+        nm
+    });
+    let fast3 = if !GRAD && D == 3 && !vector {
         velocity_arrays3(tile)
     } else {
         None
     };
-    let fast2 = if !GRAD && D == 2 {
+    let fast2 = if !GRAD && D == 2 && !vector {
         velocity_arrays2(tile)
     } else {
         None
@@ -349,7 +398,23 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let mut s = Matrix::<D>::zeros();
         let mut grad = Matrix::<D>::zeros();
         let mut vold = Vector::<D>::zeros();
-        if let Some((x3, y3, z3)) = fast3 {
+        if let Some(nm) = &vec3 {
+            let (v, cols) = lanes::gather3(K::WIDTH, &st.w, st.tile_base, nm);
+            for a in 0..3 {
+                vp[a] = v[a];
+                for b in 0..3 {
+                    s[(a, b)] = cols[b][a];
+                }
+            }
+        } else if let Some(nm) = &vec2 {
+            let (v, cols) = lanes::gather2(K::WIDTH, &st.w, st.tile_base, nm);
+            for a in 0..2 {
+                vp[a] = v[a];
+                for b in 0..2 {
+                    s[(a, b)] = cols[b][a];
+                }
+            }
+        } else if let Some((x3, y3, z3)) = fast3 {
             let (v, cols) = fast::gather3(K::WIDTH, &st.w, st.tile_base, x3, y3, z3);
             for a in 0..3 {
                 vp[a] = v[a];
