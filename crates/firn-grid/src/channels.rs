@@ -9,6 +9,20 @@
 //! A particle-block tile has the same channels, `8^D` nodes each; G2P reads the channels from
 //! [`Channels::VELOCITY`] on ([`Channels::gathered`] of them).
 
+/// The order of a tile's floats.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TileOrder {
+    /// Channel after channel, `8^D` nodes each: node `t` of channel `c` at `c 8^D + t` (what
+    /// P2G writes and the grid folds).
+    ChannelMajor,
+    /// Node after node, `stride` floats each: channel `c` of node `t` at `stride t + c` (the
+    /// vector gather of G2P reads its velocities so, two nodes per 8-lane vector).
+    NodeMajor {
+        /// Floats per node, at least the channels copied.
+        stride: usize,
+    },
+}
+
 /// The channel layout of a grid of dimension `dim`, with or without FLIP's extra channels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Channels {

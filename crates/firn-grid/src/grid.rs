@@ -1,5 +1,6 @@
 //! The block-sparse grid: a map from block key to a slot in a dense, reused SoA arena.
 
+use crate::channels::TileOrder;
 use crate::key::{BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};
 use hashbrown::HashMap;
 use rayon::prelude::*;
@@ -393,13 +394,14 @@ impl<const D: usize> SparseGrid<D> {
     }
 
     /// Copy channels `first .. first + count` of the `2^D` blocks around particle block `pblock`
-    /// of set `set` into a tile (`count * 8^D` floats, channel-major), for G2P.
+    /// of set `set` into a tile of `8^D` nodes in `order`, for G2P (a node-major tile's floats
+    /// past `count` are left as they are).
     pub fn fill_tile(
         &self,
         set: usize,
         pblock: usize,
-        first: usize,
-        count: usize,
+        (first, count): (usize, usize),
+        order: TileOrder,
         out: &mut [f32],
     ) {
         let np = Self::NODES;
@@ -410,9 +412,18 @@ impl<const D: usize> SparseGrid<D> {
             let map = &self.octant_map[o * np..(o + 1) * np];
             for c in 0..count {
                 let src = &block[(first + c) * np..(first + c + 1) * np];
-                let dst = &mut out[c * nt..(c + 1) * nt];
-                for (v, &m) in src.iter().zip(map) {
-                    dst[m as usize] = *v;
+                match order {
+                    TileOrder::ChannelMajor => {
+                        let dst = &mut out[c * nt..(c + 1) * nt];
+                        for (v, &m) in src.iter().zip(map) {
+                            dst[m as usize] = *v;
+                        }
+                    }
+                    TileOrder::NodeMajor { stride } => {
+                        for (v, &m) in src.iter().zip(map) {
+                            out[m as usize * stride + c] = *v;
+                        }
+                    }
                 }
             }
         }
@@ -472,9 +483,14 @@ mod tests {
         assert_eq!(g.block(s10)[16], 104.0);
         // Fill the tile back for particle block (0,0): channel 0 of node (4,0) is 2, of (0,0) is 1.
         let mut out = vec![0.0f32; nt];
-        g.fill_tile(0, 0, 0, 1, &mut out);
+        g.fill_tile(0, 0, (0, 1), TileOrder::ChannelMajor, &mut out);
         assert_eq!(out[0], 1.0);
         assert_eq!(out[4], 2.0);
+        // Node-major with a stride of 3: channels 0 and 1 of node 4 at 12 and 13.
+        let mut nodes = vec![-1.0f32; 3 * nt];
+        g.fill_tile(0, 0, (0, 2), TileOrder::NodeMajor { stride: 3 }, &mut nodes);
+        assert_eq!(&nodes[..3], &[1.0, g.block(s00)[16], -1.0]);
+        assert_eq!(&nodes[12..15], &[2.0, 104.0, -1.0]);
     }
 
     #[test]

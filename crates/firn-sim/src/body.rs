@@ -4,9 +4,9 @@ use crate::config::Transfer;
 use crate::snapshot::{StateReader, StateWriter};
 use crate::stencil::particle_block;
 use crate::transfer::{
-    BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, g2p_block, p2g_block,
+    BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, g2p_block, p2g_block, vector_gather,
 };
-use firn_grid::{Binning, SparseGrid, nodes_per_tile};
+use firn_grid::{Binning, SparseGrid, TileOrder, nodes_per_tile};
 use firn_material::{Column, Constitutive, Snapshot};
 use firn_math::{Cubic, Kernel, KernelKind, Matrix, Quadratic, Real, Vector};
 use rayon::prelude::*;
@@ -231,10 +231,19 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             s: &mut self.out_s,
             code: &mut self.code,
         };
+        // The vector gather reads node-major velocities (lanes.rs), the others channel-major.
+        let order = if vector_gather::<D, GRAD>(ctx) {
+            TileOrder::NodeMajor {
+                stride: crate::lanes::NODE,
+            }
+        } else {
+            TileOrder::ChannelMajor
+        };
+        let first = firn_grid::Channels::VELOCITY;
         let run = |b: usize, p: BlockParticlesMut<'_, D, M::State>| {
             let mut tile = [0.0f32; 6 * 512];
-            let tile = &mut tile[..channels * nodes_per_tile(D)];
-            grid.fill_tile(set, b, firn_grid::Channels::VELOCITY, channels, tile);
+            let tile = &mut tile[..channels.max(crate::lanes::NODE) * nodes_per_tile(D)];
+            grid.fill_tile(set, b, (first, channels), order, tile);
             g2p_block::<K, M, D, GRAD>(ctx, material, &coords[b], src, p, tile)
         };
         let out = split_blocks(0, coords.len(), starts, p, &run);

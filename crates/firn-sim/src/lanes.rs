@@ -267,20 +267,6 @@ pub(crate) fn to_channels(node_major: &[f32], channels: usize, out: &mut [f32]) 
     }
 }
 
-/// Node-major tile from `channels` channel-major channels (the other floats of a node zero).
-pub(crate) fn to_nodes(channel_major: &[f32], channels: usize, out: &mut [f32]) {
-    let nodes = out.len() / NODE;
-    for (n, node) in out.chunks_exact_mut(NODE).enumerate() {
-        for c in 0..NODE {
-            node[c] = if c < channels {
-                channel_major[c * nodes + n]
-            } else {
-                0.0
-            };
-        }
-    }
-}
-
 #[cfg(test)]
 #[path = "lanes_tests.rs"]
 mod tests;

@@ -9,6 +9,20 @@ use super::*;
 use crate::fast;
 use firn_math::{Cubic, Kernel, Quadratic};
 
+/// Node-major tile from `channels` channel-major channels (the other floats of a node zero).
+fn to_nodes(channel_major: &[f32], channels: usize, out: &mut [f32]) {
+    let nodes = out.len() / NODE;
+    for (n, node) in out.chunks_exact_mut(NODE).enumerate() {
+        for c in 0..NODE {
+            node[c] = if c < channels {
+                channel_major[c * nodes + n]
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
 /// Deterministic pseudo-random numbers in [0, 1).
 struct Lcg(u64);
 

@@ -341,7 +341,14 @@ fn tile_arrays2<'a>(mass: &'a mut [f32], mom: &'a mut [f32]) -> Option<Arrays2<'
     ))
 }
 
-/// G2P of one particle block from its velocity tile, reading `src` through the block's order and
+/// Whether G2P runs the vector gather ([`Lanes::Vector`] on the MLS fast path), which reads
+/// its velocity tile node-major ([`firn_grid::TileOrder::NodeMajor`] with a stride of
+/// `lanes::NODE`).
+pub(crate) fn vector_gather<const D: usize, const GRAD: bool>(ctx: &StepCtx<D>) -> bool {
+    !GRAD && ctx.lanes == Lanes::Vector
+}
+
+/// G2P of one particle block from its velocity tile (node-major under [`vector_gather`]), reading `src` through the block's order and
 /// writing the block's range of the output arrays (`D` channels of `8^D`, then for FLIP `D`
 /// channels of the velocity before forces and gravity). Updates v, C, x and the material state; writes the block
 /// move code of each particle; returns the fastest speed and the first fault.
@@ -364,17 +371,18 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         _ => None,
     };
     let affine = ctx.transfer.is_affine();
-    let vector = ctx.lanes == Lanes::Vector;
-    let vec3 = (!GRAD && D == 3 && vector).then(|| {
-        let mut nm = [0.0f32; lanes::I3];
-        lanes::to_nodes(&tile[..D * T3], D, &mut nm);
-        nm
-    });
-    let vec2 = (!GRAD && D == 2 && vector).then(|| {
-        let mut nm = [0.0f32; lanes::I2];
-        lanes::to_nodes(&tile[..D * T2], D, &mut nm);
-        nm
-    });
+    // The vector gather's tile is node-major (`vector_gather`), the others channel-major.
+    let vector = vector_gather::<D, GRAD>(ctx);
+    let vec3: Option<&[f32; lanes::I3]> = if vector && D == 3 {
+        tile.get(..lanes::I3).and_then(|t| t.try_into().ok())
+    } else {
+        None
+    };
+    let vec2: Option<&[f32; lanes::I2]> = if vector && D == 2 {
+        tile.get(..lanes::I2).and_then(|t| t.try_into().ok())
+    } else {
+        None
+    };
     let fast3 = if !GRAD && D == 3 && !vector {
         velocity_arrays3(tile)
     } else {
@@ -398,7 +406,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let mut s = Matrix::<D>::zeros();
         let mut grad = Matrix::<D>::zeros();
         let mut vold = Vector::<D>::zeros();
-        if let Some(nm) = &vec3 {
+        if let Some(nm) = vec3 {
             let (v, cols) = lanes::gather3(K::WIDTH, &st.w, st.tile_base, nm);
             for a in 0..3 {
                 vp[a] = v[a];
@@ -406,7 +414,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
                     s[(a, b)] = cols[b][a];
                 }
             }
-        } else if let Some(nm) = &vec2 {
+        } else if let Some(nm) = vec2 {
             let (v, cols) = lanes::gather2(K::WIDTH, &st.w, st.tile_base, nm);
             for a in 0..2 {
                 vp[a] = v[a];
