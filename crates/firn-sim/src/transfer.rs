@@ -170,6 +170,37 @@ fn node_weight<K: Kernel, const D: usize, const GRAD: bool>(
     (w, off, g)
 }
 
+/// What P2G scatters of the `k`-th particle of a block: its stencil, `b = m v - A_bar f`,
+/// `A_bar = A dx` and (for `GRAD`) the force matrix; node momentum `w (b + A_bar o_i)`
+/// (+ force . g_i). A function, not a closure, so that it inlines into the hot loops.
+#[inline(always)]
+fn prepare<K: Kernel, M: Constitutive<D>, const D: usize, const GRAD: bool>(
+    ctx: &StepCtx<D>,
+    material: &M,
+    (mass, volume, affine_on): (Real, Real, Real),
+    block: &[i32; D],
+    p: &BlockParticles<'_, D, M::State>,
+    k: usize,
+) -> (Stencil<D>, Vector<D>, Matrix<D>, Matrix<D>) {
+    let i = p.idx[k] as usize;
+    let xg = (p.x[i] - ctx.origin) * ctx.inv_dx;
+    let st = stencil::<K, D>(&xg, block);
+    let tau = material.kirchhoff(&p.s[i]);
+    let (affine, force) = if GRAD {
+        // Force matrix with the 1/dx of the physical gradient folded in.
+        (
+            p.c[i] * (mass * affine_on),
+            tau * (-ctx.dt * volume * ctx.inv_dx),
+        )
+    } else {
+        let q = p.c[i] * mass - tau * (ctx.dt * volume * K::DINV * ctx.inv_dx * ctx.inv_dx);
+        (q, Matrix::<D>::zeros())
+    };
+    let abar = affine * ctx.dx;
+    let b = p.v[i] * mass - abar * st.fx;
+    (st, b, abar, force)
+}
+
 /// P2G of one particle block into its tile (`8^D` floats per channel: mass, momentum, and for
 /// FLIP the stress force in channels `1 + D ..`).
 ///
@@ -189,27 +220,8 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
 ) {
     let nt = nodes_per_tile(D);
     let affine_on: Real = if ctx.transfer.is_affine() { 1.0 } else { 0.0 };
-    // Per particle: stencil, b = m v - A_bar f, A_bar = A dx, and (for GRAD) the force matrix;
-    // node momentum = w (b + A_bar o_i) (+ force . g_i).
-    let prepare = |k: usize| {
-        let i = p.idx[k] as usize;
-        let xg = (p.x[i] - ctx.origin) * ctx.inv_dx;
-        let st = stencil::<K, D>(&xg, block);
-        let tau = material.kirchhoff(&p.s[i]);
-        let (affine, force) = if GRAD {
-            // Force matrix with the 1/dx of the physical gradient folded in.
-            (
-                p.c[i] * (mass * affine_on),
-                tau * (-ctx.dt * volume * ctx.inv_dx),
-            )
-        } else {
-            let q = p.c[i] * mass - tau * (ctx.dt * volume * K::DINV * ctx.inv_dx * ctx.inv_dx);
-            (q, Matrix::<D>::zeros())
-        };
-        let abar = affine * ctx.dx;
-        let b = p.v[i] * mass - abar * st.fx;
-        (st, b, abar, force)
-    };
+    let consts = (mass, volume, affine_on);
+    let prepare = |k: usize| prepare::<K, M, D, GRAD>(ctx, material, consts, block, &p, k);
     let vector = ctx.lanes == Lanes::Vector;
     if !GRAD && D == 3 && vector {
         // Node-major scratch (lanes.rs), then the channel-major tile the grid folds.
