@@ -63,20 +63,38 @@ struct Row {
     o: [f32x8; MAX_PAIRS],
 }
 
+/// Per shift `s` and pair `p`: the pair's node offsets from the stencil's first node,
+/// `2 p - s` and `2 p + 1 - s`, each in four lanes.
+const OFFSETS: [[f32x8; MAX_PAIRS]; 2] = {
+    let mut t = [[f32x8::ZERO; MAX_PAIRS]; 2];
+    let mut s = 0;
+    while s < 2 {
+        let mut p = 0;
+        while p < MAX_PAIRS {
+            let (a, b) = ((2 * p) as Real - s as Real, (2 * p + 1) as Real - s as Real);
+            t[s][p] = f32x8::new([a, a, a, a, b, b, b, b]);
+            p += 1;
+        }
+        s += 1;
+    }
+    t
+};
+
 #[inline(always)]
 fn row(width: usize, wx: &[Real; 4], bx: usize) -> Row {
     let s = bx & 1;
     let mut ws = [0.0; 2 * MAX_PAIRS];
     ws[s..s + width].copy_from_slice(&wx[..width]);
     let mut w = [f32x8::ZERO; MAX_PAIRS];
-    let mut o = [f32x8::ZERO; MAX_PAIRS];
     for p in 0..pairs(width) {
         let (a, b) = (ws[2 * p], ws[2 * p + 1]);
         w[p] = f32x8::new([a, a, a, a, b, b, b, b]);
-        let (oa, ob) = ((2 * p) as Real - s as Real, (2 * p + 1) as Real - s as Real);
-        o[p] = f32x8::new([oa, oa, oa, oa, ob, ob, ob, ob]);
     }
-    Row { shift: s, w, o }
+    Row {
+        shift: s,
+        w,
+        o: OFFSETS[s],
+    }
 }
 
 /// `[m, v0, v1, v2]` twice: a node's four floats for both nodes of a pair.
