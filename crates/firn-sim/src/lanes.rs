@@ -3,17 +3,14 @@
 //! These run on a block's tile stored **node-major**: node `t` holds its four floats at
 //! `4 t .. 4 t + 4` (P2G: mass and momentum, a zero fourth float in 2D; G2P: velocity and
 //! zeros). One `f32x8` is then two neighbouring nodes of a row with all their channels, and a
-//! stencil row of three (quadratic) or four (cubic) nodes is two or three such **pairs**,
-//! always starting at an even node: the stencil's first node `b_x` is rounded down to even and
-//! the weights are shifted by `s = b_x & 1` into the pair lanes (the lanes outside the stencil
-//! get weight zero).
+//! stencil row of three (quadratic, a zero fourth weight) or four (cubic) nodes is two such
+//! **pairs**, starting at the stencil's first node `b_x` (`b_x <= 3`, so both stay in the
+//! tile row).
 //!
-//! The even start is what makes the scatter fast, not only the width: a particle's 32-byte
-//! read-modify-write of a pair then always covers exactly the bytes an earlier particle's
-//! store to that pair covered, so the store forwards to the load. With rows starting at `b_x`
-//! itself (odd half the time) the accesses of successive particles overlap partially and the
-//! load waits for the store to reach the cache: measured 5 to 6 times slower per particle on
-//! the development machine (docs/benchmarks.md).
+//! The gain over the reference is in the instruction count: a pair carries both nodes' mass
+//! and momentum, so a row is two load / multiply / fused multiply-add / store groups,
+//! where the reference builds each 4-lane row of each channel lane by lane (measured in
+//! docs/algorithms.md sec. 5).
 //!
 //! The arithmetic is that of [`crate::fast`] (the 4-lane scalar-per-lane reference the tests
 //! compare against) regrouped: P2G adds `w_i (b + A_bar o_i)` for every node of a pair in one
@@ -30,15 +27,14 @@ pub(crate) const NODE: usize = 4;
 pub(crate) const I3: usize = NODE * T3;
 /// Node-major 2D tile length (`8^2` nodes x [`NODE`]).
 pub(crate) const I2: usize = NODE * T2;
-/// Most pairs a stencil row covers (cubic with an odd first node: 4 + 1 nodes).
-const MAX_PAIRS: usize = 3;
+/// Pairs per stencil row: four nodes, the quadratic kernel's fourth with weight zero.
+const PAIRS: usize = 2;
 
-/// Pairs per stencil row for kernel width `width`: 2 for the quadratic (3 nodes, shifted by at
-/// most one), 3 for the cubic.
-#[inline(always)]
-const fn pairs(width: usize) -> usize {
-    width / 2 + 1
-}
+/// Per pair: its two nodes' offsets from the stencil's first node, each in four lanes.
+const OFFSETS: [f32x8; PAIRS] = [
+    f32x8::new([0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]),
+    f32x8::new([2.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0, 3.0]),
+];
 
 #[inline(always)]
 fn load(t: &[f32], at: usize) -> f32x8 {
@@ -52,49 +48,11 @@ fn store(t: &mut [f32], at: usize, v: f32x8) {
     t[at..at + 8].copy_from_slice(&v.to_array());
 }
 
-/// A row's x weights and node offsets per pair, for a stencil whose first node is `bx` within
-/// its tile row.
-struct Row {
-    /// Tile node of the row's first pair (`bx` rounded down to even), without the y, z part.
-    shift: usize,
-    /// Per pair: `[w_a x4, w_b x4]` of its two nodes (zero outside the stencil).
-    w: [f32x8; MAX_PAIRS],
-    /// Per pair: its two nodes' offsets from the stencil's first node, `[o_a x4, o_b x4]`.
-    o: [f32x8; MAX_PAIRS],
-}
-
-/// Per shift `s` and pair `p`: the pair's node offsets from the stencil's first node,
-/// `2 p - s` and `2 p + 1 - s`, each in four lanes.
-const OFFSETS: [[f32x8; MAX_PAIRS]; 2] = {
-    let mut t = [[f32x8::ZERO; MAX_PAIRS]; 2];
-    let mut s = 0;
-    while s < 2 {
-        let mut p = 0;
-        while p < MAX_PAIRS {
-            let (a, b) = ((2 * p) as Real - s as Real, (2 * p + 1) as Real - s as Real);
-            t[s][p] = f32x8::new([a, a, a, a, b, b, b, b]);
-            p += 1;
-        }
-        s += 1;
-    }
-    t
-};
-
+/// Per pair: `[w_a x4, w_b x4]`, the x weights of its two nodes.
 #[inline(always)]
-fn row(width: usize, wx: &[Real; 4], bx: usize) -> Row {
-    let s = bx & 1;
-    let mut ws = [0.0; 2 * MAX_PAIRS];
-    ws[s..s + width].copy_from_slice(&wx[..width]);
-    let mut w = [f32x8::ZERO; MAX_PAIRS];
-    for p in 0..pairs(width) {
-        let (a, b) = (ws[2 * p], ws[2 * p + 1]);
-        w[p] = f32x8::new([a, a, a, a, b, b, b, b]);
-    }
-    Row {
-        shift: s,
-        w,
-        o: OFFSETS[s],
-    }
+fn pair_weights(wx: &[Real; 4]) -> [f32x8; PAIRS] {
+    let pair = |a: Real, b: Real| f32x8::new([a, a, a, a, b, b, b, b]);
+    [pair(wx[0], wx[1]), pair(wx[2], wx[3])]
 }
 
 /// `[m, v0, v1, v2]` twice: a node's four floats for both nodes of a pair.
@@ -122,25 +80,21 @@ pub(crate) fn scatter3(
     cols: [[Real; 3]; 3],
     tile: &mut [f32; I3],
 ) {
-    let r = row(width, &w[0], tbase & 7);
-    let first = tbase - r.shift;
-    // Per pair: the value at offset 0 plus the x ramp `cols[0] o`.
+    let wx = pair_weights(&w[0]);
+    // Per pair: the x ramp `cols[0] o` added to the value at offset 0.
     let cx = mom3(cols[0]);
-    let mut ramp = [f32x8::ZERO; MAX_PAIRS];
-    for p in 0..pairs(width) {
-        ramp[p] = cx * r.o[p];
-    }
+    let ramp = [cx * OFFSETS[0], cx * OFFSETS[1]];
     let (cy, cz) = (mom3(cols[1]), mom3(cols[2]));
     let mut pk = twice([m, b[0], b[1], b[2]]);
     for k in 0..width {
         let mut pj = pk;
         for j in 0..width {
             let wjk = f32x8::splat(w[1][j] * w[2][k]);
-            let at = NODE * ((first + 8 * j + 64 * k) & (T3 - 1));
-            for p in 0..pairs(width) {
+            let at = NODE * ((tbase + 8 * j + 64 * k) & (T3 - 1));
+            for p in 0..PAIRS {
                 let f = at + 8 * p;
                 let d = load(tile, f);
-                store(tile, f, (r.w[p] * wjk).mul_add(pj + ramp[p], d));
+                store(tile, f, (wx[p] * wjk).mul_add(pj + ramp[p], d));
             }
             pj += cy;
         }
@@ -160,22 +114,18 @@ pub(crate) fn scatter2(
     cols: [[Real; 2]; 2],
     tile: &mut [f32; I2],
 ) {
-    let r = row(width, &w[0], tbase & 7);
-    let first = tbase - r.shift;
+    let wx = pair_weights(&w[0]);
     let cx = mom3([cols[0][0], cols[0][1], 0.0]);
-    let mut ramp = [f32x8::ZERO; MAX_PAIRS];
-    for p in 0..pairs(width) {
-        ramp[p] = cx * r.o[p];
-    }
+    let ramp = [cx * OFFSETS[0], cx * OFFSETS[1]];
     let cy = mom3([cols[1][0], cols[1][1], 0.0]);
     let mut pj = twice([m, b[0], b[1], 0.0]);
     for j in 0..width {
         let wj = f32x8::splat(w[1][j]);
-        let at = NODE * ((first + 8 * j) & (T2 - 1));
-        for p in 0..pairs(width) {
+        let at = NODE * ((tbase + 8 * j) & (T2 - 1));
+        for p in 0..PAIRS {
             let f = at + 8 * p;
             let d = load(tile, f);
-            store(tile, f, (r.w[p] * wj).mul_add(pj + ramp[p], d));
+            store(tile, f, (wx[p] * wj).mul_add(pj + ramp[p], d));
         }
         pj += cy;
     }
@@ -197,21 +147,20 @@ pub(crate) fn gather3(
     tbase: usize,
     tile: &[f32; I3],
 ) -> ([Real; 3], [[Real; 3]; 3]) {
-    let r = row(width, &w[0], tbase & 7);
-    let first = tbase - r.shift;
+    let wx = pair_weights(&w[0]);
     // Per pair: sums over rows of w_y w_z v, of w_y w_z j v and of w_y w_z k v, built per
     // z-slab (sums over j), then over k.
-    let mut a = [f32x8::ZERO; MAX_PAIRS];
-    let mut aj = [f32x8::ZERO; MAX_PAIRS];
-    let mut ak = [f32x8::ZERO; MAX_PAIRS];
+    let mut a = [f32x8::ZERO; PAIRS];
+    let mut aj = [f32x8::ZERO; PAIRS];
+    let mut ak = [f32x8::ZERO; PAIRS];
     for k in 0..width {
-        let mut sa = [f32x8::ZERO; MAX_PAIRS];
-        let mut sj = [f32x8::ZERO; MAX_PAIRS];
+        let mut sa = [f32x8::ZERO; PAIRS];
+        let mut sj = [f32x8::ZERO; PAIRS];
         for j in 0..width {
             let wj = f32x8::splat(w[1][j]);
             let wjo = f32x8::splat(w[1][j] * j as Real);
-            let at = NODE * ((first + 8 * j + 64 * k) & (T3 - 1));
-            for p in 0..pairs(width) {
+            let at = NODE * ((tbase + 8 * j + 64 * k) & (T3 - 1));
+            for p in 0..PAIRS {
                 let v = load(tile, at + 8 * p);
                 sa[p] = wj.mul_add(v, sa[p]);
                 sj[p] = wjo.mul_add(v, sj[p]);
@@ -219,18 +168,18 @@ pub(crate) fn gather3(
         }
         let wk = f32x8::splat(w[2][k]);
         let wko = f32x8::splat(w[2][k] * k as Real);
-        for p in 0..pairs(width) {
+        for p in 0..PAIRS {
             a[p] = wk.mul_add(sa[p], a[p]);
             aj[p] = wk.mul_add(sj[p], aj[p]);
             ak[p] = wko.mul_add(sa[p], ak[p]);
         }
     }
     let (mut v, mut sx, mut sy, mut sz) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
-    for p in 0..pairs(width) {
-        v = r.w[p].mul_add(a[p], v);
-        sx = (r.w[p] * r.o[p]).mul_add(a[p], sx);
-        sy = r.w[p].mul_add(aj[p], sy);
-        sz = r.w[p].mul_add(ak[p], sz);
+    for p in 0..PAIRS {
+        v = wx[p].mul_add(a[p], v);
+        sx = (wx[p] * OFFSETS[p]).mul_add(a[p], sx);
+        sy = wx[p].mul_add(aj[p], sy);
+        sz = wx[p].mul_add(ak[p], sz);
     }
     let (v, sx, sy, sz) = (halves(v), halves(sx), halves(sy), halves(sz));
     (
@@ -251,25 +200,24 @@ pub(crate) fn gather2(
     tbase: usize,
     tile: &[f32; I2],
 ) -> ([Real; 2], [[Real; 2]; 2]) {
-    let r = row(width, &w[0], tbase & 7);
-    let first = tbase - r.shift;
-    let mut a = [f32x8::ZERO; MAX_PAIRS];
-    let mut aj = [f32x8::ZERO; MAX_PAIRS];
+    let wx = pair_weights(&w[0]);
+    let mut a = [f32x8::ZERO; PAIRS];
+    let mut aj = [f32x8::ZERO; PAIRS];
     for j in 0..width {
         let wj = f32x8::splat(w[1][j]);
         let wjo = f32x8::splat(w[1][j] * j as Real);
-        let at = NODE * ((first + 8 * j) & (T2 - 1));
-        for p in 0..pairs(width) {
+        let at = NODE * ((tbase + 8 * j) & (T2 - 1));
+        for p in 0..PAIRS {
             let v = load(tile, at + 8 * p);
             a[p] = wj.mul_add(v, a[p]);
             aj[p] = wjo.mul_add(v, aj[p]);
         }
     }
     let (mut v, mut sx, mut sy) = (f32x8::ZERO, f32x8::ZERO, f32x8::ZERO);
-    for p in 0..pairs(width) {
-        v = r.w[p].mul_add(a[p], v);
-        sx = (r.w[p] * r.o[p]).mul_add(a[p], sx);
-        sy = r.w[p].mul_add(aj[p], sy);
+    for p in 0..PAIRS {
+        v = wx[p].mul_add(a[p], v);
+        sx = (wx[p] * OFFSETS[p]).mul_add(a[p], sx);
+        sy = wx[p].mul_add(aj[p], sy);
     }
     let (v, sx, sy) = (halves(v), halves(sx), halves(sy));
     ([v[0], v[1]], [[sx[0], sx[1]], [sy[0], sy[1]]])
