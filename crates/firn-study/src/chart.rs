@@ -67,6 +67,17 @@ impl Series {
             labels: Vec::new(),
         }
     }
+
+    /// A path through the points in the order given, without markers, unlabelled.
+    pub fn path(label: String, points: Vec<(f64, f64)>, colour: RGBColor) -> Series {
+        Series {
+            label,
+            points,
+            colour,
+            style: Style::Path,
+            labels: Vec::new(),
+        }
+    }
 }
 
 /// A chart.

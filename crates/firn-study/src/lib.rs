@@ -58,7 +58,8 @@ pub const STUDIES: &[StudyInfo] = &[
     StudyInfo {
         name: stability::NAME,
         about: "where explicit MPM fails: the largest stable CFL number per transfer, kernel and \
-                material (bisection on a dropped block); fixed dt, FLIP noise, particles per cell",
+                material (bisection on a dropped block); fixed dt, FLIP noise, particles per cell \
+                (damping and ringing), numerical fracture of a pulled bar, the kernels at a wall",
     },
 ];
 

@@ -227,6 +227,93 @@ fn one_particle_per_cell_damps_the_bounce() {
     assert!(four <= nine + 0.01, "4 ppc {four:.3}, 9 ppc {nine:.3}");
 }
 
+/// The points of one sweep, one per particles per cell (or kernel), in the order run.
+fn sweep(name: &str) -> Vec<&'static Point> {
+    quick()
+        .0
+        .points
+        .iter()
+        .filter(|p| p.sweep == name)
+        .collect()
+}
+
+/// Numerical fracture: a jelly bar pulled to 1.8 times its gauge length tears (a gap of more
+/// than 3 cells, no grid node shared across it) at 1 particle per cell first (measured at a
+/// stretch of 1.22), at 4 later (1.51), and holds at 9 (widest gap 0.57 cells, the sampling's
+/// own).
+#[test]
+fn a_stretched_bar_tears_at_one_particle_per_cell_and_holds_at_nine() {
+    let bars = sweep("fracture");
+    let at = |ppc: u32| {
+        *bars
+            .iter()
+            .find(|p| p.ppc == ppc)
+            .unwrap_or_else(|| panic!("no pulled bar at {ppc} ppc"))
+    };
+    let (one, four, nine) = (at(1), at(4), at(9));
+    for p in [one, four, nine] {
+        assert!(p.completed(), "{} ppc: {}", p.ppc, p.outcome);
+        assert!(measured(p, "final_stretch") > 1.79, "{} ppc", p.ppc);
+    }
+    let tore = |p: &Point| measured(p, "tear_stretch");
+    assert!(tore(one) < 1.45, "1 ppc tore at {}", tore(one));
+    assert!(
+        measured(one, "final_gap") > 5.0,
+        "the tear opens with the pull"
+    );
+    assert!(
+        four.error("tear_stretch")
+            .is_none_or(|s| s > tore(one) + 0.1),
+        "4 ppc tore at {:?}, 1 ppc at {}",
+        four.error("tear_stretch"),
+        tore(one)
+    );
+    assert!(nine.error("tear_stretch").is_none(), "9 ppc tore");
+    assert!(measured(nine, "final_gap") < 1.5, "9 ppc's widest gap");
+}
+
+/// One particle per cell rings: over the flight after the jelly's first bounce its
+/// particle-scale strain noise is well above 9 particles per cell's (measured 1.8 times: 4.9e-2
+/// against 2.7e-2).
+#[test]
+fn one_particle_per_cell_rings_in_its_strain() {
+    let drops = sweep("ringing");
+    assert_eq!(drops.len(), 3);
+    let noise = |ppc: u32| {
+        let p = drops.iter().find(|p| p.ppc == ppc).expect("a drop");
+        assert!(p.completed(), "{ppc} ppc: {}", p.outcome);
+        measured(p, "flight_strain_noise")
+    };
+    let (one, nine) = (noise(1), noise(9));
+    assert!(one > 1.5 * nine, "1 ppc {one:.3e}, 9 ppc {nine:.3e}");
+}
+
+/// The kernels next to a wall: in the settled water column the stress of the particles within
+/// a cell of the floor is wrong by a large part of the foot pressure with both kernels (mean
+/// of the two layers measured 0.42 quadratic, 0.55 cubic at dx = 1/16 m), several times the
+/// error two or more cells up, and the cubic's is the larger.
+#[test]
+fn the_stress_at_the_floor_is_wrong_and_worse_with_the_cubic_kernel() {
+    let columns = sweep("wall");
+    let of = |kernel: &str| {
+        let p = columns
+            .iter()
+            .find(|p| p.kernel == kernel)
+            .unwrap_or_else(|| panic!("no {kernel} column"));
+        assert!(p.completed(), "{kernel}: {}", p.outcome);
+        p
+    };
+    let (q, c) = (of("quadratic"), of("cubic"));
+    for p in [q, c] {
+        let floor = measured(p, "floor_stress");
+        let above = measured(p, "third_cell_stress").abs();
+        assert!(floor > 0.2, "{}: {floor}", p.kernel);
+        assert!(floor > 3.0 * above, "{}: {floor} against {above}", p.kernel);
+    }
+    let (fq, fc) = (measured(q, "floor_stress"), measured(c, "floor_stress"));
+    assert!(fc > 1.05 * fq, "cubic {fc:.3}, quadratic {fq:.3}");
+}
+
 #[test]
 fn csv_and_json_hold_the_same_points() {
     let (report, dir) = quick();
@@ -264,9 +351,17 @@ fn the_heatmap_and_charts_decode_as_png_and_svg() {
         "stability_flip_noise",
         "stability_flip_kinetic",
         "stability_ppc",
+        "stability_ppc_ringing",
     ] {
         let texts = common::decode_chart(&quick().1, stem);
         assert!(texts.iter().any(|t| t.contains("time (s)")), "{stem}");
+    }
+    for (stem, axis) in [
+        ("stability_fracture", "stretch of the gauge"),
+        ("stability_wall_stress", "height of the layer"),
+    ] {
+        let texts = common::decode_chart(&quick().1, stem);
+        assert!(texts.iter().any(|t| t.contains(axis)), "{stem}");
     }
 }
 

@@ -11,7 +11,7 @@ use firn_sim::{AnyBody, Body, SimConfig, Simulation, WallKind};
 use std::sync::Arc;
 
 /// What one hydrostatic column measured.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct HydrostaticMeasure {
     /// Largest `|sigma_yy - sigma_ref| / (rho g H)` over the interior one-cell layers of a
     /// central strip, each averaged over 0.5 s after 2 s of settling (3 cells at the floor
@@ -21,8 +21,28 @@ pub struct HydrostaticMeasure {
     pub deepest: (f64, f64),
     /// Snapshots averaged.
     pub snapshots: usize,
+    /// The reference scale of the errors: the pressure at the column's foot, `rho g H` (Pa).
+    pub foot_pressure: f64,
+    /// Every one-cell layer of the central strip from the floor up, the floor's and the free
+    /// surface's included (the `error` leaves 3 out at each end).
+    pub profile: Vec<Layer>,
+    /// The lowest particle of the central strip, height above the top of the floor's wall
+    /// layer in cells, averaged over the snapshots (negative: the water sank into the layer).
+    pub lowest: f64,
     /// What the run cost.
     pub cost: RunCost,
+}
+
+/// One one-cell layer of the settled column, its stress averaged over the snapshots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layer {
+    /// Height of the layer's bottom above the top of the floor's wall layer (cells); the
+    /// lowest layer is below it when the water sank into the wall layer.
+    pub height: f64,
+    /// Measured mean `sigma_yy` of its particles (Pa).
+    pub stress: f64,
+    /// The weight of the strip's water above them per unit width, negated (Pa).
+    pub reference: f64,
 }
 
 /// Settles a 0.4 m water column filling a 1 m tank with slip walls at settings `num` and
@@ -58,6 +78,9 @@ pub fn hydrostatic_run(
     let mut count = vec![0.0f64; layers];
     let mut refs = vec![0.0f64; layers];
     let mut samples = 0;
+    let mut lowest = 0.0;
+    // Layers from one cell below the floor's top, where settled water sinks to.
+    let below = 1.0;
     while sim.time() < 2.5 {
         let t = sim.time() + 0.02;
         sim.advance_to(t)?;
@@ -76,10 +99,13 @@ pub fn hydrostatic_run(
             .map(|i| (b.positions()[i].y as f64, b.cauchy(i)[(1, 1)] as f64))
             .collect();
         ys.sort_by(|a, b| b.0.total_cmp(&a.0));
+        lowest += ys
+            .last()
+            .map_or(f64::NAN, |l| (l.0 - wall as f64) / dx as f64);
         // Reference: weight of the strip's material above each particle per unit width.
         let w = 2.0 * half;
         for (above, (y, s)) in ys.iter().enumerate() {
-            let l = ((y - wall as f64) / dx as f64).floor();
+            let l = ((y - wall as f64) / dx as f64 + below).floor();
             if l < 0.0 || l as usize >= layers {
                 continue;
             }
@@ -92,18 +118,27 @@ pub fn hydrostatic_run(
     }
     // Compare interior layers: skip the 3 cells at the floor and the 3 at the free surface.
     let top = count.iter().rposition(|&c| c > 0.0).unwrap_or(0);
+    let first = below as usize;
+    let profile = (0..=top)
+        .filter(|&l| count[l] > 0.0)
+        .map(|l| Layer {
+            height: l as f64 - below,
+            stress: sum[l] / count[l],
+            reference: refs[l] / count[l],
+        })
+        .collect();
     let mut worst: f64 = 0.0;
     let mut deepest = (f64::NAN, f64::NAN);
     let mut compared = 0;
     let pmax = rho as f64 * g as f64 * h0 as f64;
-    for l in 3..top.saturating_sub(3) {
+    for l in first + 3..top.saturating_sub(3) {
         if count[l] == 0.0 {
             continue;
         }
         let (s, r) = (sum[l] / count[l], refs[l] / count[l]);
         worst = worst.max((s - r).abs() / pmax);
         compared += 1;
-        if l == 3 {
+        if l == first + 3 {
             deepest = (s, r);
         }
     }
@@ -112,6 +147,9 @@ pub fn hydrostatic_run(
         error: if compared > 0 { worst } else { f64::NAN },
         deepest,
         snapshots: samples,
+        foot_pressure: pmax,
+        profile,
+        lowest: lowest / samples.max(1) as f64,
         cost: RunCost::of(&sim, seen),
     })
 }

@@ -28,7 +28,7 @@ pub use energy_problems::{
 pub use granular::{
     column_runout_3d, heap_slope_after, lube_2004_runout, sliding_friction, sliding_layer,
 };
-pub use hydrostatic::{HydrostaticMeasure, hydrostatic_run};
+pub use hydrostatic::{HydrostaticMeasure, Layer, hydrostatic_run};
 pub use mms::{
     MMS_AMPLITUDE, MMS_E, MMS_END_PERIODS, MMS_LENGTH, MMS_NU, MMS_RHO, MmsMeasure, mms_run,
 };

@@ -9,7 +9,7 @@ use crate::point::settings_text;
 use firn_material::{FixedCorotated, Fluid, MaterialError, NeoHookean, Sand, Snow};
 use firn_math::{KernelKind, Real, Vector2};
 use firn_scene::{Sampling, Shape, sample};
-use firn_sim::{AnyBody, Body, SimConfig, SimError, Simulation, Transfer};
+use firn_sim::{AnyBody, Body, ParticleTensor, SimConfig, SimError, Simulation, Transfer};
 use std::sync::Arc;
 
 /// Side of the dropped block (m).
@@ -271,44 +271,74 @@ fn energy_scale(sim: &Simulation<2>, floor: Real) -> f64 {
         .sum()
 }
 
-/// Velocity noise (m/s) of the first body: the RMS over its particles (of equal mass) of each
-/// particle's velocity minus the mean velocity of the other particles in the 3x3 cells around
-/// its own. A smooth flow
-/// adds about its velocity gradient times dx; particle-scale noise (FLIP's, the null space's)
-/// adds its full size.
-pub(crate) fn velocity_noise(sim: &Simulation<2>) -> f64 {
-    let dx = sim.config().dx;
-    let mut cells: std::collections::HashMap<(i32, i32), ([f64; 2], usize)> =
+/// Particle-scale noise of a per-particle quantity: the RMS over the particles (of equal mass)
+/// of the norm of each particle's `values` minus the mean of the other particles' in the 3x3
+/// cells around its own. A smooth field adds about its gradient times dx; particle-scale noise
+/// (FLIP's, the null space's) adds its full size.
+fn neighbour_noise<const K: usize>(x: &[Vector2], values: &[[f64; K]], dx: Real) -> f64 {
+    let mut cells: std::collections::HashMap<(i32, i32), ([f64; K], usize)> =
         std::collections::HashMap::new();
     let cell = |x: &Vector2| ((x.x / dx).floor() as i32, (x.y / dx).floor() as i32);
-    let b = &sim.bodies()[0];
-    for (x, v) in b.positions().iter().zip(b.velocities()) {
-        let e = cells.entry(cell(x)).or_insert(([0.0; 2], 0));
-        e.0[0] += f64::from(v.x);
-        e.0[1] += f64::from(v.y);
+    for (x, v) in x.iter().zip(values) {
+        let e = cells.entry(cell(x)).or_insert(([0.0; K], 0));
+        for (s, v) in e.0.iter_mut().zip(v) {
+            *s += v;
+        }
         e.1 += 1;
     }
     let (mut sum, mut n) = (0.0, 0usize);
-    for (x, v) in b.positions().iter().zip(b.velocities()) {
+    for (x, v) in x.iter().zip(values) {
         let (i, j) = cell(x);
-        let (mut s, mut k) = ([-f64::from(v.x), -f64::from(v.y)], 0usize);
+        let (mut s, mut k) = (v.map(|c| -c), 0usize);
         for di in -1..=1 {
             for dj in -1..=1 {
                 if let Some((c, m)) = cells.get(&(i + di, j + dj)) {
-                    s[0] += c[0];
-                    s[1] += c[1];
+                    for (s, c) in s.iter_mut().zip(c) {
+                        *s += c;
+                    }
                     k += m;
                 }
             }
         }
         if k > 1 {
             let k = (k - 1) as f64;
-            let d = [f64::from(v.x) - s[0] / k, f64::from(v.y) - s[1] / k];
-            sum += d[0] * d[0] + d[1] * d[1];
+            sum += v
+                .iter()
+                .zip(&s)
+                .map(|(v, s)| (v - s / k).powi(2))
+                .sum::<f64>();
             n += 1;
         }
     }
     (sum / n.max(1) as f64).sqrt()
+}
+
+/// Velocity noise (m/s) of the first body: [`neighbour_noise`] of the particle velocities.
+pub(crate) fn velocity_noise(sim: &Simulation<2>) -> f64 {
+    let b = &sim.bodies()[0];
+    let v: Vec<[f64; 2]> = b
+        .velocities()
+        .iter()
+        .map(|v| [f64::from(v.x), f64::from(v.y)])
+        .collect();
+    neighbour_noise(b.positions(), &v, sim.config().dx)
+}
+
+/// Strain noise (1) of the first body: [`neighbour_noise`] of the particles' Hencky strains
+/// (the three components `xx`, `yy` and `xy`, the last counted twice as in the Frobenius
+/// norm): the particle-scale pattern of deformation the grid cannot see, the null space.
+pub(crate) fn strain_noise(sim: &Simulation<2>) -> f64 {
+    let b = &sim.bodies()[0];
+    let mut strains = Vec::new();
+    b.tensors(ParticleTensor::HenckyStrain, &mut strains);
+    let e: Vec<[f64; 3]> = strains
+        .iter()
+        .map(|e| {
+            let xy = std::f64::consts::SQRT_2 * f64::from(e[(0, 1)]);
+            [f64::from(e[(0, 0)]), f64::from(e[(1, 1)]), xy]
+        })
+        .collect();
+    neighbour_noise(b.positions(), &e, sim.config().dx)
 }
 
 /// One sample of a run's history.
@@ -324,6 +354,8 @@ pub(crate) struct Sample {
     pub max_speed: f64,
     /// [`velocity_noise`] (m/s).
     pub noise: f64,
+    /// [`strain_noise`] (1).
+    pub strain_noise: f64,
 }
 
 /// Why a run stopped before its end.
@@ -429,6 +461,7 @@ pub(crate) fn run(
             kinetic: sim.diagnostics().kinetic_energy / scale,
             max_speed,
             noise: velocity_noise(sim),
+            strain_noise: strain_noise(sim),
         };
         if s.t >= late_from {
             late.0 += s.kinetic;

@@ -2,14 +2,19 @@
 //! finds by bisection the largest CFL number at which a block dropped onto a floor lands and
 //! settles without the divergence guard firing and without its mechanical energy rising more
 //! than 1% (of the initial potential energy above the floor) above where it started; then it
-//! measures three known failure modes: a fixed dt just over the limit, FLIP's noise, and one
-//! particle per cell.
+//! measures the known failure modes: a fixed dt just over the limit, FLIP's noise, one
+//! particle per cell (its damping and its ringing), numerical fracture of a stretched bar, and
+//! the kernels next to a wall.
 
 mod bisect;
 mod drop;
+mod fracture;
 mod map;
 mod modes;
 mod report;
+mod ringing;
+mod sampling;
+mod walls;
 
 pub use drop::mechanical_energy;
 
@@ -186,6 +191,22 @@ fn rebound(run: &Run) -> Option<f64> {
         .reduce(f64::max)
 }
 
+/// The mean of `f` over the samples of a dropped block's flight after its first bounce
+/// ([`REBOUND`]); NaN without samples there.
+fn flight_mean(run: &Run, f: impl Fn(&drop::Sample) -> f64) -> f64 {
+    let v: Vec<f64> = run
+        .history
+        .iter()
+        .filter(|s| (REBOUND.0..=REBOUND.1).contains(&s.t))
+        .map(f)
+        .collect();
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
 /// The point of `run` of `setup` in `sweep`.
 fn point(setup: &Setup, sweep: &str, run: &Run) -> Point {
     // The guard's whole message (what a user sees), after the energy's failure if it came first.
@@ -199,15 +220,21 @@ fn point(setup: &Setup, sweep: &str, run: &Run) -> Point {
     };
     // Late kinetic energy, noise and the rebound are measured on the sampled histories only
     // (NaN, and so absent, otherwise).
-    let bounce = match setup.problem {
-        drop::Problem::Drop => rebound(run).unwrap_or(f64::NAN),
-        drop::Problem::Slosh => f64::NAN,
+    let (bounce, flight_strain, flight_velocity) = match setup.problem {
+        drop::Problem::Drop => (
+            rebound(run).unwrap_or(f64::NAN),
+            flight_mean(run, |s| s.strain_noise),
+            flight_mean(run, |s| s.noise),
+        ),
+        drop::Problem::Slosh => (f64::NAN, f64::NAN, f64::NAN),
     };
     let errors = errors([
         ("energy_growth", run.energy_growth),
         ("late_kinetic", run.late_kinetic),
         ("late_noise", run.late_noise),
         ("rebound_energy", bounce),
+        ("flight_strain_noise", flight_strain),
+        ("flight_noise", flight_velocity),
     ]);
     Point {
         study: NAME.into(),
@@ -238,6 +265,19 @@ struct Tally<'a> {
 }
 
 impl Tally<'_> {
+    /// Records `p` and reports it, with `remaining` runs at most still to come after it.
+    fn record(&mut self, p: Point, remaining: usize) {
+        self.points.push(p);
+        let done = self.points.len();
+        if let Some(p) = self.points.last() {
+            (self.progress)(Progress {
+                done,
+                total: done + remaining,
+                point: p,
+            });
+        }
+    }
+
     /// Runs `setup`, records its point in `sweep` and reports it, with `remaining` runs at
     /// most still to come after it.
     fn run(
@@ -248,15 +288,7 @@ impl Tally<'_> {
         remaining: usize,
     ) -> Result<Run, StudyError> {
         let run = drop::run(setup, watch, self.opts.pool.clone())?;
-        self.points.push(point(setup, sweep, &run));
-        let done = self.points.len();
-        if let Some(p) = self.points.last() {
-            (self.progress)(Progress {
-                done,
-                total: done + remaining,
-                point: p,
-            });
-        }
+        self.record(point(setup, sweep, &run), remaining);
         Ok(run)
     }
 }
@@ -273,7 +305,8 @@ pub fn run(
         opts,
     };
     let modes_runs = modes::runs(&plan);
-    let cfl_map = map::run(&plan, &mut tally, modes_runs)?;
+    let cfl_map = map::run(&plan, &mut tally, sampling::runs(&plan) + modes_runs)?;
+    let sampled = sampling::run(&plan, &mut tally, modes_runs)?;
     let failures = modes::run(&plan, &cfl_map, &mut tally)?;
     let summary = StabilitySummary {
         study: NAME.into(),
@@ -283,8 +316,9 @@ pub fn run(
         path: "<summary line>".into(),
         source,
     })?;
-    let charts = failures.charts();
-    let markdown = report::markdown(&plan, &cfl_map, &failures, &tally.points);
+    let mut charts = failures.charts();
+    charts.extend(sampled.charts());
+    let markdown = report::markdown(&plan, &cfl_map, &failures, &sampled, &tally.points);
     Ok(StudyReport {
         study: NAME.into(),
         points: tally.points,

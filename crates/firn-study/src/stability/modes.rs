@@ -260,7 +260,7 @@ fn edge_chart(e: &Edge) -> Chart {
 }
 
 /// A distinct colour per index (Tableau 10).
-fn colour(k: usize) -> RGBColor {
+pub(super) fn colour(k: usize) -> RGBColor {
     let [r, g, b] = firn_io::categorical(k);
     RGBColor(r, g, b)
 }

@@ -4,6 +4,7 @@
 use super::drop::{BLOCK, FREE_FALL, GAP, IMPACT, Material, Run};
 use super::map::{CflMap, Entry};
 use super::modes::{EDGES, Failures, FixedDt, PPCS, SAFE_CFL, edge_stem};
+use super::sampling::Sampled;
 use super::{
     BUDGET, CFL_HI, CFL_LO, FLIP_ALPHA, KERNELS, PPC, Plan, REBOUND, TRANSFERS, failure, rebound,
     transfer_label, transfer_name,
@@ -418,7 +419,11 @@ fn recommendations(map: &CflMap, f: &Failures) -> String {
          - A fixed dt: at most about {fixed} dx / c of the stiffest material, better half \
          that.\n\
          - flip_alpha at most {FLIP_ALPHA}; pure FLIP never settles.\n\
-         - At least {PPC} particles per cell for elastic bodies: one per cell damps them.\n\
+         - At least {PPC} particles per cell for elastic bodies: one per cell damps them, \
+         rings in its strain and tears first when stretched; a body stretched past about \
+         twice its length tears at every sampling tried.\n\
+         - Read stresses and contact forces at least 2 cells (3 with the cubic kernel) from a \
+         wall.\n\
          - A run that gains mechanical energy (kinetic + potential above its start) is over \
          its limit even while the guard is silent.\n",
         materials_where(map, |e| e.found.passed.is_some_and(|l| l < 1.0)),
@@ -426,7 +431,13 @@ fn recommendations(map: &CflMap, f: &Failures) -> String {
 }
 
 /// The study's `summary.md`.
-pub(super) fn markdown(plan: &Plan, map: &CflMap, f: &Failures, points: &[Point]) -> String {
+pub(super) fn markdown(
+    plan: &Plan,
+    map: &CflMap,
+    f: &Failures,
+    sampled: &Sampled,
+    points: &[Point],
+) -> String {
     let mut s = intro(plan);
     s += &limits_table(map);
     s += &failures_table(map);
@@ -439,14 +450,17 @@ pub(super) fn markdown(plan: &Plan, map: &CflMap, f: &Failures, points: &[Point]
     s += &fixed_dt(&f.fixed);
     s += &flip_noise(f);
     s += &ppc(f);
+    s += &sampled.markdown(plan);
     s += &recommendations(map, f);
     let wall: f64 = points.iter().map(|p| p.wall_s).sum();
     s += &format!(
         "\n{} runs, {wall:.1} s of simulation wall time. Charts: `stability_cfl_map` (heatmap), \
          `{}` and `{}` (MLS quadratic), `stability_fixed_dt`, \
-         `stability_flip_noise`, `stability_flip_kinetic`, `stability_ppc` (`.png`, `.svg`); \
-         every run in `points.csv` and `points.json` (sweeps `cfl`, `cfl-history`, `fixed-dt`, \
-         `fixed-dt-history`, `transfer`, `ppc`, `cfl-low`).\n",
+         `stability_flip_noise`, `stability_flip_kinetic`, `stability_ppc`, \
+         `stability_ppc_ringing`, `stability_fracture`, `stability_wall_stress` (`.png`, \
+         `.svg`); every run in `points.csv` and `points.json` (sweeps `cfl`, `cfl-history`, \
+         `fixed-dt`, `fixed-dt-history`, `transfer`, `ppc`, `cfl-low`, `ringing`, `fracture`, \
+         `wall`).\n",
         points.len(),
         edge_stem(EDGES[0].0),
         edge_stem(EDGES[1].0),
