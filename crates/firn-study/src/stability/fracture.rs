@@ -274,9 +274,8 @@ pub(super) fn paragraph(plan: &Plan, tears: &[Tear]) -> String {
          jittered sampling. The material has no failure: a continuum bar stretches evenly. \
          The widest gap in the body (the longest edge of the particles' minimum spanning tree) \
          counts as a tear above {TORN_GAP} cells, where no grid node takes mass from both \
-         sides. Up to a stretch of {:.1}: {}. The tears open inside the gauge, not at the \
-         grips, and each one grows with the grips' travel: the two pieces relax and the grid \
-         carries no force across the gap. What to do: keep a body's stretch under the tear \
+         sides. Up to a stretch of {:.1}: {}. A tear grows with the grips' travel: the two \
+         pieces relax and the grid carries no force across the gap. What to do: keep a body's stretch under the tear \
          stretch of its sampling above, or sample it more finely; stretched far enough, it \
          tears at every sampling tried here.\n",
         BAR[0],

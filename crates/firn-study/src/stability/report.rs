@@ -420,8 +420,8 @@ fn recommendations(map: &CflMap, f: &Failures) -> String {
          that.\n\
          - flip_alpha at most {FLIP_ALPHA}; pure FLIP never settles.\n\
          - At least {PPC} particles per cell for elastic bodies: one per cell damps them, \
-         rings in its strain and tears first when stretched; a body stretched past about \
-         twice its length tears at every sampling tried.\n\
+         rings in its strain and tears first when stretched; 4 per cell tear past a stretch of \
+         about 1.5, 9 past about 2 (`stability_fracture`).\n\
          - Read stresses and contact forces at least 2 cells (3 with the cubic kernel) from a \
          wall.\n\
          - A run that gains mechanical energy (kinetic + potential above its start) is over \
