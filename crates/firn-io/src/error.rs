@@ -55,6 +55,13 @@ pub enum IoError {
         /// What is wrong (which array, which particle, which setting).
         reason: String,
     },
+    /// A part of a volume built in parts (see [`crate::volume_part`]) is malformed or
+    /// overlaps another part.
+    #[error("malformed volume part: {reason}")]
+    MalformedPart {
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// Result alias used throughout firn-io.

@@ -8,7 +8,8 @@
 //! * [`write_vdb`] / [`encode_vdb`]: OpenVDB `.vdb` files (format 224, 5-4-3 trees of float
 //!   and vec3s grids, zlib or no compression) that Houdini, Blender and OpenVDB's tools read.
 //! * [`rasterise`]: particles to `density` (kg/m^3), `v` (m/s), a `surface` level set and
-//!   mass-weighted extras, as grids for [`write_vdb`].
+//!   mass-weighted extras, as grids for [`write_vdb`]; [`volume_part`] builds the same grids
+//!   in parts (each from the particles near its own leaves) for distributed runs.
 //! * [`write_vtu`] / [`write_pvd`]: VTK XML unstructured grids of particles (binary point
 //!   data, tensors included) and the `.pvd` collection that makes them a time series in
 //!   ParaView.
@@ -26,6 +27,7 @@ pub mod ply;
 pub mod preview;
 pub mod vdb;
 pub mod volume;
+pub mod volume_part;
 pub mod vtk;
 
 #[cfg(test)]

@@ -206,6 +206,14 @@ pub trait VdbValue: Copy + PartialEq + std::fmt::Debug + sealed::Sealed {
     fn is_finite(self) -> bool;
     /// Appends the little-endian bytes of the value.
     fn put(self, out: &mut Vec<u8>);
+    /// Bytes [`VdbValue::put`] appends.
+    const BYTES: usize;
+    /// The value whose bytes [`VdbValue::put`] wrote (`b` holds exactly [`VdbValue::BYTES`]).
+    fn get(b: &[u8]) -> Self;
+}
+
+fn f32_at(b: &[u8], at: usize) -> f32 {
+    f32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
 impl VdbValue for f32 {
@@ -219,6 +227,10 @@ impl VdbValue for f32 {
     }
     fn put(self, out: &mut Vec<u8>) {
         out.extend_from_slice(&self.to_le_bytes());
+    }
+    const BYTES: usize = 4;
+    fn get(b: &[u8]) -> Self {
+        f32_at(b, 0)
     }
 }
 
@@ -235,6 +247,10 @@ impl VdbValue for [f32; 3] {
         for c in self {
             out.extend_from_slice(&c.to_le_bytes());
         }
+    }
+    const BYTES: usize = 12;
+    fn get(b: &[u8]) -> Self {
+        [f32_at(b, 0), f32_at(b, 4), f32_at(b, 8)]
     }
 }
 
@@ -285,7 +301,7 @@ impl<const W: usize> NodeMask<W> {
     }
 
     /// Appends the mask's words, little-endian.
-    fn put(&self, out: &mut Vec<u8>) {
+    pub(crate) fn put(&self, out: &mut Vec<u8>) {
         for w in self.0 {
             out.extend_from_slice(&w.to_le_bytes());
         }

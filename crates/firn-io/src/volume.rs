@@ -134,7 +134,7 @@ fn invalid(reason: String) -> IoError {
 }
 
 /// Checks lengths, finiteness, ranges and names before any work is done.
-fn validate(p: &ParticleVolume, s: &VolumeSettings) -> Result<()> {
+pub(crate) fn validate(p: &ParticleVolume, s: &VolumeSettings) -> Result<()> {
     let n = p.positions.len();
     if p.masses.len() != n || p.velocities.len() != n {
         return Err(invalid(format!(
@@ -264,12 +264,27 @@ impl LeafIndex {
 /// Errors ([`IoError::InvalidParticles`]) for mismatched lengths, non-finite or negative
 /// masses, non-finite positions, velocities or extras, bad settings or clashing extra names.
 pub fn rasterise(p: &ParticleVolume, s: &VolumeSettings) -> Result<Volumes> {
+    let mut v = rasterise_leaves(p, s, &|_| true)?;
+    if let Some(g) = v.surface.as_mut() {
+        collapse_interior(g, s.dimension);
+    }
+    Ok(v)
+}
+
+/// [`rasterise`] keeping only the leaves (and interior tiles) whose origin `keep` accepts, and
+/// without merging interior tiles into 128^3 ones (that needs every leaf: see
+/// [`collapse_interior`]).
+pub(crate) fn rasterise_leaves(
+    p: &ParticleVolume,
+    s: &VolumeSettings,
+    keep: &dyn Fn([i32; 3]) -> bool,
+) -> Result<Volumes> {
     validate(p, s)?;
     let transform = s.transform();
-    let (density, velocity, extras) = splat(p, s, transform);
+    let (density, velocity, extras) = splat(p, s, transform, keep);
     let surface = s
         .surface_radius
-        .map(|r| level_set(p.positions, s, r, transform));
+        .map(|r| level_set(p.positions, s, r, transform, keep));
     Ok(Volumes {
         density,
         velocity,
@@ -283,6 +298,7 @@ fn splat(
     p: &ParticleVolume,
     s: &VolumeSettings,
     transform: VdbTransform,
+    keep: &dyn Fn([i32; 3]) -> bool,
 ) -> (VdbGrid<f32>, VdbGrid<[f32; 3]>, Vec<VdbGrid<f32>>) {
     let dim = s.dimension;
     let inv_dx = 1.0 / f64::from(s.voxel_size);
@@ -354,6 +370,9 @@ fn splat(
         .map(|c| VdbGrid::new(c.name, GridClass::Unknown, transform, 0.0f32))
         .collect();
     for (li, &o) in index.origins.iter().enumerate() {
+        if !keep(o) {
+            continue;
+        }
         let mut d = LeafBlock::filled(0.0f32);
         let mut vl = LeafBlock::filled([0.0f32; 3]);
         let mut el: Vec<LeafBlock<f32>> = vec![LeafBlock::filled(0.0); n_extra];
@@ -432,7 +451,7 @@ fn gather_padded<T: Copy>(
 
 /// Voxels beyond a sphere's surface out to which spheres are evaluated exactly (see
 /// [`level_set`]); 1.5 covers every voxel next to the zero crossing, including diagonals.
-const EXACT_SHELL: f32 = 1.5;
+pub(crate) const EXACT_SHELL: f32 = 1.5;
 /// No particle (in the nearest-particle field of [`level_set`]).
 const NONE: u32 = u32::MAX;
 
@@ -442,6 +461,7 @@ fn level_set(
     s: &VolumeSettings,
     radius: f32,
     transform: VdbTransform,
+    keep: &dyn Fn([i32; 3]) -> bool,
 ) -> VdbGrid<f32> {
     let dim = s.dimension;
     let inv_dx = 1.0 / f64::from(s.voxel_size);
@@ -633,8 +653,11 @@ fn level_set(
     let dx = s.voxel_size;
     let bg = w * dx;
     let mut grid = VdbGrid::new(SURFACE_GRID, GridClass::LevelSet, transform, bg);
-    let mut interior_tiles: HashMap<[i32; 3], usize> = HashMap::new();
     for li in 0..nl {
+        let o = index.origins[li];
+        if !keep(o) {
+            continue;
+        }
         let mut leaf = LeafBlock::filled(bg);
         let mut inside_count = 0;
         for n in 0..LEAF_VOXELS {
@@ -655,7 +678,6 @@ fn level_set(
                 }
             }
         }
-        let o = index.origins[li];
         if inside_count == LEAF_VOXELS {
             grid.tiles.push(Tile {
                 span: TileSpan::Voxels8,
@@ -663,15 +685,28 @@ fn level_set(
                 value: -bg,
                 active: false,
             });
-            *interior_tiles.entry(o.map(|c| c & !127)).or_default() += 1;
         } else if leaf.active.count_on() > 0 || inside_count > 0 {
             grid.leaves.insert(o, leaf);
         }
     }
-    // 16^3 nodes made entirely of interior tiles collapse into one 128^3 tile.
-    let full = if dim == 3 { 16 * 16 * 16 } else { 16 * 16 };
+    grid
+}
+
+/// Merges the 8^3 interior tiles of a level set built by [`level_set`]: 16^3 nodes made
+/// entirely of them collapse into one 128^3 tile (3D only).
+pub(crate) fn collapse_interior(grid: &mut VdbGrid<f32>, dim: usize) {
+    if dim != 3 {
+        return;
+    }
+    let mut interior_tiles: HashMap<[i32; 3], usize> = HashMap::new();
+    for t in grid.tiles.iter().filter(|t| t.span == TileSpan::Voxels8) {
+        *interior_tiles
+            .entry(t.origin.map(|c| c & !127))
+            .or_default() += 1;
+    }
+    let bg = grid.background;
     for (node, count) in interior_tiles {
-        if count == full && dim == 3 {
+        if count == 16 * 16 * 16 {
             grid.tiles
                 .retain(|t| !(t.span == TileSpan::Voxels8 && t.origin.map(|c| c & !127) == node));
             grid.tiles.push(Tile {
@@ -682,7 +717,6 @@ fn level_set(
             });
         }
     }
-    grid
 }
 
 /// The 26 (3D) or 8 (2D) neighbour offsets with their lengths (voxels).
