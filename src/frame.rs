@@ -1,7 +1,7 @@
 //! The files of one frame: PLY particles, the OpenVDB volume, the VTK grid (and its `.pvd`
 //! collection) and the PNG preview, written from a simulation that holds the whole scene (one
 //! process, or rank 0 of a distributed run after gathering), plus one rank's PLY part
-//! (`--parts`).
+//! (`--parts`; the volume of a `--parts` frame is [`crate::volume::write_parts`]).
 
 use crate::run::RunError;
 use firn_io::{
@@ -42,7 +42,7 @@ pub(crate) struct FrameLayout {
     materials: Vec<&'static str>,
     /// Material index of each body.
     body_material: Vec<u8>,
-    columns: Vec<firn_material::Column>,
+    pub(crate) columns: Vec<firn_material::Column>,
     ply_fields: Vec<PlyField>,
     /// How files are named and which conventions they follow.
     pub(crate) profile: Profile,
@@ -115,10 +115,10 @@ pub(crate) fn flatten<const D: usize>(
 }
 
 /// A named per-particle column of floats.
-type Column = (String, Vec<f32>);
+pub(crate) type Column = (String, Vec<f32>);
 
 /// Per-particle columns of all bodies: `J` first, then the scene's model columns.
-fn particle_columns<const D: usize>(
+pub(crate) fn particle_columns<const D: usize>(
     sim: &Simulation<D>,
     cols: &[firn_material::Column],
 ) -> Vec<Column> {
@@ -287,7 +287,7 @@ pub(crate) fn write_frame<const D: usize>(
     }
     if b.vdb {
         let path = out.join(layout.file("volume", frame, "vdb"));
-        write_volume(b, layout.profile, &path, (&x, &v, &id), &cols)?;
+        crate::volume::write(b, layout.profile, &path, (&x, &v, &id), &cols)?;
         files.push(path);
     }
     if b.preview {
@@ -593,58 +593,6 @@ fn collider_points<const D: usize>(sim: &Simulation<D>) -> Vec<Vec<[f32; 3]>> {
         all.push(pts);
     }
     all
-}
-
-/// `volume_NNNN.vdb`: density, velocity (named as `profile` says), the surface level set and the scene's extra grids,
-/// on voxels of `b.voxel_size` whose (0, 0, 0) centre is the domain's lower corner, so the
-/// volume lines up with the PLY particles in world space.
-fn write_volume<const D: usize>(
-    b: &BuiltScene<D>,
-    profile: Profile,
-    path: &Path,
-    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
-    cols: &[Column],
-) -> Result<(), RunError> {
-    let bodies = b.sim.bodies();
-    let masses: Vec<f32> = id
-        .iter()
-        .map(|&i| bodies[i as usize].particle_mass())
-        .collect();
-    // Spheres as wide as the coarsest particle spacing, and at least 1.5 voxels (OpenVDB's
-    // ParticlesToLevelSet drops narrower ones as unresolvable), so neighbours overlap.
-    let spacing = bodies
-        .iter()
-        .map(|body| body.particle_volume().powf(1.0 / D as f32))
-        .fold(0.0, f32::max);
-    let extras: Vec<ScalarColumn> = b
-        .vdb_extras
-        .iter()
-        .filter_map(|name| cols.iter().find(|(n, _)| n == name))
-        .map(|(name, values)| ScalarColumn { name, values })
-        .collect();
-    let mut origin = [0.0f64; 3];
-    for a in 0..D {
-        origin[a] = f64::from(b.sim.config().domain_min[a]);
-    }
-    let settings = firn_io::VolumeSettings {
-        voxel_size: b.voxel_size,
-        origin,
-        dimension: D,
-        surface_radius: Some(spacing.max(1.5 * b.voxel_size)),
-        half_band_voxels: 3.0,
-    };
-    let particles = firn_io::ParticleVolume {
-        positions: x,
-        masses: &masses,
-        velocities: v,
-        extras: &extras,
-    };
-    let mut volumes = firn_io::rasterise(&particles, &settings)?;
-    if let Some(name) = profile.velocity_grid() {
-        volumes.velocity.name = name.to_string();
-    }
-    firn_io::write_vdb(path, &volumes.grids(), firn_io::VdbCompression::Zip)?;
-    Ok(())
 }
 
 #[cfg(test)]

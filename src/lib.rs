@@ -55,6 +55,7 @@ pub mod run;
 pub mod stepper;
 pub mod study;
 pub mod sweep;
+mod volume;
 
 #[doc(inline)]
 pub use firn_grid as grid;

@@ -47,9 +47,9 @@ struct RunArgs {
     #[arg(long)]
     log_json: bool,
     /// Under mpirun: write each frame as one PLY part per rank plus a manifest, and each
-    /// checkpoint as one part per rank, without gathering the particles (no volumes or
-    /// previews; `firn merge DIR` joins the PLY parts; --resume reads a part set at any rank
-    /// count).
+    /// checkpoint as one part per rank, without gathering the particles (the VDB is built in
+    /// parts and written whole by rank 0; no previews; `firn merge DIR` joins the PLY parts;
+    /// --resume reads a part set at any rank count).
     #[arg(long)]
     parts: bool,
     /// Memory budget ("8GiB", "512 MiB", bytes): a scene whose resource plan needs more is
