@@ -51,6 +51,7 @@ pub mod plan;
 mod progress;
 pub mod render;
 mod resume;
+mod resume_whole;
 pub mod run;
 pub mod stepper;
 pub mod study;

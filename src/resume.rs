@@ -2,16 +2,29 @@
 //! part set, falling back to older ones.
 
 use crate::checkpoint;
+use crate::resume_whole::Outcome;
 use crate::run::RunError;
 use firn_mpi::{Comm, CommExt, Partition};
 use firn_scene::BuiltScene;
 use std::path::Path;
 
+/// Why a checkpoint of another scene is refused.
+pub(crate) const OTHER_SCENE: &str = "it was written for a different scene file (the scene \
+    text changed); rerun without --resume, or resume with the original scene";
+
+fn resuming(path: &Path, frame: u32, time: f64) {
+    eprintln!(
+        "resuming from {} (frame {frame}, t = {time:.6} s)",
+        path.display()
+    );
+}
+
 /// Restore the newest valid checkpoint of `out`; returns its frame, or `None` when there is
 /// none (the run starts from frame 0). Corrupt checkpoints are named on stderr and skipped.
-/// A whole checkpoint is restored whole (a distributed run then cuts it); a part set is
-/// restored as this rank's share of its balanced partition for `comm`'s ranks, which is
-/// returned, and the ranks agree on whether that worked (collective).
+/// In one process a whole checkpoint is restored whole. In a distributed run (collective)
+/// rank 0 alone reads a whole checkpoint and sends every rank its share
+/// ([`crate::resume_whole`]), and a part set is restored as this rank's share of its balanced
+/// partition; either way the partition is returned and the ranks agree on whether it worked.
 #[allow(clippy::type_complexity)] // the frame, and the partition of a part set
 pub(crate) fn resume<const D: usize>(
     b: &mut BuiltScene<D>,
@@ -32,6 +45,20 @@ pub(crate) fn resume<const D: usize>(
                 c.path.display()
             )
         };
+        if let Some(comm) = comm.as_mut().filter(|comm| comm.size() > 1 && !c.parts) {
+            match crate::resume_whole::restore(&mut b.sim, &c.path, scene_crc, &mut **comm)? {
+                Outcome::Unreadable(reason) => {
+                    say.then(|| skip(&reason));
+                    continue;
+                }
+                Outcome::Restored { frame, part } => {
+                    if say {
+                        resuming(&c.path, frame, b.sim.time());
+                    }
+                    return Ok(Some((frame, Some(part))));
+                }
+            }
+        }
         let found = match checkpoint::load(out, &c) {
             Ok(found) => found,
             Err(reason) => {
@@ -42,9 +69,7 @@ pub(crate) fn resume<const D: usize>(
         if found.scene_crc() != scene_crc {
             return Err(RunError::Resume {
                 path: c.path,
-                reason: "it was written for a different scene file (the scene text changed); \
-                         rerun without --resume, or resume with the original scene"
-                    .into(),
+                reason: OTHER_SCENE.into(),
             });
         }
         let part = match &found {
@@ -80,12 +105,7 @@ pub(crate) fn resume<const D: usize>(
             }
         };
         if say {
-            eprintln!(
-                "resuming from {} (frame {}, t = {:.6} s)",
-                c.path.display(),
-                found.frame(),
-                b.sim.time()
-            );
+            resuming(&c.path, found.frame(), b.sim.time());
         }
         return Ok(Some((found.frame(), part)));
     }

@@ -422,8 +422,8 @@ fn run_built<const D: usize>(
     if let Some(f) = resumed_from.filter(|&f| f >= frames && writes) {
         eprintln!("note: the checkpoint is at frame {f}, at or past frame {frames}: nothing to do");
     }
-    // A rank resumed from a whole checkpoint holds the whole restored state: it is cut again
-    // from it. One resumed from parts holds its share of the partition they were read for.
+    // A rank resumed from a checkpoint, whole or in parts, holds its share of the partition
+    // it was restored for.
     // With `--parts` nothing is gathered, so rank 0 builds no second copy of the scene.
     let parts = opts.parts;
     let mut stepper = match comm {

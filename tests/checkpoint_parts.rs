@@ -1,7 +1,8 @@
 //! Checkpoints of `--parts` runs: every rank writes its share and rank 0 a manifest; nothing
 //! is gathered. A part set restores to the one-process state bit for bit at any rank count
 //! (N -> 1, 2 -> 4, 4 -> 3 ranks, parts -> whole), a damaged part sends every rank back to
-//! the older checkpoint, and old sets are pruned like whole checkpoints.
+//! the older checkpoint, and old sets are pruned like whole checkpoints. A whole checkpoint
+//! resumed on several ranks is read by rank 0 alone, which sends each rank its share.
 
 use firn::checkpoint::{self, Found};
 use firn::checkpoint_parts::{self, manifest_path, part_path};
@@ -167,5 +168,62 @@ fn old_part_sets_are_pruned_like_whole_checkpoints() {
         .map(|c| c.frame)
         .collect();
     assert_eq!(frames, vec![5, 4, 3]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_whole_checkpoint_resumed_on_ranks_is_read_by_rank_0_and_sent_in_shares() {
+    let dir = common::tempdir("checkpoint-whole-on-ranks");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
+    let one = dir.join("one");
+    firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    // Whole checkpoints from one process; the newest damaged inside, past its header.
+    let out = dir.join("whole");
+    firn::run::run(&options(&scene, &out, 2, false)).unwrap();
+    let p = checkpoint::checkpoint_path(&out, 2);
+    let mut bytes = std::fs::read(&p).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&p, &bytes).unwrap();
+    // 3 ranks in parts: rank 0 finds the damage, every rank falls back to frame 1 together,
+    // and the run continues with the one-process bits (its part set restores to the
+    // one-process state, its merged frames are the one-process files).
+    run_ranks_with(3, parts(&scene, &out, 3, true));
+    assert!(
+        restored_state(&scene, &out, 3)
+            == checkpoint::read(&checkpoint::checkpoint_path(&one, 3))
+                .unwrap()
+                .state
+    );
+    firn::parts::merge(&out, true).unwrap();
+    same(
+        &one.join("particles_0002.ply"),
+        &out.join("particles_0002.ply"),
+    );
+    same(
+        &one.join("particles_0003.ply"),
+        &out.join("particles_0003.ply"),
+    );
+    // A whole checkpoint of another scene (the directory's run.toml edited to pass the
+    // claim): every rank stops with rank 0's reason.
+    let text = format!("{POUR_2D}[sim]\nfps = 47\n");
+    let other = dir.join("other.toml");
+    std::fs::write(&other, &text).unwrap();
+    let out = dir.join("other");
+    firn::run::run(&options(&scene, &out, 1, false)).unwrap();
+    let claim = std::fs::read_to_string(out.join("run.toml")).unwrap();
+    let crc = |src: &str| format!("{:#010x}", checkpoint::scene_crc(src));
+    let mine = crc(&std::fs::read_to_string(&scene).unwrap());
+    assert!(claim.contains(&mine), "{claim}");
+    std::fs::write(out.join("run.toml"), claim.replace(&mine, &crc(&text))).unwrap();
+    let opts = parts(&other, &out, 2, true);
+    let errors: Vec<String> =
+        firn::mpi::local::run(2, |c| firn::run::run_with(&opts, Some(Box::new(c))))
+            .into_iter()
+            .map(|r| r.unwrap().unwrap_err().to_string())
+            .collect();
+    assert!(errors[0].contains("different scene file"), "{}", errors[0]);
+    assert_eq!(errors[0], errors[1]);
     let _ = std::fs::remove_dir_all(&dir);
 }
