@@ -30,10 +30,11 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     /// Binned order: the `k`-th binned particle is array entry `order[k]`.
     pub(crate) order: Vec<u32>,
     tiles: Vec<f32>,
-    // G2P output buffers, swapped with the arrays above after each step.
+    // G2P output buffers of what G2P reads, swapped with the arrays above after each step.
+    // G2P writes `C` in place (it reads none), and `v` too unless FLIP reads the old one:
+    // `out_v` is empty until a FLIP step sizes it.
     out_x: Vec<Vector<D>>,
     out_v: Vec<Vector<D>>,
-    out_c: Vec<Matrix<D>>,
     out_s: Vec<M::State>,
     out_id: Vec<u32>,
 }
@@ -52,16 +53,16 @@ pub enum ParticleTensor {
 
 impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     /// Bytes per particle of the arrays that [`BodyDyn::heap_bytes`] counts (positions,
-    /// velocities, `C`, states and ids, each with its G2P double buffer, the move code and
-    /// the binned order), for planning memory before a body exists. Tiles are per particle
-    /// block, not per particle, and not included.
-    pub fn bytes_per_particle() -> usize {
+    /// velocities, `C`, states and ids; the G2P double buffers of positions, states, ids and,
+    /// with `flip`, velocities; the move code and the binned order), for planning memory
+    /// before a body exists. Tiles are per particle block, not per particle, and not included.
+    pub fn bytes_per_particle(flip: bool) -> usize {
         let (v, m, s) = (
             std::mem::size_of::<Vector<D>>(),
             std::mem::size_of::<Matrix<D>>(),
             std::mem::size_of::<M::State>(),
         );
-        2 * (2 * v + m + s + 4) + 1 + 4
+        2 * (v + s + 4) + v * (1 + usize::from(flip)) + m + 1 + 4
     }
 
     /// A body of `material` with particles at `positions` (m) moving at `velocities` (m/s), each
@@ -108,8 +109,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             order: (0..n as u32).collect(),
             tiles: Vec::new(),
             out_x: vec![Vector::<D>::zeros(); n],
-            out_v: vec![Vector::<D>::zeros(); n],
-            out_c: vec![Matrix::<D>::zeros(); n],
+            out_v: Vec::new(),
             out_s: vec![rest; n],
             out_id: vec![0; n],
         }
@@ -160,18 +160,19 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.fit_buffers();
     }
 
-    /// Size the G2P output arrays and the move codes to the particle count (codes say "stayed").
+    /// Size the G2P output arrays (FLIP's old velocities once a FLIP step made them) and the
+    /// move codes to the particle count (codes say "stayed").
     fn fit_buffers(&mut self) {
         let n = self.x.len();
         let rest = self.material.rest_state();
         reserve_for(&mut self.out_x, n);
-        reserve_for(&mut self.out_v, n);
-        reserve_for(&mut self.out_c, n);
         reserve_for(&mut self.out_s, n);
         reserve_for(&mut self.out_id, n);
         self.out_x.resize(n, Vector::<D>::zeros());
-        self.out_v.resize(n, Vector::<D>::zeros());
-        self.out_c.resize(n, Matrix::<D>::zeros());
+        if !self.out_v.is_empty() {
+            reserve_for(&mut self.out_v, n);
+            self.out_v.resize(n, Vector::<D>::zeros());
+        }
         self.out_s.resize(n, rest);
         self.out_id.resize(n, 0);
         self.code.clear();
@@ -214,20 +215,32 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let starts = self.binning.starts();
         let coords = self.binning.coords();
         let material = &self.material;
+        // Only FLIP reads the old velocities: it writes new ones aside; the others, and `C`
+        // always, are written in place (P2G has read them).
+        let flip = ctx.transfer.channels(D).has_flip();
+        if flip && self.out_v.len() != self.x.len() {
+            reserve_for(&mut self.out_v, self.x.len());
+            self.out_v.resize(self.x.len(), Vector::<D>::zeros());
+        }
+        let (v_old, v_out): (&[Vector<D>], &mut [Vector<D>]) = if flip {
+            (&self.v, &mut self.out_v)
+        } else {
+            (&[], &mut self.v)
+        };
         let src = BlockParticles {
             idx: &self.order,
             id: &self.id,
             x: &self.x,
-            v: &self.v,
-            c: &self.c,
+            v: v_old,
+            c: &[],
             s: &self.s,
         };
         let p = BlockParticlesMut {
             idx: &self.order,
             id: &mut self.out_id,
             x: &mut self.out_x,
-            v: &mut self.out_v,
-            c: &mut self.out_c,
+            v: v_out,
+            c: &mut self.c,
             s: &mut self.out_s,
             code: &mut self.code,
         };
@@ -249,8 +262,9 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let out = split_blocks(0, coords.len(), starts, p, &run);
         // The output is in binned order: it becomes the arrays, and the order the identity.
         std::mem::swap(&mut self.x, &mut self.out_x);
-        std::mem::swap(&mut self.v, &mut self.out_v);
-        std::mem::swap(&mut self.c, &mut self.out_c);
+        if flip {
+            std::mem::swap(&mut self.v, &mut self.out_v);
+        }
         std::mem::swap(&mut self.s, &mut self.out_s);
         std::mem::swap(&mut self.id, &mut self.out_id);
         out
@@ -496,7 +510,6 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             + self.order.capacity() * 4
             + (self.id.capacity() + self.out_id.capacity()) * 4
             + (self.out_x.capacity() + self.out_v.capacity()) * std::mem::size_of::<Vector<D>>()
-            + self.out_c.capacity() * std::mem::size_of::<Matrix<D>>()
             + self.out_s.capacity() * std::mem::size_of::<M::State>()
     }
     fn full_bin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
@@ -629,14 +642,11 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         for (k, &i) in order.iter().enumerate() {
             let i = i as usize;
             self.out_x[k] = self.x[i];
-            self.out_v[k] = self.v[i];
-            self.out_c[k] = self.c[i];
             self.out_s[k] = self.s[i];
             self.out_id[k] = self.id[i];
         }
+        permute_in_place(&mut self.v, &mut self.c, order);
         std::mem::swap(&mut self.x, &mut self.out_x);
-        std::mem::swap(&mut self.v, &mut self.out_v);
-        std::mem::swap(&mut self.c, &mut self.out_c);
         std::mem::swap(&mut self.s, &mut self.out_s);
         std::mem::swap(&mut self.id, &mut self.out_id);
         let n = self.x.len() as u32;
@@ -690,6 +700,31 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.order.clear();
         self.order.extend(0..n as u32);
         Ok(())
+    }
+}
+
+/// `a[k], b[k] = a[order[k]], b[order[k]]` for every `k`, in place (`order` a permutation):
+/// each cycle of the permutation is walked once, its first entry held aside, so the arrays
+/// that have no G2P output buffer need no second copy (one bit per entry marks those done).
+fn permute_in_place<A: Copy, B: Copy>(a: &mut [A], b: &mut [B], order: &[u32]) {
+    let mut done = vec![0u64; order.len().div_ceil(64)];
+    for start in 0..order.len() {
+        if done[start / 64] >> (start % 64) & 1 == 1 || order[start] as usize == start {
+            continue;
+        }
+        let held = (a[start], b[start]);
+        let mut k = start;
+        loop {
+            done[k / 64] |= 1 << (k % 64);
+            let from = order[k] as usize;
+            if from == start {
+                (a[k], b[k]) = held;
+                break;
+            }
+            a[k] = a[from];
+            b[k] = b[from];
+            k = from;
+        }
     }
 }
 

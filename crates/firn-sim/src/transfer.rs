@@ -78,7 +78,8 @@ impl G2pOutcome {
 
 /// Particle arrays of a body (read-only) and the binning order: the `k`-th particle of a
 /// block range is `x[idx[k]]`. The order from the last re-binning is applied lazily here, so no
-/// separate pass permutes the arrays (G2P writes its output in binned order).
+/// separate pass permutes the arrays (G2P writes its output in binned order). G2P reads no
+/// `C` and, but for FLIP, no `v`: there they are empty.
 pub(crate) struct BlockParticles<'a, const D: usize, S> {
     pub idx: &'a [u32],
     /// Stable particle ids, permuted with the other arrays.
@@ -409,7 +410,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
     for i in 0..p.idx.len() {
         // Read the particle where it is, write it where the binning puts it (index i).
         let from = p.idx[i] as usize;
-        let (x_old, v_old) = (src.x[from], src.v[from]);
+        let x_old = src.x[from];
         p.s[i] = src.s[from];
         p.id[i] = src.id[from];
         let xg = (x_old - ctx.origin) * ctx.inv_dx;
@@ -474,7 +475,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let c_new = (s - vp * st.fx.transpose()) * (K::DINV * ctx.inv_dx);
         let grad_v = if GRAD { grad * ctx.inv_dx } else { c_new };
         let v_new = match flip_alpha {
-            Some(alpha) => (v_old + vp - vold) * alpha + vp * (1.0 - alpha),
+            Some(alpha) => (src.v[from] + vp - vold) * alpha + vp * (1.0 - alpha),
             None => vp,
         };
         p.x[i] = x_old + vp * ctx.dt;
