@@ -1,16 +1,14 @@
 //! The files of one frame: PLY particles, the OpenVDB volume, the VTK grid (and its `.pvd`
-//! collection) and the PNG preview, written from a simulation that holds the whole scene (one
-//! process, or rank 0 of a distributed run after gathering), plus one rank's PLY part
-//! (`--parts`; the volume of a `--parts` frame is [`crate::volume::write_parts`]).
+//! collection) and the PNG preview ([`crate::preview`]), written from a simulation that holds
+//! the whole scene (one process, or rank 0 of a distributed run after gathering), plus one
+//! rank's PLY part (`--parts`; the volume and preview of a `--parts` frame are
+//! [`crate::volume::write_parts`] and [`crate::preview::write_parts`]).
 
 use crate::run::RunError;
-use firn_io::{
-    ColourScale, FrameStamp, PlyParticles, PreviewScene, PreviewSettings, PvdEntry, ScalarColumn,
-    VtkArray, VtkPoints, VtkValues, render_preview, write_ply, write_png_with_text,
-};
-use firn_math::{Matrix, Real, Vector};
+use firn_io::{PlyParticles, PvdEntry, ScalarColumn, VtkArray, VtkPoints, VtkValues, write_ply};
+use firn_math::Matrix;
 use firn_scene::{BuiltScene, PlyField, Profile};
-use firn_sim::{ColliderShape, ParticleTensor, Simulation};
+use firn_sim::{ParticleTensor, Simulation};
 use std::path::{Path, PathBuf};
 
 /// Colour of a body in previews, by material (water blue, snow white, sand tan, solids pink,
@@ -38,7 +36,8 @@ fn body_colour(model: &str, nth: usize) -> [u8; 3] {
 /// What every frame's files hold, fixed for the run: body colours, material names, the
 /// per-particle columns of the scene's models, the opt-in PLY fields and the file naming.
 pub(crate) struct FrameLayout {
-    colours: Vec<[u8; 3]>,
+    /// Preview colour of each body.
+    pub(crate) colours: Vec<[u8; 3]>,
     materials: Vec<&'static str>,
     /// Material index of each body.
     body_material: Vec<u8>,
@@ -267,7 +266,7 @@ pub(crate) fn write_frame<const D: usize>(
         return Ok(files);
     }
     let (x, v, id) = flatten(&b.sim);
-    let scalar_preview = b.preview && b.preview_colour.as_deref().is_some_and(|c| c != "speed");
+    let scalar_preview = crate::preview::needs_columns(b);
     let cols = if b.ply || b.vtk || !b.vdb_extras.is_empty() || scalar_preview {
         particle_columns(&b.sim, &layout.columns)
     } else {
@@ -292,7 +291,7 @@ pub(crate) fn write_frame<const D: usize>(
     }
     if b.preview {
         let path = out.join(layout.file("preview", frame, "png"));
-        write_preview(b, layout, &path, frame, (&x, &v, &id), &cols)?;
+        crate::preview::write(b, layout, &path, frame, (&x, &v, &id), &cols)?;
         files.push(path);
     }
     Ok(files)
@@ -310,69 +309,6 @@ fn materials_and_ids<const D: usize>(
         .collect();
     let ids = sim.bodies().iter().flat_map(|b| b.ids()).copied().collect();
     (material, ids)
-}
-
-/// `preview_NNNN.png`: the particles coloured by body or by `b.preview_colour` (with its
-/// legend), the colliders in grey at their current position, and the frame stamp (drawn, and
-/// recorded as PNG text for `firn render`).
-fn write_preview<const D: usize>(
-    b: &BuiltScene<D>,
-    layout: &FrameLayout,
-    path: &Path,
-    frame: u32,
-    (x, v, id): (&[[f32; 3]], &[[f32; 3]], &[u32]),
-    cols: &[Column],
-) -> Result<(), RunError> {
-    let cfg = b.sim.config();
-    let mut lo = [0.0; 3];
-    let mut hi = [0.0; 3];
-    lo[..D].copy_from_slice(&cfg.domain_min);
-    hi[..D].copy_from_slice(&cfg.domain_max);
-    let settings = PreviewSettings {
-        width: b.preview_size[0],
-        height: b.preview_size[1],
-        bounds_min: lo,
-        bounds_max: hi,
-        dim: D,
-    };
-    let scale = b.preview_colour.as_deref().map(|name| {
-        if name == "speed" {
-            let speed: Vec<f32> = v
-                .iter()
-                .map(|q| q.iter().map(|c| c * c).sum::<f32>().sqrt())
-                .collect();
-            (ColourScale::fit(name, "m/s", &speed), speed)
-        } else {
-            let values = cols
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, values)| values.clone())
-                .unwrap_or_default();
-            (ColourScale::fit(name, "", &values), values)
-        }
-    });
-    let colours: Vec<[u8; 3]> = match &scale {
-        Some((scale, values)) => values.iter().map(|&q| scale.colour(q)).collect(),
-        None => id.iter().map(|&i| layout.colours[i as usize]).collect(),
-    };
-    let colliders = collider_points(&b.sim).concat();
-    let scene = PreviewScene {
-        positions: x,
-        colours: &colours,
-        colliders: &colliders,
-        radius: 0.5 * cfg.dx,
-    };
-    let mut img = render_preview(&settings, &scene);
-    if let Some((scale, _)) = &scale {
-        scale.draw_legend(&mut img);
-    }
-    let stamp = FrameStamp {
-        frame,
-        time: Some(b.sim.time()),
-    };
-    stamp.draw(&mut img);
-    write_png_with_text(path, &img, &stamp.to_png_text())?;
-    Ok(())
 }
 
 /// Write the PLY of `sim`'s particles (`x`, `v`, body ids and the columns as from
@@ -527,134 +463,11 @@ pub(crate) fn write_collection(
     Ok(path)
 }
 
-/// Most lattice points examined per collider when drawing it.
-const COLLIDER_LATTICE_MAX: f64 = 4e6;
-
-/// Per collider, the points on a lattice of spacing about dx/2 lying in a one-spacing shell
-/// just inside its surface (at the current time), clipped to the domain: what a preview draws
-/// for the walls and spheres material hits.
-fn collider_points<const D: usize>(sim: &Simulation<D>) -> Vec<Vec<[f32; 3]>> {
-    let cfg = sim.config();
-    let t = sim.time() as Real;
-    let mut all = Vec::with_capacity(cfg.colliders.len());
-    for c in &cfg.colliders {
-        let mut pts = Vec::new();
-        // Lattice over the collider's bounds (planes: the whole domain), clipped to the domain.
-        let shift = Vector::<D>::from(c.velocity) * t;
-        let (mut lo, mut hi) = (
-            Vector::<D>::from(cfg.domain_min),
-            Vector::<D>::from(cfg.domain_max),
-        );
-        let bounds = match &c.shape {
-            ColliderShape::Plane { .. } => None,
-            ColliderShape::Box { min, max } => Some((Vector::from(*min), Vector::from(*max))),
-            ColliderShape::Sphere { centre, radius } => {
-                let cen = Vector::<D>::from(*centre);
-                Some((cen.add_scalar(-radius), cen.add_scalar(*radius)))
-            }
-        };
-        if let Some((a, b)) = bounds {
-            for ax in 0..D {
-                lo[ax] = lo[ax].max(a[ax] + shift[ax]);
-                hi[ax] = hi[ax].min(b[ax] + shift[ax]);
-            }
-        }
-        if (0..D).any(|ax| hi[ax] <= lo[ax]) {
-            all.push(pts);
-            continue;
-        }
-        let mut h = 0.5 * cfg.dx;
-        let count = |h: Real| {
-            (0..D)
-                .map(|ax| ((hi[ax] - lo[ax]) / h) as f64 + 1.0)
-                .product::<f64>()
-        };
-        while count(h) > COLLIDER_LATTICE_MAX {
-            h *= 1.5;
-        }
-        let n: Vec<usize> = (0..D)
-            .map(|ax| ((hi[ax] - lo[ax]) / h) as usize + 1)
-            .collect();
-        let total: usize = n.iter().product();
-        for flat in 0..total {
-            let mut x = Vector::<D>::zeros();
-            let mut rem = flat;
-            for ax in 0..D {
-                x[ax] = lo[ax] + (rem % n[ax]) as Real * h;
-                rem /= n[ax];
-            }
-            let (d, _) = c.sdf(&x, t);
-            if d <= 0.0 && d > -h {
-                let mut p = [0.0; 3];
-                p[..D].copy_from_slice(x.as_slice());
-                pts.push(p);
-            }
-        }
-        all.push(pts);
-    }
-    all
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::run::pool;
     use firn_scene::Scene;
-
-    #[test]
-    fn colliders_are_drawn_as_a_shell_inside_their_surface() {
-        let src = r#"
-dim = 2
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 1.0]
-dx = 0.03125
-[[body]]
-name = "drop"
-preset = "water"
-[body.shape]
-type = "sphere"
-centre = [0.5, 0.7]
-radius = 0.1
-[[collider]]
-[collider.shape]
-type = "box"
-min = [0.2, 0.2]
-max = [0.6, 0.4]
-[[collider]]
-velocity = [1.0, 0.0]
-[collider.shape]
-type = "sphere"
-centre = [0.2, 0.7]
-radius = 0.05
-"#;
-        let path = Path::new("colliders.toml");
-        let scene = Scene::parse(src, path).unwrap();
-        let mut b = scene.build::<2>(src, path, pool(1)).unwrap();
-        b.sim.advance_to(0.1).unwrap();
-        let pts = collider_points(&b.sim);
-        assert_eq!(pts.len(), 2);
-        let h = 0.5 * 0.03125;
-        for (k, points) in pts.iter().enumerate() {
-            for p in points {
-                let x = Vector::<2>::new(p[0], p[1]);
-                let (d, _) = b.sim.config().colliders[k].sdf(&x, 0.1);
-                assert!(d <= 0.0 && d > -h, "point {p:?} at distance {d}");
-                if k == 1 {
-                    // The sphere moved 0.1 m along x.
-                    assert!((x - Vector::<2>::new(0.3, 0.7)).norm() <= 0.05 + 1e-6);
-                }
-            }
-        }
-        let (boxed, round) = (pts[0].len(), pts[1].len());
-        // About one point per spacing along each outline.
-        let perimeter = 2.0 * (0.4 + 0.2) / h;
-        assert!(
-            (boxed as f32) > 0.8 * perimeter && (boxed as f32) < 1.3 * perimeter,
-            "{boxed}"
-        );
-        assert!(round > 10, "{round}");
-    }
 
     #[test]
     fn every_body_has_its_own_colour_even_two_of_one_material() {

@@ -48,6 +48,7 @@ pub mod lock;
 pub mod out_dir;
 pub mod parts;
 pub mod plan;
+mod preview;
 mod progress;
 pub mod render;
 mod resume;

@@ -47,8 +47,8 @@ struct RunArgs {
     #[arg(long)]
     log_json: bool,
     /// Under mpirun: write each frame as one PLY part per rank plus a manifest, and each
-    /// checkpoint as one part per rank, without gathering the particles (the VDB is built in
-    /// parts and written whole by rank 0; no previews; `firn merge DIR` joins the PLY parts;
+    /// checkpoint as one part per rank, without gathering the particles (the VDB and the
+    /// preview are built in parts and written whole by rank 0; `firn merge DIR` joins the PLY parts;
     /// --resume reads a part set at any rank count).
     #[arg(long)]
     parts: bool,

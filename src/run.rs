@@ -139,8 +139,8 @@ pub struct RunOptions {
     /// Print one JSON line per frame on stdout (no progress display).
     pub log_json: bool,
     /// In a distributed run, write each frame's particles as one PLY part per rank and a
-    /// manifest instead of gathering them onto rank 0 (the volume is built in parts and
-    /// written by rank 0; no previews then; `firn merge` makes the single PLY files), and
+    /// manifest instead of gathering them onto rank 0 (the volume and the preview are built in
+    /// parts and written by rank 0; `firn merge` makes the single PLY files), and
     /// checkpoints as part sets ([`crate::checkpoint_parts`]): no particle is gathered.
     pub parts: bool,
     /// Memory budget in bytes, overriding the scene's `sim.max_memory` (`--max-memory`).
@@ -568,8 +568,8 @@ fn write_gathered<const D: usize>(
 }
 
 /// `--parts`: every rank writes its PLY part and its checkpoint part, rank 0 the manifests
-/// ([`crate::checkpoint_parts`]) and the volume the ranks build in parts
-/// ([`crate::volume::write_parts`]). No particle is gathered. Every rank gets its own writes'
+/// ([`crate::checkpoint_parts`]) and the volume and preview the ranks build in parts
+/// ([`crate::volume::write_parts`], [`crate::preview::write_parts`]). No particle is gathered. Every rank gets its own writes'
 /// outcome.
 #[allow(clippy::type_complexity)] // as write_gathered
 fn write_parts<const D: usize>(
@@ -591,6 +591,10 @@ fn write_parts<const D: usize>(
     };
     let volume = match stepper.comm().filter(|_| b.vdb) {
         Some(comm) => crate::volume::write_parts(comm, b, layout, out, frame),
+        None => Ok(None),
+    };
+    let preview = match stepper.comm().filter(|_| b.preview) {
+        Some(comm) => crate::preview::write_parts(comm, b, layout, out, frame),
         None => Ok(None),
     };
     let any_part_failed = stepper.any_failed(part.is_err());
@@ -617,6 +621,7 @@ fn write_parts<const D: usize>(
             );
         }
         files.extend(volume.map_err(Unwritten::Frame)?);
+        files.extend(preview.map_err(Unwritten::Frame)?);
         if let Some(ck) = ck {
             files.extend(ck.map_err(Unwritten::Checkpoint)?);
         }

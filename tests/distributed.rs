@@ -435,11 +435,16 @@ fn per_rank_parts_merge_into_the_one_process_files() {
             ..options(&scene, &out, 3, false)
         },
     );
-    // Every frame is parts (no preview; the volume built in parts is tests/volume_parts.rs),
-    // frame 0 included; so are the checkpoints (tests/checkpoint_parts.rs).
+    // Every frame is parts, frame 0 included; so are the checkpoints
+    // (tests/checkpoint_parts.rs). The preview is rendered in parts and written whole, the
+    // one-process file (more scenes in tests/preview_parts.rs; the volume built in parts is
+    // tests/volume_parts.rs).
     assert!(out.join("particles_0002.part_0001.ply").exists());
-    assert!(!out.join("particles_0002.ply").exists() && !out.join("preview_0002.png").exists());
-    assert!(!out.join("particles_0000.ply").exists() && !out.join("preview_0000.png").exists());
+    assert!(!out.join("particles_0002.ply").exists() && !out.join("particles_0000.ply").exists());
+    for name in ["preview_0000.png", "preview_0002.png"] {
+        let (a, b) = (std::fs::read(one.join(name)), std::fs::read(out.join(name)));
+        assert!(a.unwrap() == b.unwrap(), "{name} differs from one process");
+    }
     let merged = firn::parts::merge(&out, false).unwrap();
     assert_eq!(merged.frames, vec![0, 1, 2, 3]);
     assert!(

@@ -62,6 +62,13 @@ pub enum IoError {
         /// What is wrong with it.
         reason: String,
     },
+    /// The fragments of a preview rendered in parts (see [`crate::PreviewCanvas::composite`])
+    /// are malformed.
+    #[error("malformed preview part: {reason}")]
+    MalformedPreviewPart {
+        /// What is wrong with them.
+        reason: String,
+    },
 }
 
 /// Result alias used throughout firn-io.

@@ -16,7 +16,9 @@
 //! * [`render_preview`] / [`write_png`] / [`contact_sheet`] / [`write_animation`]: a shaded,
 //!   z-buffered PNG render of the particles that a person can glance at while a simulation
 //!   runs, coloured by body or by a field ([`ColourScale`]) and stamped with its frame and time
-//!   ([`FrameStamp`]); contact sheets and APNG animations of many previews.
+//!   ([`FrameStamp`]); contact sheets and APNG animations of many previews. [`PreviewRender`]
+//!   renders a scene in parts (one per rank) whose canvases join exactly
+//!   ([`PreviewCanvas::composite`]).
 //!
 //! The crate deliberately depends on no other firn crate: it takes plain slices
 //! (`&[[f32; 3]]`, `&[u32]`, ...) so every simulator crate can call it.
@@ -37,9 +39,10 @@ pub use atomic::{remove_stale_temps, write_atomic, write_atomic_with};
 pub use error::{IoError, Result};
 pub use ply::{PlyData, PlyParticles, ScalarColumn, decode_ply, encode_ply, read_ply, write_ply};
 pub use preview::{
-    COLLIDER_COLOUR, ColourScale, FrameStamp, PngText, PreviewScene, PreviewSettings, Rgb8Image,
-    categorical, contact_sheet, encode_animation, encode_png, read_png, read_png_with_text,
-    render_preview, viridis, write_animation, write_png, write_png_with_text,
+    COLLIDER_COLOUR, ColourScale, FrameStamp, PngText, PointSum, PreviewCanvas, PreviewRender,
+    PreviewScene, PreviewSettings, Rgb8Image, categorical, contact_sheet, encode_animation,
+    encode_png, read_png, read_png_with_text, render_preview, viridis, write_animation, write_png,
+    write_png_with_text,
 };
 pub use vdb::{
     AnyGrid, GridClass, LeafBlock, LeafMask, Tile, TileSpan, VdbCompression, VdbGrid, VdbTransform,

@@ -131,16 +131,29 @@ impl Camera {
     /// The light comes from behind the viewer, raised towards world up, so every face the
     /// camera sees whose normal does not point down is lit, and the shadows fall behind what
     /// casts them. It is moved to the side of the screen on which the material lies relative
-    /// to the colliders (their point centroids), so the collider faces that material strikes,
-    /// which face the material, get the most light. Without colliders (or material) it comes
-    /// from the upper left of the viewer. In 2D the light is straight over the viewer's left
-    /// shoulder.
-    pub fn key_light(&self, dim2: bool, material: &[V3], colliders: &[V3]) -> V3 {
+    /// to the colliders (the centroids of their points, `material` and `colliders`, in the box
+    /// `lo..hi`), so the collider faces that material strikes, which face the material, get
+    /// the most light. Without colliders (or material) it comes from the upper left of the
+    /// viewer. In 2D the light is straight over the viewer's left shoulder.
+    pub fn key_light(
+        &self,
+        dim2: bool,
+        (lo, hi): (V3, V3),
+        material: PointSum,
+        colliders: PointSum,
+    ) -> V3 {
         if dim2 {
             return normalize([-0.45, 0.55, 0.7]);
         }
-        let side = match (centroid(material), centroid(colliders)) {
-            (Some(m), Some(c)) if dot(sub(m, c), self.right) > 0.0 => 1.0,
+        let side = match (material.mean(), colliders.mean()) {
+            (Some(m), Some(c)) => {
+                // The centroids' offset along screen right, in world units (f64 from the
+                // integer sums: the same bits whichever order the points were summed in).
+                let along: f64 = (0..3)
+                    .map(|k| f64::from(self.right[k]) * f64::from(hi[k] - lo[k]) * (m[k] - c[k]))
+                    .sum();
+                if along > 0.0 { 1.0 } else { -1.0 }
+            }
             _ => -1.0,
         };
         let world_up = [0.0, 1.0, 0.0];
@@ -151,16 +164,61 @@ impl Camera {
     }
 }
 
-/// Mean of the finite points; `None` when there are none.
-fn centroid(points: &[V3]) -> Option<V3> {
-    let (mut sum, mut n) = ([0.0f64; 3], 0usize);
-    for p in points.iter().filter(|p| finite(**p)) {
-        for k in 0..3 {
-            sum[k] += f64::from(p[k]);
-        }
-        n += 1;
+/// Steps of the fixed point in which [`PointSum`] places a point, per side of the box.
+const POINT_STEPS: f64 = (1u64 << 24) as f64;
+
+/// The sum of points placed in fixed point in the framing box (`2^24` steps per side,
+/// clamped to the box), and their count: what the key light needs to know of the material's
+/// centroid. Integer sums are exact, so the sum of parts' sums is the sum of the whole, in
+/// any order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PointSum {
+    /// Sum of the points' fixed-point coordinates, per axis.
+    pub sum: [u64; 3],
+    /// Number of points summed.
+    pub count: u64,
+}
+
+impl PointSum {
+    /// The sum of the finite `points` in the box of `settings` (repaired as the render
+    /// repairs it).
+    pub fn of(settings: &super::PreviewSettings, points: &[V3]) -> Self {
+        let (lo, hi) = settings.framing();
+        Self::in_box(lo, hi, points)
     }
-    (n > 0).then(|| std::array::from_fn(|k| (sum[k] / n as f64) as f32))
+
+    /// The sum of the finite `points` in the box `lo..hi` (ordered, no zero-size axis but
+    /// possibly z in 2D).
+    pub(super) fn in_box(lo: V3, hi: V3, points: &[V3]) -> Self {
+        let mut out = PointSum::default();
+        for p in points.iter().filter(|p| finite(**p)) {
+            for k in 0..3 {
+                let side = f64::from(hi[k]) - f64::from(lo[k]);
+                let t = if side > 0.0 {
+                    (f64::from(p[k]) - f64::from(lo[k])) / side
+                } else {
+                    0.0
+                };
+                // Saturating cast of a value in 0..=2^24: exact integers, no libm call.
+                out.sum[k] += (t * POINT_STEPS).clamp(0.0, POINT_STEPS) as u64;
+            }
+            out.count += 1;
+        }
+        out
+    }
+
+    /// The sum of two sums (of parts of one set of points).
+    pub fn add(self, other: PointSum) -> PointSum {
+        PointSum {
+            sum: std::array::from_fn(|k| self.sum[k] + other.sum[k]),
+            count: self.count + other.count,
+        }
+    }
+
+    /// The mean in box units (0..=1 per axis); `None` without points.
+    fn mean(self) -> Option<[f64; 3]> {
+        (self.count > 0).then(|| self.sum.map(|s| s as f64 / self.count as f64 / POINT_STEPS))
+    }
 }
 
 /// The 8 corners of the box `lo..hi`, index bits (x, y, z).

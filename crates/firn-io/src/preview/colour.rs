@@ -40,14 +40,25 @@ pub struct ColourScale {
 impl ColourScale {
     /// The scale spanning the finite `values` (0..1 when there are none).
     pub fn fit(name: &str, unit: &str, values: &[f32]) -> ColourScale {
+        ColourScale::spanning(name, unit, ColourScale::finite_range(values))
+    }
+
+    /// The least and greatest of the finite `values` (`None` when there are none), with
+    /// `-0.0` counted as `0.0`: the range of the whole is the least least and the greatest
+    /// greatest of its parts', in any order.
+    pub fn finite_range(values: &[f32]) -> Option<(f32, f32)> {
         let (mut min, mut max) = (f32::INFINITY, f32::NEG_INFINITY);
         for &v in values.iter().filter(|v| v.is_finite()) {
-            min = min.min(v);
-            max = max.max(v);
+            // (+ 0.0 turns -0.0 into 0.0, which min and max could return either of.)
+            min = min.min(v + 0.0);
+            max = max.max(v + 0.0);
         }
-        if min > max {
-            (min, max) = (0.0, 1.0);
-        }
+        (min <= max).then_some((min, max))
+    }
+
+    /// The scale spanning `range` (from [`ColourScale::finite_range`]; 0..1 when `None`).
+    pub fn spanning(name: &str, unit: &str, range: Option<(f32, f32)>) -> ColourScale {
+        let (min, max) = range.unwrap_or((0.0, 1.0));
         ColourScale {
             name: name.to_string(),
             unit: unit.to_string(),

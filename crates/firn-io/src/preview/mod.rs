@@ -19,16 +19,24 @@
 //! Overlays drawn after the render: the frame stamp ([`FrameStamp`], top left) and the legend
 //! of a field's colour map ([`ColourScale`], bottom right).
 //!
-//! Rendering is single-threaded and deterministic (same inputs, same bytes).
+//! Rendering is single-threaded and deterministic (same inputs, same bytes). A scene can also
+//! be rendered in parts that never meet, one per rank of a distributed run, and joined into
+//! the same bytes: [`PreviewRender`] is the render's phases, which [`render_preview`] runs
+//! on the whole scene; parts add up their [`PointSum`]s, join their shadow maps by a
+//! texel-wise maximum and send their covered pixels to one canvas
+//! ([`PreviewCanvas::composite`]).
 //!
-//! Files: `camera` (projection, key light), `shade` (splats, shadows, floor, outlines),
-//! `colour` (body colours, colour map, legend), `text` (bitmap-font labels, frame stamp),
-//! `sheet` (contact sheet, animation), `image` and `png_io` (the image type and PNG files).
+//! Files: `camera` (projection, key light), `render` (the phases of a render), `shade`
+//! (splats, shadows, floor, outlines), `composite` (joining parts' canvases), `colour` (body
+//! colours, colour map, legend), `text` (bitmap-font labels, frame stamp), `sheet` (contact
+//! sheet, animation), `image` and `png_io` (the image type and PNG files).
 
 mod camera;
 mod colour;
+mod composite;
 mod image;
 mod png_io;
+mod render;
 mod shade;
 mod sheet;
 mod text;
@@ -44,8 +52,11 @@ pub use png_io::{
 pub use sheet::{contact_sheet, encode_animation, write_animation};
 pub use text::FrameStamp;
 
-use camera::{Camera, corners, dot, finite, sanitize_bounds, sub};
-use shade::{Canvas, Lighting, ShadowMap, Splatter, silhouette_gap};
+pub use camera::PointSum;
+pub use render::PreviewRender;
+pub use shade::Canvas as PreviewCanvas;
+
+use camera::sanitize_bounds;
 
 /// Camera / framing for previews: the world-space box to frame (metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,6 +73,13 @@ pub struct PreviewSettings {
     pub dim: usize,
 }
 
+impl PreviewSettings {
+    /// The box to frame, ordered and repaired (finite, no zero-size axis; z flat in 2D).
+    fn framing(&self) -> ([f32; 3], [f32; 3]) {
+        sanitize_bounds(self.bounds_min, self.bounds_max, self.dim == 2)
+    }
+}
+
 /// What a preview draws: the material's particles, each in its own colour, and points on
 /// the colliders' surfaces, drawn in [`COLLIDER_COLOUR`].
 #[derive(Debug, Clone, Copy)]
@@ -70,6 +88,10 @@ pub struct PreviewScene<'a> {
     pub positions: &'a [[f32; 3]],
     /// Colour of each particle; particles beyond its length are drawn light grey.
     pub colours: &'a [[u8; 3]],
+    /// Body of each particle (its index among the scene's bodies), which orders fragments of
+    /// equal depth when parts rendered apart are joined ([`PreviewCanvas::composite`]); a
+    /// whole render does not depend on it. Particles beyond its length count as body 0.
+    pub bodies: &'a [u32],
     /// Points on collider surfaces (m).
     pub colliders: &'a [[f32; 3]],
     /// World radius of particles and collider points (m), drawn at least 1 pixel wide.
@@ -82,75 +104,11 @@ pub const COLLIDER_COLOUR: [u8; 3] = [128, 132, 140];
 const UNCOLOURED: [u8; 3] = [200, 200, 200];
 
 /// Renders particles as shaded sphere splats (3D) or discs (2D) into a preview image; see
-/// the module docs for the camera and lighting.
+/// the module docs for the camera and lighting, and [`PreviewRender`] for the phases, which
+/// a scene rendered in parts shares.
 pub fn render_preview(settings: &PreviewSettings, scene: &PreviewScene<'_>) -> Rgb8Image {
-    let (w, h) = (settings.width as usize, settings.height as usize);
-    let mut canvas = Canvas::new(w, h);
-    if w == 0 || h == 0 {
-        return canvas.into_image();
-    }
-    let dim2 = settings.dim == 2;
-    let (lo, hi) = sanitize_bounds(settings.bounds_min, settings.bounds_max, dim2);
-    let radius = if scene.radius.is_finite() {
-        scene.radius.abs()
-    } else {
-        0.0
-    };
-    let cam = Camera::view(dim2, lo, hi, w as f32, h as f32);
-    let light_world = cam.key_light(dim2, scene.positions, scene.colliders);
-    let lighting = Lighting::new(&cam, light_world);
-
-    let (mut dmin, mut dmax) = (f32::MAX, f32::MIN);
-    for c in corners(lo, hi) {
-        let d = dot(sub(c, cam.centre), cam.toward);
-        dmin = dmin.min(d - radius);
-        dmax = dmax.max(d + radius);
-    }
-    let shadow = (!dim2).then(|| {
-        ShadowMap::build(
-            light_world,
-            lo,
-            hi,
-            &[scene.positions, scene.colliders],
-            radius,
-        )
-    });
-    if dim2 {
-        shade::draw_domain_2d(&mut canvas, &cam, lo, hi);
-    } else {
-        shade::draw_floor(
-            &mut canvas,
-            &cam,
-            (lo, hi),
-            light_world,
-            shadow.as_ref(),
-            radius,
-        );
-    }
-    let splatter = Splatter {
-        cam: &cam,
-        lighting: &lighting,
-        shadow: shadow.as_ref(),
-        dim2,
-        depth_range: (dmin, dmax),
-        radius,
-    };
-    let flat = |p: [f32; 3]| if dim2 { [p[0], p[1], 0.0] } else { p };
-    for (i, &p) in scene.positions.iter().enumerate() {
-        if finite(p) {
-            let colour = scene.colours.get(i).copied().unwrap_or(UNCOLOURED);
-            splatter.splat(&mut canvas, flat(p), colour);
-        }
-    }
-    for &p in scene.colliders.iter().filter(|p| finite(**p)) {
-        splatter.splat(&mut canvas, flat(p), COLLIDER_COLOUR);
-    }
-    if !dim2 {
-        // (In 2D every disc lies in one plane: outlines would only speckle the gaps.)
-        let r_world = splatter.radius_px(&canvas) / cam.scale;
-        canvas.outline_silhouettes(silhouette_gap(r_world));
-    }
-    let eps = 1e-4 * (dmax - dmin).max(1e-9);
-    shade::draw_domain_outline(&mut canvas, &cam, lo, hi, dim2, eps);
-    canvas.into_image()
+    let render = PreviewRender::prepare(settings, scene, PointSum::of(settings, scene.positions));
+    let mut canvas = render.canvas();
+    render.splat_particles(&mut canvas, scene);
+    render.finish(canvas, scene.colliders)
 }

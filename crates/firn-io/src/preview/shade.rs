@@ -134,6 +134,11 @@ impl ShadowMap {
         }
     }
 
+    /// The height of each texel's top-most surface (-inf where empty), row by row.
+    pub fn heights_mut(&mut self) -> &mut [f32] {
+        &mut self.depth
+    }
+
     /// Texel coordinates (continuous) and height towards the light of a world point.
     fn project(&self, p: V3) -> (f32, f32, f32) {
         let q = sub(p, self.centre);
@@ -173,21 +178,25 @@ impl ShadowMap {
     }
 }
 
-/// Colour and depth buffers being drawn into.
-pub(super) struct Canvas {
-    pub w: usize,
-    pub h: usize,
+/// The colour and depth buffers of a preview being drawn: the background, the floor (3D) or
+/// domain (2D) and the particles splatted so far, with the body of each pixel's particle
+/// (which orders the fragments of parts, see [`Canvas::composite`]).
+pub struct Canvas {
+    pub(super) w: usize,
+    pub(super) h: usize,
     /// RGB in 0..255 as f32 (converted to bytes at the end).
-    rgb: Vec<[f32; 3]>,
+    pub(super) rgb: Vec<[f32; 3]>,
     /// Depth towards the viewer; -inf where only background.
-    z: Vec<f32>,
+    pub(super) z: Vec<f32>,
     /// Whether a particle covers the pixel.
-    particle: Vec<bool>,
+    pub(super) particle: Vec<bool>,
+    /// The body of the particle that covers the pixel (where `particle`).
+    pub(super) body: Vec<u32>,
 }
 
 impl Canvas {
     /// A canvas filled with the background gradient.
-    pub fn new(w: usize, h: usize) -> Self {
+    pub(super) fn new(w: usize, h: usize) -> Self {
         let mut rgb = Vec::with_capacity(w * h);
         for y in 0..h {
             let t = if h > 1 {
@@ -204,11 +213,17 @@ impl Canvas {
             rgb,
             z: vec![f32::NEG_INFINITY; w * h],
             particle: vec![false; w * h],
+            body: vec![0; w * h],
         }
     }
 
+    /// Whether the canvas has no pixels.
+    pub(super) fn is_empty(&self) -> bool {
+        self.w == 0 || self.h == 0
+    }
+
     /// Converts to 8-bit RGB with rounding and clamping.
-    pub fn into_image(self) -> Rgb8Image {
+    pub(super) fn into_image(self) -> Rgb8Image {
         let mut pixels = Vec::with_capacity(self.w * self.h * 3);
         for c in &self.rgb {
             for v in c {
@@ -263,7 +278,7 @@ impl Canvas {
     /// Darkens particle pixels next to a pixel more than `gap` (world) farther from the
     /// viewer (or background): the silhouette of every piece in front of another piece, the
     /// floor or the background, so fragments of one colour read as separate pieces.
-    pub fn outline_silhouettes(&mut self, gap: f32) {
+    pub(super) fn outline_silhouettes(&mut self, gap: f32) {
         let (w, h) = (self.w, self.h);
         let mut edge = vec![false; w * h];
         for y in 0..h {
@@ -342,8 +357,9 @@ impl Splatter<'_> {
         (self.radius * self.cam.scale).clamp(1.0, canvas.w.max(canvas.h) as f32)
     }
 
-    /// Draws one shaded, z-tested sphere (a disc in 2D) of colour `base` at world `p`.
-    pub fn splat(&self, canvas: &mut Canvas, p: V3, base: [u8; 3]) {
+    /// Draws one shaded, z-tested sphere (a disc in 2D) of colour `base` at world `p`, a
+    /// particle of body `body`.
+    pub fn splat(&self, canvas: &mut Canvas, p: V3, base: [u8; 3], body: u32) {
         let (w, h) = (canvas.w, canvas.h);
         let r_px = self.radius_px(canvas);
         let r_world = r_px / self.cam.scale;
@@ -384,6 +400,7 @@ impl Splatter<'_> {
                 }
                 canvas.z[idx] = depth;
                 canvas.particle[idx] = true;
+                canvas.body[idx] = body;
                 let (f, spec) = self.lighting.shade([dx, -dy, nz], lit);
                 let f = f * cue;
                 canvas.rgb[idx] = base.map(|c| c * f + spec);

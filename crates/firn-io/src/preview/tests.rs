@@ -21,6 +21,7 @@ fn render(s: &PreviewSettings, positions: &[[f32; 3]], colours: &[[u8; 3]], r: f
     let scene = PreviewScene {
         positions,
         colours,
+        bodies: &[],
         colliders: &[],
         radius: r,
     };
@@ -179,6 +180,7 @@ fn a_body_against_a_wall_is_lit_whichever_side_it_strikes() {
         let scene = PreviewScene {
             positions: &body,
             colours: &colours,
+            bodies: &[],
             colliders: &wall,
             radius: 0.5 * h,
         };
