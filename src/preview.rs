@@ -148,7 +148,7 @@ fn global_sum(comm: &mut dyn Comm, sum: PointSum) -> PointSum {
             sum: [w[0], w[1], w[2]],
             count: w[3],
         })
-        .fold(PointSum::default(), PointSum::add)
+        .fold(PointSum::default(), |a, b| a + b)
 }
 
 /// Every rank's shadow map joined into the whole scene's: the texel-wise maximum (f32 values

@@ -207,17 +207,21 @@ impl PointSum {
         out
     }
 
+    /// The mean in box units (0..=1 per axis); `None` without points.
+    fn mean(self) -> Option<[f64; 3]> {
+        (self.count > 0).then(|| self.sum.map(|s| s as f64 / self.count as f64 / POINT_STEPS))
+    }
+}
+
+impl std::ops::Add for PointSum {
+    type Output = PointSum;
+
     /// The sum of two sums (of parts of one set of points).
-    pub fn add(self, other: PointSum) -> PointSum {
+    fn add(self, other: PointSum) -> PointSum {
         PointSum {
             sum: std::array::from_fn(|k| self.sum[k] + other.sum[k]),
             count: self.count + other.count,
         }
-    }
-
-    /// The mean in box units (0..=1 per axis); `None` without points.
-    fn mean(self) -> Option<[f64; 3]> {
-        (self.count > 0).then(|| self.sum.map(|s| s as f64 / self.count as f64 / POINT_STEPS))
     }
 }
 

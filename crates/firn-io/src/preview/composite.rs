@@ -39,7 +39,7 @@ impl Canvas {
     /// earlier than every particle). Parts are taken in in their order, after this canvas's
     /// own particles; the result is the canvas of all of them drawn in file order.
     pub fn composite(&mut self, fragments: &[u8]) -> Result<()> {
-        if fragments.len() % FRAGMENT_BYTES != 0 {
+        if !fragments.len().is_multiple_of(FRAGMENT_BYTES) {
             return Err(malformed(format!(
                 "{} bytes is no whole number of {FRAGMENT_BYTES}-byte fragments",
                 fragments.len()
@@ -105,7 +105,7 @@ mod tests {
         let material = parts
             .iter()
             .map(|p| PointSum::of(s, &p.0))
-            .fold(PointSum::default(), PointSum::add);
+            .fold(PointSum::default(), |a, b| a + b);
         let mut renders: Vec<PreviewRender> = parts
             .iter()
             .map(|p| PreviewRender::prepare(s, &scene(p, colliders, radius), material))
