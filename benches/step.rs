@@ -1,11 +1,13 @@
-//! Criterion benches of the step's phases on the `fluid-131k` and `corotated-131k` cubes
-//! (see `firn bench` for the one-line JSON cases and docs/benchmarks.md for figures).
+//! Criterion benches of the step's phases on the `fluid-131k` and `corotated-131k` cubes, with
+//! the vector and the scalar scatter/gather kernels side by side (see `firn bench` for the
+//! one-line JSON cases and docs/benchmarks.md for figures).
 //!
 //! `FIRN_BENCH_THREADS` picks the worker count (default 2).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firn::bench::{CaseSim, build_case};
 use firn::grid::{Binning, delta_code};
+use firn::sim::Lanes;
 use std::hint::black_box;
 
 fn threads() -> usize {
@@ -76,13 +78,14 @@ fn sort(c: &mut Criterion) {
     g.finish();
 }
 
+/// The phases of one step, with the vector kernels (`lanes.rs`) and the 4-lane reference
+/// (`fast.rs`) side by side: `p2g/vector`, `p2g/scalar`, ...
 fn phases(c: &mut Criterion) {
     for case in ["fluid-131k", "corotated-131k"] {
         let mut g = c.benchmark_group(case);
         g.sample_size(10);
         let mut sim = sim3(case);
         let dt = sim.stable_dt();
-        g.bench_function("p2g", |b| b.iter(|| sim.phase_p2g(dt)));
         g.bench_function("grid_update", |b| {
             b.iter_custom(|iters| {
                 let mut total = std::time::Duration::ZERO;
@@ -95,20 +98,24 @@ fn phases(c: &mut Criterion) {
                 total
             })
         });
-        g.bench_function("g2p", |b| {
-            b.iter_custom(|iters| {
-                let mut total = std::time::Duration::ZERO;
-                for _ in 0..iters {
-                    sim.phase_p2g(dt);
-                    sim.phase_grid_update(dt);
-                    let t0 = std::time::Instant::now();
-                    sim.phase_g2p(dt).unwrap();
-                    total += t0.elapsed();
-                }
-                total
-            })
-        });
-        g.bench_function("step", |b| b.iter(|| sim.step(dt).unwrap()));
+        for (lanes, tag) in [(Lanes::Vector, "vector"), (Lanes::Scalar, "scalar")] {
+            sim.set_lanes(lanes);
+            g.bench_function(format!("p2g/{tag}"), |b| b.iter(|| sim.phase_p2g(dt)));
+            g.bench_function(format!("g2p/{tag}"), |b| {
+                b.iter_custom(|iters| {
+                    let mut total = std::time::Duration::ZERO;
+                    for _ in 0..iters {
+                        sim.phase_p2g(dt);
+                        sim.phase_grid_update(dt);
+                        let t0 = std::time::Instant::now();
+                        sim.phase_g2p(dt).unwrap();
+                        total += t0.elapsed();
+                    }
+                    total
+                })
+            });
+            g.bench_function(format!("step/{tag}"), |b| b.iter(|| sim.step(dt).unwrap()));
+        }
         g.finish();
     }
 }
