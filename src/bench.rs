@@ -498,9 +498,10 @@ mod tests {
 
     #[test]
     fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {
-        // fluid-64m's plan: 64M particles of 141 + 16 bytes, plus its tiles and grid.
+        // fluid-64m's plan: 64M particles of 93 + 16 bytes (x, the state and the id
+        // double-buffered, v and C once), plus its tiles and grid: 9.0e9 bytes.
         let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(false));
-        assert!((1.0e10..1.3e10).contains(&need), "{need}");
+        assert!((8.5e9..9.5e9).contains(&need), "{need}");
         let e = fits("fluid-64m", need, Some(8.0 * (1u64 << 30) as f64)).unwrap_err();
         let text = e.to_string();
         assert!(
