@@ -256,10 +256,10 @@ fn build_share(
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<_, BenchError> {
         let per_particle = match material {
-            "corotated" => Body::<3, FixedCorotated>::bytes_per_particle(false),
-            "snow" => Body::<3, Snow>::bytes_per_particle(false),
-            "sand" => Body::<3, Sand>::bytes_per_particle(false),
-            _ => Body::<3, Fluid>::bytes_per_particle(false),
+            "corotated" => Body::<3, FixedCorotated>::bytes_per_particle(),
+            "snow" => Body::<3, Snow>::bytes_per_particle(),
+            "sand" => Body::<3, Sand>::bytes_per_particle(),
+            _ => Body::<3, Fluid>::bytes_per_particle(),
         };
         check_fits(name, n_grid, per_particle)?;
         let (cfg, x, pvol) = cube::<3>(n_grid, cells);
@@ -498,14 +498,14 @@ mod tests {
 
     #[test]
     fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {
-        // fluid-64m's plan: 64M particles of 93 + 16 bytes (x, the state and the id
-        // double-buffered, v and C once), plus its tiles and grid: 9.0e9 bytes.
-        let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(false));
-        assert!((8.5e9..9.5e9).contains(&need), "{need}");
-        let e = fits("fluid-64m", need, Some(8.0 * (1u64 << 30) as f64)).unwrap_err();
+        // fluid-64m's plan: 64M particles of 73 + 16 bytes (x, v, C, the state, the id, the
+        // move code and the order, each once), plus its tiles and grid: 7.7e9 bytes.
+        let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle());
+        assert!((7.2e9..8.2e9).contains(&need), "{need}");
+        let e = fits("fluid-64m", need, Some(6.0 * (1u64 << 30) as f64)).unwrap_err();
         let text = e.to_string();
         assert!(
-            text.contains("fluid-64m") && text.contains("8.0 GiB"),
+            text.contains("fluid-64m") && text.contains("6.0 GiB"),
             "{text}"
         );
         assert!(fits("fluid-64m", need, Some(2.0 * need)).is_ok());

@@ -135,6 +135,10 @@ where
     b.sim.advance_to(t2).unwrap();
     assert_eq!(a.sim.steps(), b.sim.steps());
     // The ids came back with the particles and the emitter went on numbering where it was.
+    // Compared in binned order: the runs store their particles in different orders (each
+    // keeps the order it had, and the restored one started from the saved, binned one).
+    a.sim.sort_particles();
+    b.sim.sort_particles();
     let ids = |s: &firn::sim::Simulation<D>| -> Vec<Vec<u32>> {
         s.bodies().iter().map(|b| b.ids().to_vec()).collect()
     };
@@ -169,6 +173,49 @@ fn restart_is_bitwise_in_2d() {
 #[test]
 fn restart_is_bitwise_in_3d() {
     restart_is_bitwise::<3>(0.002, 0.004);
+}
+
+/// Two runs of one scene, one of which stores its particles in binned order after every few
+/// steps (`sort_particles`, as a frame's output does), the other only when its order has
+/// drifted (`Body::keep_local`): where the particles sit in memory changes no bit.
+fn storage_order_changes_no_bit<const D: usize>(t_end: f64)
+where
+    FixedCorotated: Snapshot<D>,
+{
+    let src = all_models_scene(D);
+    let (mut a, mut b) = (build::<D>(&src), build::<D>(&src));
+    let mut unsorted = false;
+    for k in 1..=8 {
+        let t = t_end * k as f64 / 8.0;
+        a.sim.advance_to(t).unwrap();
+        b.sim.advance_to(t).unwrap();
+        b.sim.sort_particles();
+        unsorted |= a.sim.bodies().iter().any(|body| {
+            let order = body.binned_order();
+            order.iter().enumerate().any(|(k, &i)| k != i as usize)
+        });
+    }
+    assert!(unsorted, "{D}D: the unsorted run never left binned order");
+    assert_eq!(a.sim.steps(), b.sim.steps());
+    assert_eq!(
+        a.sim.diagnostics(),
+        b.sim.diagnostics(),
+        "{D}D: diagnostics"
+    );
+    assert!(
+        a.sim.save_state() == b.sim.save_state(),
+        "{D}D: sorting the arrays changed the run"
+    );
+}
+
+#[test]
+fn storage_order_changes_no_bit_in_2d() {
+    storage_order_changes_no_bit::<2>(0.02);
+}
+
+#[test]
+fn storage_order_changes_no_bit_in_3d() {
+    storage_order_changes_no_bit::<3>(0.004);
 }
 
 #[test]

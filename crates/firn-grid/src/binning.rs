@@ -132,13 +132,14 @@ impl<const D: usize> Binning<D> {
     /// block it is binned in now; `far_block(i)` gives the real block of a [`FAR`] particle.
     ///
     /// Returns `None` when no particle changed block (the order is unchanged), otherwise the
-    /// gather order as in [`Binning::full_sort`]. Every pass over the particles runs in
+    /// gather order as in [`Binning::full_sort`], in a scratch buffer of the binning that the
+    /// caller may rewrite or take (by swapping in a buffer of its own). Every pass over the particles runs in
     /// parallel over the blocks, and the result does not depend on the thread count.
     pub fn rebin(
         &mut self,
         codes: &[u8],
         far_block: impl Fn(usize) -> [i32; D] + Sync,
-    ) -> Option<&[u32]> {
+    ) -> Option<&mut Vec<u32>> {
         let stay = stay_code(D);
         if codes.par_iter().all(|&c| c == stay) {
             return None;
@@ -218,7 +219,8 @@ impl<const D: usize> Binning<D> {
             });
         self.masks = masks;
         std::mem::swap(&mut self.keys, &mut self.new_keys);
-        Some(self.finish_sort(n))
+        self.finish_sort(n);
+        Some(&mut self.order)
     }
 
     /// Take particles that are already in binned order: block `keys[b]` (strictly increasing)

@@ -108,9 +108,9 @@ where
     }
 
     /// Bytes per particle of the body's arrays (see [`Body::bytes_per_particle`]).
-    pub(crate) fn bytes_per_particle(&self, flip: bool) -> usize {
-        each!(self, _m, M => Body::<D, M>::bytes_per_particle(flip),
-              varied => Body::<D, VariedSnow>::bytes_per_particle(flip))
+    pub(crate) fn bytes_per_particle(&self) -> usize {
+        each!(self, _m, M => Body::<D, M>::bytes_per_particle(),
+              varied => Body::<D, VariedSnow>::bytes_per_particle())
     }
 
     /// The body of particles at `x` moving at `v`, each of volume `volume`. A varied snow

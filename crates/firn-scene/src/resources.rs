@@ -239,7 +239,6 @@ where
     let cell = dx.powi(D as i32);
     let duration = set.frames as f64 / set.fps;
     let channels = set.transfer.channels(D).count() as f64;
-    let flip = set.transfer.channels(D).has_flip();
     let block_bytes = channels * nodes_per_block(D) as f64 * 4.0 + BLOCK_OVERHEAD as f64;
     let tile_bytes = channels * nodes_per_tile(D) as f64 * 4.0;
     let cells_per_block = nodes_per_block(D) as f64;
@@ -261,7 +260,7 @@ where
                 stop: e.stop,
                 end: e.stop.min(duration).max(e.start),
                 particles,
-                bytes: particles * b.model.bytes_per_particle(flip) as f64,
+                bytes: particles * b.model.bytes_per_particle() as f64,
             })
         })
         .collect();
@@ -294,7 +293,7 @@ where
             }),
             particles: sampled,
             emitted,
-            bytes: n * b.model.bytes_per_particle(flip) as f64,
+            bytes: n * b.model.bytes_per_particle() as f64,
         });
     }
     let particle_blocks = particle_blocks.min(domain_blocks * bodies.len() as f64);

@@ -1,6 +1,7 @@
 //! A body: particles of one material, stored as flat arrays with exactly the state it needs.
 
 use crate::config::Transfer;
+use crate::slots::Slots;
 use crate::snapshot::{StateReader, StateWriter};
 use crate::stencil::particle_block;
 use crate::transfer::{
@@ -30,14 +31,11 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     /// Binned order: the `k`-th binned particle is array entry `order[k]`.
     pub(crate) order: Vec<u32>,
     tiles: Vec<f32>,
-    // G2P output buffers of what G2P reads, swapped with the arrays above after each step.
-    // G2P writes `C` in place (it reads none), and `v` too unless FLIP reads the old one:
-    // `out_v` is empty until a FLIP step sizes it.
-    out_x: Vec<Vector<D>>,
-    out_v: Vec<Vector<D>>,
-    out_s: Vec<M::State>,
-    out_id: Vec<u32>,
 }
+
+/// Mean run length (binned particles stored next to each other) below which a body stores its
+/// particles in binned order again ([`Body::keep_local`]).
+const LOCAL_RUN: usize = 16;
 
 /// A body of any material, as the simulation holds it.
 pub type AnyBody<const D: usize> = Box<dyn BodyDyn<D>>;
@@ -53,16 +51,16 @@ pub enum ParticleTensor {
 
 impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     /// Bytes per particle of the arrays that [`BodyDyn::heap_bytes`] counts (positions,
-    /// velocities, `C`, states and ids; the G2P double buffers of positions, states, ids and,
-    /// with `flip`, velocities; the move code and the binned order), for planning memory
-    /// before a body exists. Tiles are per particle block, not per particle, and not included.
-    pub fn bytes_per_particle(flip: bool) -> usize {
+    /// velocities, `C`, states and ids, the move code and the binned order), for planning
+    /// memory before a body exists. G2P updates them in place, whatever the transfer, so there
+    /// are no double buffers. Tiles are per particle block, not per particle, and not included.
+    pub fn bytes_per_particle() -> usize {
         let (v, m, s) = (
             std::mem::size_of::<Vector<D>>(),
             std::mem::size_of::<Matrix<D>>(),
             std::mem::size_of::<M::State>(),
         );
-        2 * (v + s + 4) + v * (1 + usize::from(flip)) + m + 1 + 4
+        2 * v + m + s + 4 + 1 + 4
     }
 
     /// A body of `material` with particles at `positions` (m) moving at `velocities` (m/s), each
@@ -93,7 +91,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         assert_eq!(n, velocities.len(), "one velocity per particle");
         assert_eq!(n, states.len(), "one state per particle");
         let mass = particle_volume * material.density();
-        let rest = material.rest_state();
         Body {
             name: name.into(),
             material,
@@ -108,10 +105,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             binning: Binning::default(),
             order: (0..n as u32).collect(),
             tiles: Vec::new(),
-            out_x: vec![Vector::<D>::zeros(); n],
-            out_v: Vec::new(),
-            out_s: vec![rest; n],
-            out_id: vec![0; n],
         }
     }
 
@@ -139,11 +132,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         (&self.x, &self.v, &self.c, &self.s, &self.id)
     }
 
-    /// Binned order: the `k`-th binned particle is stored entry `order[k]`.
-    pub(crate) fn binned_order(&self) -> &[u32] {
-        &self.order
-    }
-
     /// Take a new binned order of the arrays (a permutation of all of them), with its blocks
     /// (`keys` increasing, block `b` holding the next `counts[b]` particles).
     pub(crate) fn install_order(
@@ -160,23 +148,70 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.fit_buffers();
     }
 
-    /// Size the G2P output arrays (FLIP's old velocities once a FLIP step made them) and the
-    /// move codes to the particle count (codes say "stayed").
+    /// Size the move codes to the particle count (codes say "stayed").
     fn fit_buffers(&mut self) {
         let n = self.x.len();
-        let rest = self.material.rest_state();
-        reserve_for(&mut self.out_x, n);
-        reserve_for(&mut self.out_s, n);
-        reserve_for(&mut self.out_id, n);
-        self.out_x.resize(n, Vector::<D>::zeros());
-        if !self.out_v.is_empty() {
-            reserve_for(&mut self.out_v, n);
-            self.out_v.resize(n, Vector::<D>::zeros());
-        }
-        self.out_s.resize(n, rest);
-        self.out_id.resize(n, 0);
         self.code.clear();
         self.code.resize(n, firn_grid::stay_code(D));
+    }
+
+    /// Store the particles in binned order again once the order has drifted far from the
+    /// stored one: P2G and G2P read through the order, and a block whose particles lie in
+    /// many separate runs of the arrays costs a cache miss per run. More than one run start
+    /// per [`LOCAL_RUN`] particles triggers [`Body::store_binned`].
+    fn keep_local(&mut self) {
+        let breaks = self
+            .order
+            .par_windows(2)
+            .filter(|w| w[1] != w[0].wrapping_add(1))
+            .count();
+        if breaks * LOCAL_RUN > self.order.len() {
+            self.store_binned();
+        }
+    }
+
+    /// The order [`BodyDyn::save`] writes the particles in: the binned order, or the stored
+    /// order while particles appended since the last binning (an emit) have none yet.
+    fn saved_order(&self) -> std::borrow::Cow<'_, [u32]> {
+        let n = self.x.len();
+        if self.order.len() == n {
+            std::borrow::Cow::Borrowed(&self.order)
+        } else {
+            std::borrow::Cow::Owned((0..n as u32).collect())
+        }
+    }
+
+    /// Permute the arrays into binned order; the order becomes the identity. The five arrays
+    /// are permuted independently (in parallel), each in place.
+    fn store_binned(&mut self) {
+        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return;
+        }
+        let order = &self.order;
+        let (x, v, c, s, id) = (
+            &mut self.x,
+            &mut self.v,
+            &mut self.c,
+            &mut self.s,
+            &mut self.id,
+        );
+        rayon::join(
+            || rayon::join(|| permute_in_place(x, order), || permute_in_place(v, order)),
+            || {
+                rayon::join(
+                    || permute_in_place(c, order),
+                    || {
+                        rayon::join(
+                            || permute_in_place(s, order),
+                            || permute_in_place(id, order),
+                        )
+                    },
+                )
+            },
+        );
+        let n = self.x.len() as u32;
+        self.order.clear();
+        self.order.extend(0..n);
     }
 
     fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>) {
@@ -185,7 +220,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.tiles.resize(nb * tile_len, 0.0);
         let starts = self.binning.starts();
         let coords = self.binning.coords();
-        let (order, id, x, v, c, s) = (&self.order, &self.id, &self.x, &self.v, &self.c, &self.s);
+        let (order, x, v, c, s) = (&self.order, &self.x, &self.v, &self.c, &self.s);
         let material = &self.material;
         let (mass, volume) = (self.mass, self.volume);
         self.tiles
@@ -195,7 +230,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
                 let r = starts[b] as usize..starts[b + 1] as usize;
                 let p = BlockParticles {
                     idx: &order[r],
-                    id,
                     x,
                     v,
                     c,
@@ -215,33 +249,17 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         let starts = self.binning.starts();
         let coords = self.binning.coords();
         let material = &self.material;
-        // Only FLIP reads the old velocities: it writes new ones aside; the others, and `C`
-        // always, are written in place (P2G has read them).
-        let flip = ctx.transfer.channels(D).has_flip();
-        if flip && self.out_v.len() != self.x.len() {
-            reserve_for(&mut self.out_v, self.x.len());
-            self.out_v.resize(self.x.len(), Vector::<D>::zeros());
-        }
-        let (v_old, v_out): (&[Vector<D>], &mut [Vector<D>]) = if flip {
-            (&self.v, &mut self.out_v)
-        } else {
-            (&[], &mut self.v)
-        };
-        let src = BlockParticles {
-            idx: &self.order,
-            id: &self.id,
-            x: &self.x,
-            v: v_old,
-            c: &[],
-            s: &self.s,
-        };
+        // Each particle is updated in its own slot; the arrays keep their stored order.
+        let slots = Slots::new(
+            &self.order,
+            &mut self.x,
+            &mut self.v,
+            &mut self.c,
+            &mut self.s,
+        )
+        .expect("the binned order is a permutation of the particles");
         let p = BlockParticlesMut {
-            idx: &self.order,
-            id: &mut self.out_id,
-            x: &mut self.out_x,
-            v: v_out,
-            c: &mut self.c,
-            s: &mut self.out_s,
+            slots,
             code: &mut self.code,
         };
         // The vector gather reads node-major velocities (lanes.rs), the others channel-major.
@@ -257,17 +275,9 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             let mut tile = [0.0f32; 6 * 512];
             let tile = &mut tile[..channels.max(crate::lanes::NODE) * nodes_per_tile(D)];
             grid.fill_tile(set, b, (first, channels), order, tile);
-            g2p_block::<K, M, D, GRAD>(ctx, material, &coords[b], src, p, tile)
+            g2p_block::<K, M, D, GRAD>(ctx, material, &coords[b], p, tile)
         };
-        let out = split_blocks(0, coords.len(), starts, p, &run);
-        // The output is in binned order: it becomes the arrays, and the order the identity.
-        std::mem::swap(&mut self.x, &mut self.out_x);
-        if flip {
-            std::mem::swap(&mut self.v, &mut self.out_v);
-        }
-        std::mem::swap(&mut self.s, &mut self.out_s);
-        std::mem::swap(&mut self.id, &mut self.out_id);
-        out
+        split_blocks(0, coords.len(), starts, p, &run)
     }
 }
 
@@ -322,9 +332,11 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn particle_volume(&self) -> Real;
     /// Dilational wave speed of the material (m/s).
     fn wave_speed(&self) -> Real;
-    /// Positions (m), in the body's current (block-sorted) order.
+    /// Positions (m), in stored order: the arrays keep their order from step to step (G2P
+    /// updates each particle in place), and [`BodyDyn::apply_order`] (which
+    /// [`crate::Simulation::sort_particles`] runs) puts them in binned order.
     fn positions(&self) -> &[Vector<D>];
-    /// Velocities (m/s).
+    /// Velocities (m/s), in stored order.
     fn velocities(&self) -> &[Vector<D>];
     /// Mutable velocities (m/s), e.g. to set an initial spin.
     fn velocities_mut(&mut self) -> &mut [Vector<D>];
@@ -348,12 +360,15 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     /// Stored elastic energy of the body, `sum_p V0 psi(s_p)` (J, J/m in 2D) with `V0` the
     /// particle's reference volume ([`BodyDyn::particle_volume`]) and `psi` the model's
     /// [`Constitutive::energy_density`]: the densities are evaluated in parallel on the
-    /// current pool, summed in `f64` in stored order (deterministic).
+    /// current pool, summed in `f64` in binned order (deterministic, and the same whatever
+    /// order the arrays are stored in).
     fn elastic_energy(&self) -> f64;
     /// Fastest particle speed (m/s).
     fn max_speed(&self) -> Real;
     /// Bytes of particle storage (for memory reports).
     fn heap_bytes(&self) -> usize;
+    /// Binned order: the `k`-th binned particle is stored entry `order[k]` (a permutation).
+    fn binned_order(&self) -> &[u32];
     /// Sort particles by block from scratch (first step, or after an external change).
     fn full_bin(&mut self, ctx_origin: &Vector<D>, inv_dx: Real, kernel: KernelKind);
     /// Block coordinates of the particle blocks.
@@ -383,7 +398,7 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     /// when the model lacks that state.
     fn column(&self, col: &Column, out: &mut Vec<f32>);
     /// Append the particles (positions, velocities, affine matrices, material state words,
-    /// ids) in their stored order.
+    /// ids) in binned order, whatever order they are stored in.
     fn save(&self, w: &mut StateWriter);
     /// Replace the particles with ones [`BodyDyn::save`] wrote for a body of the same name and
     /// model; the caller re-bins before the next step.
@@ -408,10 +423,14 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn as_any(&self) -> &dyn std::any::Any;
 }
 
-/// Flatten fixed-size float arrays (vectors, matrices) into one `f32` run.
-fn flat<const R: usize, const C: usize>(v: &[nalgebra::SMatrix<f32, R, C>]) -> Vec<f32> {
-    v.iter()
-        .flat_map(|x| x.as_slice().iter().copied())
+/// Flatten fixed-size float arrays (vectors, matrices), taken in `order`, into one `f32` run.
+fn flat<const R: usize, const C: usize>(
+    v: &[nalgebra::SMatrix<f32, R, C>],
+    order: &[u32],
+) -> Vec<f32> {
+    order
+        .iter()
+        .flat_map(|&i| v[i as usize].as_slice().iter().copied())
         .collect()
 }
 
@@ -490,8 +509,13 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     }
     fn elastic_energy(&self) -> f64 {
         let m = &self.material;
-        let mut psi = Vec::with_capacity(self.s.len());
-        psi.par_extend(self.s.par_iter().map(|s| m.energy_density(s)));
+        let s = &self.s;
+        let mut psi = Vec::with_capacity(s.len());
+        psi.par_extend(
+            self.order
+                .par_iter()
+                .map(|&i| m.energy_density(&s[i as usize])),
+        );
         f64::from(self.volume) * psi.iter().map(|&e| f64::from(e)).sum::<f64>()
     }
     fn max_speed(&self) -> Real {
@@ -508,9 +532,10 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             + self.code.capacity()
             + self.tiles.capacity() * 4
             + self.order.capacity() * 4
-            + (self.id.capacity() + self.out_id.capacity()) * 4
-            + (self.out_x.capacity() + self.out_v.capacity()) * std::mem::size_of::<Vector<D>>()
-            + self.out_s.capacity() * std::mem::size_of::<M::State>()
+            + self.id.capacity() * 4
+    }
+    fn binned_order(&self) -> &[u32] {
+        &self.order
     }
     fn full_bin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
         // Stable over the current binned order, then the particles appended since (emitted):
@@ -527,6 +552,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         let sorted = self.binning.full_sort(&blocks);
         self.order = sorted.iter().map(|&k| seq[k as usize]).collect();
         self.code.resize(n, firn_grid::stay_code(D));
+        self.keep_local();
     }
     fn particle_blocks(&self) -> &[[i32; D]] {
         self.binning.coords()
@@ -569,22 +595,14 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.fit_buffers();
     }
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind) {
-        // G2P wrote the arrays in binned order; the new order is applied lazily by the next
-        // P2G and G2P, which read through it (no separate permutation pass).
-        let x = &self.x;
-        let order = self
-            .binning
-            .rebin(&self.code, |i| block_of(&x[i], origin, inv_dx, kernel));
-        match order {
-            Some(order) => {
-                self.order.clear();
-                self.order.extend_from_slice(order);
-            }
-            None => {
-                let n = self.x.len() as u32;
-                self.order.clear();
-                self.order.extend(0..n);
-            }
+        // The arrays stay where they are: the binning sorts binned positions, and the new
+        // binned particle k is the old binned particle perm[k], in slot order[perm[k]].
+        let (x, order) = (&self.x, &self.order);
+        let far = |k: usize| block_of(&x[order[k] as usize], origin, inv_dx, kernel);
+        if let Some(perm) = self.binning.rebin(&self.code, far) {
+            perm.par_iter_mut().for_each(|p| *p = order[*p as usize]);
+            std::mem::swap(perm, &mut self.order);
+            self.keep_local();
         }
     }
     fn columns(&self) -> &'static [Column] {
@@ -606,15 +624,19 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         w.str(M::NAME);
         w.u64(self.x.len() as u64);
         w.u32(M::WORDS as u32);
-        w.f32s(&flat(&self.x));
-        w.f32s(&flat(&self.v));
-        w.f32s(&flat(&self.c));
+        // In binned order, whatever the storage order: restoring re-bins by a stable sort of
+        // the saved order, which gives back this binned order exactly.
+        let order = self.saved_order();
+        w.f32s(&flat(&self.x, &order));
+        w.f32s(&flat(&self.v, &order));
+        w.f32s(&flat(&self.c, &order));
         let mut words = Vec::with_capacity(self.s.len() * M::WORDS);
-        for s in &self.s {
-            M::pack(s, &mut words);
+        for &i in order.iter() {
+            M::pack(&self.s[i as usize], &mut words);
         }
         w.f32s(&words);
-        w.u32s(&self.id);
+        let ids: Vec<u32> = order.iter().map(|&i| self.id[i as usize]).collect();
+        w.u32s(&ids);
     }
     fn as_any(&self) -> &dyn std::any::Any {
         self
@@ -635,23 +657,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.assemble_parts(parts)
     }
     fn apply_order(&mut self) {
-        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
-            return;
-        }
-        let order = &self.order;
-        for (k, &i) in order.iter().enumerate() {
-            let i = i as usize;
-            self.out_x[k] = self.x[i];
-            self.out_s[k] = self.s[i];
-            self.out_id[k] = self.id[i];
-        }
-        permute_in_place(&mut self.v, &mut self.c, order);
-        std::mem::swap(&mut self.x, &mut self.out_x);
-        std::mem::swap(&mut self.s, &mut self.out_s);
-        std::mem::swap(&mut self.id, &mut self.out_id);
-        let n = self.x.len() as u32;
-        self.order.clear();
-        self.order.extend(0..n);
+        self.store_binned();
     }
     fn restore(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
         let name = r.str("body name")?;
@@ -703,26 +709,25 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     }
 }
 
-/// `a[k], b[k] = a[order[k]], b[order[k]]` for every `k`, in place (`order` a permutation):
-/// each cycle of the permutation is walked once, its first entry held aside, so the arrays
-/// that have no G2P output buffer need no second copy (one bit per entry marks those done).
-fn permute_in_place<A: Copy, B: Copy>(a: &mut [A], b: &mut [B], order: &[u32]) {
+/// `a[k] = a[order[k]]` for every `k`, in place (`order` a permutation): each cycle of the
+/// permutation is walked once, its first entry held aside, so no second copy of the array is
+/// needed (one bit per entry marks those done).
+fn permute_in_place<A: Copy>(a: &mut [A], order: &[u32]) {
     let mut done = vec![0u64; order.len().div_ceil(64)];
     for start in 0..order.len() {
         if done[start / 64] >> (start % 64) & 1 == 1 || order[start] as usize == start {
             continue;
         }
-        let held = (a[start], b[start]);
+        let held = a[start];
         let mut k = start;
         loop {
             done[k / 64] |= 1 << (k % 64);
             let from = order[k] as usize;
             if from == start {
-                (a[k], b[k]) = held;
+                a[k] = held;
                 break;
             }
             a[k] = a[from];
-            b[k] = b[from];
             k = from;
         }
     }
@@ -730,8 +735,7 @@ fn permute_in_place<A: Copy, B: Copy>(a: &mut [A], b: &mut [B], order: &[u32]) {
 
 /// Make room in `v` for `n` elements with at most 1/64 to spare, instead of the doubling of
 /// `Vec`'s own growth: a body of a distributed run gains a few migrated particles in most
-/// steps, and doubling would leave its arrays (and their G2P double buffers, which swap with
-/// them) up to twice the memory the particles need.
+/// steps, and doubling would leave its arrays up to twice the memory the particles need.
 pub(crate) fn reserve_for<T>(v: &mut Vec<T>, n: usize) {
     if n > v.capacity() {
         v.reserve_exact(n + n / 64 - v.len());

@@ -34,8 +34,9 @@ impl Diagnostics {
 }
 
 impl<const D: usize> Simulation<D> {
-    /// Measure mass, momenta and energies of all particles, body by body in stored order
-    /// (deterministic; the elastic energy densities on the simulation's pool).
+    /// Measure mass, momenta and energies of all particles, body by body in binned order
+    /// (deterministic, whatever order the arrays are stored in; the elastic energy densities
+    /// on the simulation's pool).
     pub fn diagnostics(&self) -> Diagnostics {
         let dx = self.config().dx as f64;
         // sum_i w_ip (x_i - x_p)(x_i - x_p)^T = D_s I with D_s = dx^2 / DINV for B-splines.
@@ -54,7 +55,9 @@ impl<const D: usize> Simulation<D> {
             elastic += self.pool.install(|| b.elastic_energy());
             let m = b.particle_mass() as f64;
             mass += m * b.len() as f64;
-            for ((x, v), c) in b.positions().iter().zip(b.velocities()).zip(b.affine()) {
+            let (xs, vs, cs) = (b.positions(), b.velocities(), b.affine());
+            for &i in b.binned_order() {
+                let (x, v, c) = (&xs[i as usize], &vs[i as usize], &cs[i as usize]);
                 let x: Vec<f64> = x.iter().map(|&a| a as f64).collect();
                 let v: Vec<f64> = v.iter().map(|&a| a as f64).collect();
                 let c = |i: usize, j: usize| c[(i, j)] as f64;

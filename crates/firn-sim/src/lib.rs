@@ -26,6 +26,7 @@ pub mod migrate;
 pub mod place;
 mod report;
 mod simulation;
+mod slots;
 pub mod snapshot;
 mod state;
 mod stencil;

@@ -15,12 +15,12 @@ use firn_math::{Real, Vector};
 use std::sync::Arc;
 
 /// What this rank's G2P found: maxima, each body's fastest particle speed and the first
-/// faulty particle (body, binned index).
+/// faulty particle (body, binned index, fault, position).
 struct LocalOutcome {
     max_speed: Real,
     max_wave: Real,
     body_speed: Vec<Real>,
-    fault: Option<(usize, usize, Fault)>,
+    fault: Option<(usize, usize, Fault, Vec<Real>)>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -136,8 +136,10 @@ impl<const D: usize> Simulation<D> {
             };
             for (set, b) in self.bodies.iter_mut().enumerate() {
                 let o = b.g2p(&ctx, kernel, &self.grid, set);
-                if let (None, Some((i, fault))) = (out.fault, o.fault) {
-                    out.fault = Some((set, i, fault));
+                if let (None, Some((i, fault))) = (&out.fault, o.fault) {
+                    // Its position before re-binning changes what binned index i means.
+                    let x = b.positions()[b.binned_order()[i] as usize];
+                    out.fault = Some((set, i, fault, x.iter().copied().collect()));
                 }
                 out.max_speed = out.max_speed.max(o.max_speed);
                 out.max_wave = out.max_wave.max(o.max_wave);
@@ -164,12 +166,12 @@ impl<const D: usize> Simulation<D> {
         m.extend(local.body_speed.iter().map(|&s| f64::from(s)));
         halo.max_all(&mut m);
         let outcome = if m[2] > 0.0 {
-            let cand = local.fault.map(|(set, i, fault)| Candidate {
+            let cand = local.fault.map(|(set, i, fault, position)| Candidate {
                 set,
                 index: i,
                 priority: 0.0,
                 fault: Some(fault),
-                position: self.bodies[set].positions()[i].iter().copied().collect(),
+                position,
             });
             let first = halo.first_of(cand, &self.counts());
             Err(self.fault_error(first, &m[3..]))
@@ -306,15 +308,16 @@ impl<const D: usize> Simulation<D> {
     fn fastest_particle(&self) -> Option<Candidate> {
         let mut best: Option<Candidate> = None;
         for (set, b) in self.bodies.iter().enumerate() {
-            for (i, v) in b.velocities().iter().enumerate() {
-                let s = v.norm_squared();
+            let (x, v) = (b.positions(), b.velocities());
+            for (k, &i) in b.binned_order().iter().enumerate() {
+                let s = v[i as usize].norm_squared();
                 if best.as_ref().is_none_or(|c| s > c.priority) {
                     best = Some(Candidate {
                         set,
-                        index: i,
+                        index: k,
                         priority: s,
                         fault: None,
-                        position: b.positions()[i].iter().copied().collect(),
+                        position: x[i as usize].iter().copied().collect(),
                     });
                 }
             }

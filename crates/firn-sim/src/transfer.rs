@@ -7,6 +7,7 @@
 use crate::config::{Lanes, Transfer};
 use crate::fast::{self, T2, T3};
 use crate::lanes;
+use crate::slots::Slots;
 use crate::stencil::{Stencil, node_offset, node_tile_offset, particle_block, stencil};
 use firn_grid::{Channels, delta_code, nodes_per_tile};
 use firn_material::{Constitutive, Failure};
@@ -76,14 +77,11 @@ impl G2pOutcome {
     }
 }
 
-/// Particle arrays of a body (read-only) and the binning order: the `k`-th particle of a
-/// block range is `x[idx[k]]`. The order from the last re-binning is applied lazily here, so no
-/// separate pass permutes the arrays (G2P writes its output in binned order). G2P reads no
-/// `C` and, but for FLIP, no `v`: there they are empty.
+/// Particle arrays of a body (read-only, in stored order) and the binning order: the `k`-th
+/// particle of a block range is `x[idx[k]]`. The arrays are never permuted by a step: P2G and
+/// G2P read (and G2P writes) each particle in its own slot through the order.
 pub(crate) struct BlockParticles<'a, const D: usize, S> {
     pub idx: &'a [u32],
-    /// Stable particle ids, permuted with the other arrays.
-    pub id: &'a [u32],
     pub x: &'a [Vector<D>],
     pub v: &'a [Vector<D>],
     pub c: &'a [Matrix<D>],
@@ -98,46 +96,25 @@ impl<const D: usize, S> Clone for BlockParticles<'_, D, S> {
 
 impl<const D: usize, S> Copy for BlockParticles<'_, D, S> {}
 
-/// Output arrays of one block range (G2P writes particle `k` of the range here), with the
-/// range's slice of the binning order.
+/// What G2P updates for a range of binned particles: their slots (x, v, C, state, in place)
+/// and their move codes (in binned order).
 pub(crate) struct BlockParticlesMut<'a, const D: usize, S> {
-    pub idx: &'a [u32],
-    /// Stable particle ids, permuted with the other arrays.
-    pub id: &'a mut [u32],
-    pub x: &'a mut [Vector<D>],
-    pub v: &'a mut [Vector<D>],
-    pub c: &'a mut [Matrix<D>],
-    pub s: &'a mut [S],
+    pub slots: Slots<'a, D, S>,
     pub code: &'a mut [u8],
 }
 
-impl<'a, const D: usize, S> BlockParticlesMut<'a, D, S> {
-    /// Split at particle `mid`.
+impl<const D: usize, S> BlockParticlesMut<'_, D, S> {
+    /// Split at binned particle `mid`.
     pub fn split_at(self, mid: usize) -> (Self, Self) {
-        let (i0, i1) = self.idx.split_at(mid);
-        let (n0, n1) = self.id.split_at_mut(mid);
-        let (x0, x1) = self.x.split_at_mut(mid);
-        let (v0, v1) = self.v.split_at_mut(mid);
-        let (c0, c1) = self.c.split_at_mut(mid);
-        let (s0, s1) = self.s.split_at_mut(mid);
+        let (s0, s1) = self.slots.split_at(mid);
         let (k0, k1) = self.code.split_at_mut(mid);
         (
             BlockParticlesMut {
-                idx: i0,
-                id: n0,
-                x: x0,
-                v: v0,
-                c: c0,
-                s: s0,
+                slots: s0,
                 code: k0,
             },
             BlockParticlesMut {
-                idx: i1,
-                id: n1,
-                x: x1,
-                v: v1,
-                c: c1,
-                s: s1,
+                slots: s1,
                 code: k1,
             },
         )
@@ -361,10 +338,11 @@ pub(crate) fn vector_gather<const D: usize, const GRAD: bool>(ctx: &StepCtx<D>) 
     !GRAD && ctx.lanes == Lanes::Vector
 }
 
-/// G2P of one particle block from its velocity tile (node-major under [`vector_gather`]), reading `src` through the block's order and
-/// writing the block's range of the output arrays (`D` channels of `8^D`, then for FLIP `D`
-/// channels of the velocity before forces and gravity). Updates v, C, x and the material state; writes the block
-/// move code of each particle; returns the fastest speed and the first fault.
+/// G2P of one particle block from its velocity tile (node-major under [`vector_gather`]): each
+/// particle is read and updated in its own slot (v, C, x and the material state), and its block
+/// move code is written in binned order. The tile holds `D` channels of `8^D`, then for FLIP `D`
+/// channels of the velocity before forces and gravity. Returns the fastest speed and the first
+/// fault.
 ///
 /// MLS-MPM / APIC (Jiang 2015, eq. 10): `v_p = sum w v_i`, `C_p = D^-1 sum w v_i (x_i - x_p)^T`;
 /// MLS updates F with `C_p` (Hu 2018, eq. 17), the others with `grad v = sum v_i grad w^T`
@@ -373,8 +351,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
     ctx: &StepCtx<D>,
     material: &M,
     block: &[i32; D],
-    src: BlockParticles<'_, D, M::State>,
-    p: BlockParticlesMut<'_, D, M::State>,
+    mut p: BlockParticlesMut<'_, D, M::State>,
     tile: &[f32],
 ) -> G2pOutcome {
     let nt = nodes_per_tile(D);
@@ -407,12 +384,10 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         None
     };
     let mut out = G2pOutcome::default();
-    for i in 0..p.idx.len() {
-        // Read the particle where it is, write it where the binning puts it (index i).
-        let from = p.idx[i] as usize;
-        let x_old = src.x[from];
-        p.s[i] = src.s[from];
-        p.id[i] = src.id[from];
+    for i in 0..p.slots.len() {
+        // Binned particle i, read and written in its own slot.
+        let q = p.slots.get(i);
+        let x_old = *q.x;
         let xg = (x_old - ctx.origin) * ctx.inv_dx;
         let st = stencil::<K, D>(&xg, block);
         let mut vp = Vector::<D>::zeros();
@@ -475,27 +450,29 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let c_new = (s - vp * st.fx.transpose()) * (K::DINV * ctx.inv_dx);
         let grad_v = if GRAD { grad * ctx.inv_dx } else { c_new };
         let v_new = match flip_alpha {
-            Some(alpha) => (src.v[from] + vp - vold) * alpha + vp * (1.0 - alpha),
+            Some(alpha) => (*q.v + vp - vold) * alpha + vp * (1.0 - alpha),
             None => vp,
         };
-        p.x[i] = x_old + vp * ctx.dt;
-        p.v[i] = v_new;
-        p.c[i] = if affine { c_new } else { Matrix::<D>::zeros() };
-        material.advance(&mut p.s[i], &grad_v, ctx.dt);
+        let x_new = x_old + vp * ctx.dt;
+        *q.x = x_new;
+        *q.v = v_new;
+        *q.c = if affine { c_new } else { Matrix::<D>::zeros() };
+        material.advance(q.s, &grad_v, ctx.dt);
+        let state = &*q.s;
 
         // Divergence guard and the block move for re-binning.
-        let xg_new = (p.x[i] - ctx.origin) * ctx.inv_dx;
+        let xg_new = (x_new - ctx.origin) * ctx.inv_dx;
         let speed2 = v_new.norm_squared();
         let speed = speed2.sqrt();
         out.max_speed = out.max_speed.max(speed);
-        out.max_wave = out.max_wave.max(material.wave_speed_at(&p.s[i]));
+        out.max_wave = out.max_wave.max(material.wave_speed_at(state));
         if out.fault.is_none() {
             // The floor is checked here, once for every model, after the model's own check
             // (non-finite state, inversion).
-            let j = material.volume_ratio(&p.s[i]);
+            let j = material.volume_ratio(state);
             let fault = if !speed2.is_finite() {
                 Some(Fault::NonFiniteVelocity)
-            } else if let Err(f) = material.check(&p.s[i]) {
+            } else if let Err(f) = material.check(state) {
                 Some(Fault::Material(f))
             } else if j < ctx.min_volume_ratio {
                 Some(Fault::Material(Failure::Collapsed {
