@@ -217,6 +217,8 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>) {
         let tile_len = ctx.transfer.channels(D).count() * nodes_per_tile(D);
         let nb = self.binning.num_blocks();
+        // Grown by at most 1/64 over the need: one more block must not double the tiles.
+        reserve_for(&mut self.tiles, nb * tile_len);
         self.tiles.resize(nb * tile_len, 0.0);
         let starts = self.binning.starts();
         let coords = self.binning.coords();
