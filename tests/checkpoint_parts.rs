@@ -7,7 +7,7 @@
 use firn::checkpoint::{self, Found};
 use firn::checkpoint_parts::{self, manifest_path, part_path};
 use firn::run::RunOptions;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 mod common;
 use common::ranks::{POUR_2D, options, run_ranks_with, walk};
@@ -38,13 +38,25 @@ fn restored_state(scene: &Path, out: &Path, frame: u32) -> Vec<u8> {
     b.sim.save_state()
 }
 
-#[test]
-fn part_sets_restore_the_one_process_state_at_any_rank_count() {
-    let dir = common::tempdir("checkpoint-parts");
+/// A fresh directory named after `tag` holding the 2D pour at 48 fps (`pour.toml`).
+fn pour_scene(tag: &str) -> (PathBuf, PathBuf) {
+    let dir = common::tempdir(tag);
     let scene = dir.join("pour.toml");
     std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
+    (dir, scene)
+}
+
+/// [`pour_scene`] and its one-process run to frame 3 in `one/`, the reference of a test.
+fn pour_and_one_process(tag: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let (dir, scene) = pour_scene(tag);
     let one = dir.join("one");
     firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    (dir, scene, one)
+}
+
+#[test]
+fn part_sets_restore_the_one_process_state_at_any_rank_count() {
+    let (dir, scene, one) = pour_and_one_process("checkpoint-parts");
 
     // 3 ranks write part sets only: no whole checkpoint, no gathering.
     let out = dir.join("three");
@@ -94,11 +106,7 @@ fn part_sets_restore_the_one_process_state_at_any_rank_count() {
 
 #[test]
 fn a_damaged_part_sends_every_rank_back_to_the_older_checkpoint() {
-    let dir = common::tempdir("checkpoint-parts-damaged");
-    let scene = dir.join("pour.toml");
-    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
-    let one = dir.join("one");
-    firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    let (dir, scene, one) = pour_and_one_process("checkpoint-parts-damaged");
     let out = dir.join("parts");
     run_ranks_with(3, parts(&scene, &out, 2, false));
     // Flip one byte inside rank 1's part of frame 2: its length and stored checksum still
@@ -141,9 +149,7 @@ fn a_damaged_part_sends_every_rank_back_to_the_older_checkpoint() {
 
 #[test]
 fn old_part_sets_are_pruned_like_whole_checkpoints() {
-    let dir = common::tempdir("checkpoint-parts-prune");
-    let scene = dir.join("pour.toml");
-    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
+    let (dir, scene) = pour_scene("checkpoint-parts-prune");
     let out = dir.join("parts");
     run_ranks_with(2, parts(&scene, &out, 1, false));
     // Orphan parts (a rank wrote one, the run died before the manifest) of frames 1 and 2.
@@ -173,11 +179,7 @@ fn old_part_sets_are_pruned_like_whole_checkpoints() {
 
 #[test]
 fn a_whole_checkpoint_resumed_on_ranks_is_read_by_rank_0_and_sent_in_shares() {
-    let dir = common::tempdir("checkpoint-whole-on-ranks");
-    let scene = dir.join("pour.toml");
-    std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
-    let one = dir.join("one");
-    firn::run::run(&options(&scene, &one, 3, false)).unwrap();
+    let (dir, scene, one) = pour_and_one_process("checkpoint-whole-on-ranks");
     // Whole checkpoints from one process; the newest damaged inside, past its header.
     let out = dir.join("whole");
     firn::run::run(&options(&scene, &out, 2, false)).unwrap();
