@@ -128,23 +128,33 @@ pub enum BenchError {
 
 /// Estimated peak bytes of a cube case of `n_grid` cells per unit length whose material costs
 /// `per_particle` bytes of body arrays ([`Body::bytes_per_particle`]): the particles, the
-/// binning's scratch (4 bytes each), the sampling buffer (12) and the tiles and grid of the
-/// blocks around the cube (side 0.4 m, grown by the stencil's reach).
-fn cube_bytes(n_grid: u32, per_particle: usize) -> f64 {
+/// binning's scratch (4 bytes each), the sampling buffer (12), the grid of the blocks around
+/// the cube (side 0.4 m, grown by the stencil's reach) and the P2G tiles: one wave's on
+/// `threads` threads, or every block's (`None`, a distributed run's halo reads them all).
+fn cube_bytes(n_grid: u32, per_particle: usize, threads: Option<usize>) -> f64 {
     let particles = (n_grid as f64).powi(3) / 2.0;
     let side = (0.4 * n_grid as f64 / firn_grid::BLOCK_SIDE as f64).ceil() + 3.0;
     let blocks = side.powi(3);
     let channels = 4.0;
-    let tiles = blocks * firn_grid::nodes_per_tile(3) as f64 * channels * 4.0;
+    let held = match threads {
+        Some(t) => blocks.min(firn_sim::waves::tiles_held(usize::MAX, t) as f64),
+        None => blocks,
+    };
+    let tiles = held * firn_grid::nodes_per_tile(3) as f64 * channels * 4.0;
     let grid = 2.0 * blocks * firn_grid::nodes_per_block(3) as f64 * channels * 4.0;
     particles * (per_particle as f64 + 4.0 + 12.0) + tiles + grid
 }
 
 /// Refuse a cube case that would not fit in the available memory.
-fn check_fits(case: &str, n_grid: u32, per_particle: usize) -> Result<(), BenchError> {
+fn check_fits(
+    case: &str,
+    n_grid: u32,
+    per_particle: usize,
+    threads: Option<usize>,
+) -> Result<(), BenchError> {
     fits(
         case,
-        cube_bytes(n_grid, per_particle),
+        cube_bytes(n_grid, per_particle, threads),
         firn_scene::available_memory(),
     )
 }
@@ -254,6 +264,8 @@ fn build_share(
     let fluid = Fluid::new(400.0, 1.0, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let corot =
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
+    // One process holds one wave of P2G tiles; the ranks of a distributed run all of theirs.
+    let threads = (ranks == 1).then(|| pool.current_num_threads());
     let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<_, BenchError> {
         let per_particle = match material {
             "corotated" => Body::<3, FixedCorotated>::bytes_per_particle(),
@@ -261,7 +273,7 @@ fn build_share(
             "sand" => Body::<3, Sand>::bytes_per_particle(),
             _ => Body::<3, Fluid>::bytes_per_particle(),
         };
-        check_fits(name, n_grid, per_particle)?;
+        check_fits(name, n_grid, per_particle, threads)?;
         let (cfg, x, pvol) = cube::<3>(n_grid, cells);
         let total = x.len();
         let model = match material {
@@ -499,9 +511,12 @@ mod tests {
     #[test]
     fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {
         // fluid-64m's plan: 64M particles of 73 + 16 bytes (x, v, C, the state, the id, the
-        // move code and the order, each once), plus its tiles and grid: 7.7e9 bytes.
-        let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle());
-        assert!((7.2e9..8.2e9).contains(&need), "{need}");
+        // move code and the order, each once), plus its grid and one wave of tiles on 2
+        // threads: 6.4e9 bytes; with every block's tiles (a distributed run), 7.7e9.
+        let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(), Some(2));
+        assert!((6.0e9..6.8e9).contains(&need), "{need}");
+        let all = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(), None);
+        assert!((7.2e9..8.2e9).contains(&all), "{all}");
         let e = fits("fluid-64m", need, Some(6.0 * (1u64 << 30) as f64)).unwrap_err();
         let text = e.to_string();
         assert!(

@@ -243,7 +243,8 @@ fn info_built<const D: usize>(
             .collect(),
         particles: b.sim.num_particles(),
         active_blocks: blocks,
-        estimated_bytes: b.sim.heap_bytes() + particle_blocks * tile_bytes,
+        estimated_bytes: b.sim.heap_bytes()
+            + firn_sim::waves::tiles_held(particle_blocks, threads) * tile_bytes,
         stable_dt: b.sim.stable_dt(),
         wave_speed: b.sim.wave_speed(),
         frames: b.frames,

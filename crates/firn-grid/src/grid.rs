@@ -4,6 +4,7 @@ use crate::channels::TileOrder;
 use crate::key::{BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};
 use hashbrown::HashMap;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Which blocks this grid owns (updates); the rest of the active set are ghosts.
 ///
@@ -324,18 +325,59 @@ impl<const D: usize> SparseGrid<D> {
     /// the sum of its sources in a fixed order (source block key, set; see
     /// [`SparseGrid::sources`]); other channels are zeroed.
     ///
-    /// `tiles[set]` holds that set's tiles back to back, each `tile_channels * 8^D` floats.
+    /// `tiles[set]` holds all of that set's tiles back to back, each `tile_channels * 8^D`
+    /// floats. The same as [`SparseGrid::begin_fold`] and one [`SparseGrid::fold_wave`] over
+    /// every particle block.
     pub fn gather_tiles(&mut self, tiles: &[&[f32]], tile_channels: usize) {
+        let wave: Vec<Range<u32>> = tiles
+            .iter()
+            .map(|t| 0..(t.len() / (tile_channels * Self::TILE_NODES)) as u32)
+            .collect();
+        self.begin_fold();
+        self.fold_wave(tiles, tile_channels, &wave);
+    }
+
+    /// Start summing a P2G that comes in waves ([`SparseGrid::fold_wave`]).
+    pub fn begin_fold(&mut self) {
+        let n = self.keys.len();
+        self.cursor.clear();
+        self.cursor.extend_from_slice(&self.src_start[..n]);
+    }
+
+    /// Add one wave of tiles: `wave[set]` is the range of that set's particle blocks whose
+    /// tiles `tiles[set]` holds, back to back. Waves must come in key order, each a key range
+    /// over all sets (every particle block of a key below the wave's end is in it or in an
+    /// earlier one), and together cover every particle block once. Each block then holds, once
+    /// the last wave is in, the fold of [`SparseGrid::gather_tiles`], bit for bit: it is zeroed
+    /// when its first source arrives and adds its sources in fold order. So a P2G can keep
+    /// only one wave of tiles at a time.
+    pub fn fold_wave(&mut self, tiles: &[&[f32]], tile_channels: usize, wave: &[Range<u32>]) {
         let stride = self.stride();
+        let n = self.keys.len();
         let mut data = std::mem::take(&mut self.data);
+        let mut cursor = std::mem::take(&mut self.cursor);
         let this = &*self;
-        data.par_chunks_mut(stride)
+        data[..n * stride]
+            .par_chunks_mut(stride)
+            .zip(cursor.par_iter_mut())
             .enumerate()
-            .for_each(|(s, block)| {
-                block.fill(0.0);
-                this.fold_sources(s, tiles, tile_channels, block);
+            .for_each(|(s, (block, at))| {
+                let srcs = &this.srcs[*at as usize..this.src_start[s + 1] as usize];
+                let now = srcs
+                    .iter()
+                    .take_while(|src| src.tile < wave[src.set as usize].end)
+                    .count();
+                if now == 0 {
+                    return;
+                }
+                if *at == this.src_start[s] {
+                    block.fill(0.0);
+                }
+                this.add_sources(&srcs[..now], tiles, tile_channels, Some(wave), block);
+                *at += now as u32;
             });
         self.data = data;
+        self.cursor = cursor;
     }
 
     /// Re-sum the blocks in `slots` as contributions from other ranks followed by the local
@@ -375,13 +417,27 @@ impl<const D: usize> SparseGrid<D> {
         }
     }
 
-    /// Add the local sources of block `s` to `block`, in fold order.
+    /// Add the local sources of block `s` to `block`, in fold order, from every tile.
     fn fold_sources(&self, s: usize, tiles: &[&[f32]], tile_channels: usize, block: &mut [f32]) {
+        self.add_sources(self.sources(s), tiles, tile_channels, None, block);
+    }
+
+    /// Add `srcs` to `block` in order; a source's tile is at `src.tile - wave[src.set].start`
+    /// in its set's tiles (at `src.tile` without a wave).
+    fn add_sources(
+        &self,
+        srcs: &[TileSource],
+        tiles: &[&[f32]],
+        tile_channels: usize,
+        wave: Option<&[Range<u32>]>,
+        block: &mut [f32],
+    ) {
         let (np, nt) = (Self::NODES, Self::TILE_NODES);
         let tile_len = tile_channels * nt;
-        for src in self.sources(s) {
-            let tile = &tiles[src.set as usize]
-                [src.tile as usize * tile_len..(src.tile as usize + 1) * tile_len];
+        for src in srcs {
+            let first = wave.map_or(0, |w| w[src.set as usize].start);
+            let at = (src.tile - first) as usize;
+            let tile = &tiles[src.set as usize][at * tile_len..(at + 1) * tile_len];
             let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
             for c in 0..tile_channels {
                 let dst = &mut block[c * np..(c + 1) * np];

@@ -288,6 +288,10 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         self.part.range(self.comm.rank())
     }
 
+    fn needs_tiles(&self) -> bool {
+        self.comm.size() > 1
+    }
+
     fn exchange_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
         let t0 = Instant::now();
         let me = self.comm.rank();

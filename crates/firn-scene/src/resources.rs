@@ -299,7 +299,10 @@ where
     let particle_blocks = particle_blocks.min(domain_blocks * bodies.len() as f64);
     let grid_blocks = grid_blocks.min(domain_blocks);
     let particles: f64 = uses.iter().map(|u| u.particles + u.emitted).sum();
-    let grid_bytes = grid_blocks * block_bytes + particle_blocks * tile_bytes;
+    // P2G holds one wave of tiles at a time, sized by the threads a run takes by default.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let held = particle_blocks.min(firn_sim::waves::tiles_held(usize::MAX, threads) as f64);
+    let grid_bytes = grid_blocks * block_bytes + held * tile_bytes;
     let vdb_bytes = if out.vdb {
         vdb_leaves(set, bodies, &uses, out.voxel_size as f64)
             * LEAF_SIDE.powi(3)

@@ -11,6 +11,7 @@ use firn_grid::{Binning, SparseGrid, TileOrder, nodes_per_tile};
 use firn_material::{Column, Constitutive, Snapshot};
 use firn_math::{Cubic, Kernel, KernelKind, Matrix, Quadratic, Real, Vector};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Particles of one material. Mass and volume are per body (uniform sampling), so a particle
 /// costs position, velocity, affine matrix, the material's own state and a stable `u32` id.
@@ -214,14 +215,15 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.order.extend(0..n);
     }
 
-    fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>) {
+    fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>, blocks: Range<u32>) {
         let tile_len = ctx.transfer.channels(D).count() * nodes_per_tile(D);
-        let nb = self.binning.num_blocks();
+        let nb = blocks.len();
         // Grown by at most 1/64 over the need: one more block must not double the tiles.
         reserve_for(&mut self.tiles, nb * tile_len);
         self.tiles.resize(nb * tile_len, 0.0);
-        let starts = self.binning.starts();
-        let coords = self.binning.coords();
+        let first = blocks.start as usize;
+        let starts = &self.binning.starts()[first..];
+        let coords = &self.binning.coords()[first..];
         let (order, x, v, c, s) = (&self.order, &self.x, &self.v, &self.c, &self.s);
         let material = &self.material;
         let (mass, volume) = (self.mass, self.volume);
@@ -375,10 +377,11 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn full_bin(&mut self, ctx_origin: &Vector<D>, inv_dx: Real, kernel: KernelKind);
     /// Block coordinates of the particle blocks.
     fn particle_blocks(&self) -> &[[i32; D]];
-    /// Scatter into this body's tiles.
+    /// Scatter particle blocks `blocks` (a range of [`BodyDyn::particle_blocks`]) into this
+    /// body's tiles, one tile per block.
     #[doc(hidden)]
-    fn p2g(&mut self, ctx: &crate::transfer::StepCtx<D>, kernel: KernelKind);
-    /// This body's tiles after P2G.
+    fn p2g(&mut self, ctx: &crate::transfer::StepCtx<D>, kernel: KernelKind, blocks: Range<u32>);
+    /// This body's tiles after the last P2G, those of the blocks it was given.
     fn tiles(&self) -> &[f32];
     /// Gather from the grid and update particles; the body is tile set `set` of the grid.
     #[doc(hidden)]
@@ -559,13 +562,13 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     fn particle_blocks(&self) -> &[[i32; D]] {
         self.binning.coords()
     }
-    fn p2g(&mut self, ctx: &StepCtx<D>, kernel: KernelKind) {
+    fn p2g(&mut self, ctx: &StepCtx<D>, kernel: KernelKind, blocks: Range<u32>) {
         let grad = !matches!(ctx.transfer, Transfer::Mls);
         match (kernel, grad) {
-            (KernelKind::Quadratic, false) => self.p2g_impl::<Quadratic, false>(ctx),
-            (KernelKind::Quadratic, true) => self.p2g_impl::<Quadratic, true>(ctx),
-            (KernelKind::Cubic, false) => self.p2g_impl::<Cubic, false>(ctx),
-            (KernelKind::Cubic, true) => self.p2g_impl::<Cubic, true>(ctx),
+            (KernelKind::Quadratic, false) => self.p2g_impl::<Quadratic, false>(ctx, blocks),
+            (KernelKind::Quadratic, true) => self.p2g_impl::<Quadratic, true>(ctx, blocks),
+            (KernelKind::Cubic, false) => self.p2g_impl::<Cubic, false>(ctx, blocks),
+            (KernelKind::Cubic, true) => self.p2g_impl::<Cubic, true>(ctx, blocks),
         }
     }
     fn tiles(&self) -> &[f32] {

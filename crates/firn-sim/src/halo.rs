@@ -108,6 +108,10 @@ pub trait Halo<const D: usize> {
     /// one-process order. `tiles` are the bodies' tiles, `tile_channels` floats per node.
     fn exchange_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
 
+    /// Whether [`Halo::exchange_p2g`] reads the tiles: then P2G keeps every particle block's
+    /// tile until it has run, instead of one wave at a time; otherwise it is given none.
+    fn needs_tiles(&self) -> bool;
+
     /// After the grid update: copy the owners' velocity channels into the ghost blocks.
     fn exchange_velocities(&mut self, grid: &mut SparseGrid<D>);
 
@@ -134,6 +138,9 @@ impl<const D: usize> Halo<D> for Serial {
         Ownership::All
     }
     fn exchange_p2g(&mut self, _: &mut SparseGrid<D>, _: &[&[f32]], _: usize) {}
+    fn needs_tiles(&self) -> bool {
+        false
+    }
     fn exchange_velocities(&mut self, _: &mut SparseGrid<D>) {}
     fn max_all(&mut self, _: &mut [f64]) {}
     fn first_of(&mut self, local: Option<Candidate>, _: &[usize]) -> Option<Candidate> {

@@ -1,7 +1,8 @@
 //! The MPM stepper of firn.
 //!
 //! One [`Simulation::step`] is: P2G (each particle block scatters mass and momentum into its
-//! private tile; [`firn_grid::SparseGrid::gather_tiles`] sums tiles into the sparse grid), the
+//! private tile; [`firn_grid::SparseGrid::fold_wave`] sums tiles into the sparse grid, a wave of
+//! blocks at a time, [`waves`]), the
 //! grid update (momentum to velocity, gravity, domain walls, colliders), and G2P (gather velocity
 //! and its gradient, update the material state with its return mapping, advect, re-bin). The
 //! transfer scheme ([`Transfer`]: MLS-MPM, APIC, PIC, FLIP blend) and kernel are chosen per scene.
@@ -32,6 +33,7 @@ mod state;
 mod stencil;
 mod step;
 pub mod transfer;
+pub mod waves;
 
 pub use body::{AnyBody, Body, BodyDyn, ParticleTensor};
 pub use collider::{Collider, ColliderShape, ContactKind};

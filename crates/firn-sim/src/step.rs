@@ -10,6 +10,7 @@ use crate::halo::{Candidate, Halo, Serial};
 use crate::migrate::{Part, PartSrc};
 use crate::simulation::{Simulation, StepStats};
 use crate::transfer::Fault;
+use crate::waves::{self, WAVE_BLOCKS_PER_THREAD};
 use firn_grid::{BlockKey, Ownership};
 use firn_math::{Real, Vector};
 use std::sync::Arc;
@@ -81,20 +82,34 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
-    /// Phase 1 of a step: bin if needed, scatter every body into its tiles, rebuild the active
-    /// set and sum the tiles into the grid (mass and momentum).
+    /// Phase 1 of a step: bin if needed, rebuild the active set, scatter every body into
+    /// tiles and sum them into the grid (mass and momentum), in waves of particle blocks so
+    /// that only one wave's tiles exist at a time ([`crate::waves`]).
     pub fn phase_p2g(&mut self, dt: f64) {
+        let per_wave = WAVE_BLOCKS_PER_THREAD * self.pool.current_num_threads();
+        self.p2g_in_waves(dt, Some(per_wave));
+    }
+
+    /// P2G in waves of about `per_wave` particle blocks; `None` scatters everything at once and
+    /// leaves every tile in the bodies (a halo sends ghost octants from them). Both give the
+    /// same grid, bit for bit.
+    pub(crate) fn p2g_in_waves(&mut self, dt: f64, per_wave: Option<usize>) {
         self.bin();
         let ctx = self.step_ctx(dt);
         let kernel = self.config.kernel;
+        let channels = ctx.transfer.channels(D).count();
+        let blocks: Vec<&[[i32; D]]> = self.bodies.iter().map(|b| b.particle_blocks()).collect();
+        let plan = waves::plan(&blocks, per_wave);
         let pool = Arc::clone(&self.pool);
         pool.install(|| {
-            for b in &mut self.bodies {
-                b.p2g(&ctx, kernel);
+            self.grid.begin_fold();
+            for wave in &plan {
+                for (b, r) in self.bodies.iter_mut().zip(wave) {
+                    b.p2g(&ctx, kernel, r.clone());
+                }
+                let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
+                self.grid.fold_wave(&tiles, channels, wave);
             }
-            let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
-            self.grid
-                .gather_tiles(&tiles, ctx.transfer.channels(D).count());
         });
     }
 
@@ -242,9 +257,18 @@ impl<const D: usize> Simulation<D> {
             self.failed = Some(e.clone());
             return Err(e);
         }
-        self.phase_p2g(dt);
+        // A halo that reads tiles gets all of them; one that does not, none.
+        let keep = halo.needs_tiles();
+        if keep {
+            self.p2g_in_waves(dt, None);
+        } else {
+            self.phase_p2g(dt);
+        }
         {
-            let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
+            let tiles: Vec<&[f32]> = match keep {
+                true => self.bodies.iter().map(|b| b.tiles()).collect(),
+                false => Vec::new(),
+            };
             halo.exchange_p2g(
                 &mut self.grid,
                 &tiles,

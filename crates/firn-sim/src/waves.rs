@@ -1,0 +1,232 @@
+//! P2G in waves: the particle blocks of all bodies cut into consecutive ranges of the Morton
+//! curve, so that only one wave's tiles exist at a time.
+//!
+//! Each particle block scatters into its own `8^D`-node tile, and the grid folds every block's
+//! sources in key order ([`firn_grid::SparseGrid::fold_wave`]). Holding every tile at once
+//! costs 26 bytes per particle (fluid-1m); a wave of a few hundred blocks holds about 1 MiB,
+//! stays in cache between the scatter and the fold, and gives the same bits as one wave of
+//! everything (the fold order does not depend on the waves).
+
+use firn_grid::BlockKey;
+use std::ops::Range;
+
+/// Particle blocks per wave and thread: enough that the threads' shares of a wave even out
+/// (blocks differ in particle count) and the two passes per wave cost little to start.
+pub const WAVE_BLOCKS_PER_THREAD: usize = 64;
+
+/// Particle blocks whose tiles a P2G on `threads` threads holds at once, out of
+/// `particle_blocks` (for memory plans). A distributed run with ghosts holds them all (its halo
+/// sends tiles after the whole P2G).
+pub fn tiles_held(particle_blocks: usize, threads: usize) -> usize {
+    particle_blocks.min(WAVE_BLOCKS_PER_THREAD * threads.max(1))
+}
+
+/// Cut the particle blocks of every set (`blocks[set]`, in Morton order) into waves of about
+/// `per_wave` blocks in all: wave `w` is, per set, the range of its blocks whose keys lie in the
+/// wave's key range. Blocks of equal keys in different sets fall in the same wave. `None`
+/// for `per_wave` makes one wave of everything.
+pub(crate) fn plan<const D: usize>(
+    blocks: &[&[[i32; D]]],
+    per_wave: Option<usize>,
+) -> Vec<Vec<Range<u32>>> {
+    let whole = || blocks.iter().map(|b| 0..b.len() as u32).collect();
+    let total: usize = blocks.iter().map(|b| b.len()).sum();
+    let per_wave = match per_wave {
+        Some(n) if n > 0 && total > n => n,
+        _ => return vec![whole()],
+    };
+    let keys: Vec<Vec<BlockKey>> = blocks
+        .iter()
+        .map(|b| b.iter().map(|c| BlockKey::from_coord(*c)).collect())
+        .collect();
+    let mut all: Vec<BlockKey> = keys.iter().flatten().copied().collect();
+    all.sort_unstable();
+    // Wave ends: the key of every `per_wave`-th block, skipping repeats, then past the last.
+    let mut ends: Vec<BlockKey> = all
+        .iter()
+        .skip(per_wave)
+        .step_by(per_wave)
+        .copied()
+        .collect();
+    ends.dedup();
+    let mut waves = Vec::with_capacity(ends.len() + 1);
+    let mut start = vec![0u32; blocks.len()];
+    for end in ends {
+        let wave: Vec<Range<u32>> = keys
+            .iter()
+            .zip(&mut start)
+            .map(|(k, s)| {
+                let e = k.partition_point(|x| *x < end) as u32;
+                let r = *s..e;
+                *s = e;
+                r
+            })
+            .collect();
+        waves.push(wave);
+    }
+    waves.push(
+        keys.iter()
+            .zip(&start)
+            .map(|(k, &s)| s..k.len() as u32)
+            .collect(),
+    );
+    waves
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{AnyBody, Body, SimConfig, Simulation, Transfer};
+    use firn_material::{FixedCorotated, Fluid, Snapshot};
+    use firn_math::{KernelKind, Real, Vector};
+    use std::sync::Arc;
+
+    /// A fluid ball and an elastic ball overlapping it, of `n^D` particles each on a jittered
+    /// lattice, in a simulation with `transfer` and `kernel`.
+    fn two_bodies<const D: usize>(n: usize, transfer: Transfer, kernel: KernelKind) -> Simulation<D>
+    where
+        Fluid: Snapshot<D>,
+        FixedCorotated: Snapshot<D>,
+    {
+        let dx = 1.0 / 48.0;
+        let mut cfg = SimConfig::<D>::unit_box(dx);
+        cfg.transfer = transfer;
+        cfg.kernel = kernel;
+        let ball = |centre: Real, seed: u32| {
+            let mut x = Vec::new();
+            let mut h = seed;
+            for i in 0..n.pow(D as u32) {
+                let mut p = Vector::<D>::zeros();
+                let mut rest = i;
+                for a in 0..D {
+                    h = h.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                    let jitter = (h >> 8) as Real / (1u32 << 24) as Real - 0.5;
+                    p[a] = centre + ((rest % n) as Real + 0.5 * jitter) * dx * 0.5;
+                    rest /= n;
+                }
+                x.push(p);
+            }
+            let v = x.iter().map(|p| p.map(|c| (c * 37.0).sin())).collect();
+            (x, v)
+        };
+        let (xa, va) = ball(0.2, 1);
+        let (xb, vb) = ball(0.3, 2);
+        let vol = (dx * 0.5).powi(D as i32);
+        let fluid = Fluid::new(1e4, 7.0, 1000.0).expect("valid constants");
+        let jelly = FixedCorotated::new(1e4, 0.3, 1000.0).expect("valid constants");
+        let bodies: Vec<AnyBody<D>> = vec![
+            Box::new(Body::new("water", fluid, xa, va, vol)),
+            Box::new(Body::new("jelly", jelly, xb, vb, vol)),
+        ];
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("a thread pool");
+        Simulation::new(cfg, bodies, Arc::new(pool)).expect("a valid scene")
+    }
+
+    /// The grid after P2G in waves of `per_wave` blocks, as bits.
+    fn p2g_bits<const D: usize>(sim: &mut Simulation<D>, per_wave: Option<usize>) -> Vec<u32> {
+        sim.p2g_in_waves(1e-4, per_wave);
+        sim.grid().data().iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn p2g_in_small_waves_gives_the_grid_of_one_wave_bit_for_bit() {
+        let mut sim = two_bodies::<3>(24, Transfer::Mls, KernelKind::Quadratic);
+        sim.bin();
+        let blocks: usize = sim.bodies().iter().map(|b| b.particle_blocks().len()).sum();
+        assert!(blocks > 20, "only {blocks} particle blocks");
+        let whole = p2g_bits(&mut sim, None);
+        assert!(whole.iter().any(|&b| b != 0));
+        for per_wave in [1, 3, 7] {
+            assert_eq!(
+                p2g_bits(&mut sim, Some(per_wave)),
+                whole,
+                "waves of {per_wave}"
+            );
+        }
+        let mut sim = two_bodies::<2>(40, Transfer::Flip { alpha: 0.95 }, KernelKind::Cubic);
+        let whole = p2g_bits(&mut sim, None);
+        for per_wave in [1, 4] {
+            assert_eq!(
+                p2g_bits(&mut sim, Some(per_wave)),
+                whole,
+                "2D, waves of {per_wave}"
+            );
+        }
+    }
+
+    fn cover<const D: usize>(blocks: &[&[[i32; D]]], waves: &[Vec<Range<u32>>]) {
+        for (set, b) in blocks.iter().enumerate() {
+            let mut next = 0;
+            for w in waves {
+                assert_eq!(w[set].start, next, "set {set}: waves must be consecutive");
+                next = w[set].end;
+            }
+            assert_eq!(
+                next as usize,
+                b.len(),
+                "set {set}: waves must cover every block"
+            );
+        }
+        // Every key of a wave lies below every key of the next wave.
+        for pair in waves.windows(2) {
+            let top = |w: &Vec<Range<u32>>| {
+                w.iter()
+                    .zip(blocks)
+                    .filter(|(r, _)| !r.is_empty())
+                    .map(|(r, b)| BlockKey::from_coord(b[r.end as usize - 1]))
+                    .max()
+            };
+            let bottom = |w: &Vec<Range<u32>>| {
+                w.iter()
+                    .zip(blocks)
+                    .filter(|(r, _)| !r.is_empty())
+                    .map(|(r, b)| BlockKey::from_coord(b[r.start as usize]))
+                    .min()
+            };
+            if let (Some(t), Some(b)) = (top(&pair[0]), bottom(&pair[1])) {
+                assert!(t < b, "wave keys overlap: {t:?} >= {b:?}");
+            }
+        }
+    }
+
+    fn morton_blocks(coords: impl Iterator<Item = [i32; 3]>) -> Vec<[i32; 3]> {
+        let mut v: Vec<[i32; 3]> = coords.collect();
+        v.sort_by_key(|c| BlockKey::from_coord(*c));
+        v
+    }
+
+    #[test]
+    fn waves_cut_two_overlapping_sets_by_key_and_cover_them() {
+        let a = morton_blocks((0..64).map(|i| [i % 4, (i / 4) % 4, i / 16]));
+        let b = morton_blocks((0..27).map(|i| [2 + i % 3, 1 + (i / 3) % 3, i / 9]));
+        let blocks: [&[[i32; 3]]; 2] = [&a, &b];
+        let waves = plan(&blocks, Some(10));
+        assert!(
+            waves.len() >= 8,
+            "91 blocks in waves of 10: {} waves",
+            waves.len()
+        );
+        cover(&blocks, &waves);
+        let biggest = waves
+            .iter()
+            .map(|w| w.iter().map(|r| r.len()).sum::<usize>())
+            .max()
+            .unwrap();
+        // Blocks of one key in both sets go together, so a wave may grow by the repeats.
+        assert!(biggest <= 20, "a wave of {biggest} blocks");
+    }
+
+    #[test]
+    fn no_wave_size_or_a_large_one_gives_one_wave() {
+        let a = morton_blocks((0..8).map(|i| [i % 2, (i / 2) % 2, i / 4]));
+        let blocks: [&[[i32; 3]]; 1] = [&a];
+        assert_eq!(plan(&blocks, None), vec![vec![0..8]]);
+        assert_eq!(plan(&blocks, Some(8)), vec![vec![0..8]]);
+        let waves = plan(&blocks, Some(3));
+        assert_eq!(waves.len(), 3);
+        cover(&blocks, &waves);
+    }
+}
