@@ -512,15 +512,15 @@ mod tests {
     fn a_case_larger_than_the_available_memory_is_refused_before_it_allocates() {
         // fluid-64m's plan: 64M particles of 73 + 16 bytes (x, v, C, the state, the id, the
         // move code and the order, each once), plus its grid and one wave of tiles on 2
-        // threads: 6.4e9 bytes; with every block's tiles (a distributed run), 7.7e9.
+        // threads: 6.3e9 bytes; with every block's tiles (a distributed run), 7.6e9.
         let need = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(), Some(2));
         assert!((6.0e9..6.8e9).contains(&need), "{need}");
         let all = cube_bytes(512, Body::<3, Fluid>::bytes_per_particle(), None);
         assert!((7.2e9..8.2e9).contains(&all), "{all}");
-        let e = fits("fluid-64m", need, Some(6.0 * (1u64 << 30) as f64)).unwrap_err();
+        let e = fits("fluid-64m", need, Some(5.0 * (1u64 << 30) as f64)).unwrap_err();
         let text = e.to_string();
         assert!(
-            text.contains("fluid-64m") && text.contains("6.0 GiB"),
+            text.contains("fluid-64m") && text.contains("5.0 GiB"),
             "{text}"
         );
         assert!(fits("fluid-64m", need, Some(2.0 * need)).is_ok());
