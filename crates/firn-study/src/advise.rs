@@ -246,6 +246,7 @@ mod tests {
             ppc,
             kernel: "quadratic".into(),
             transfer: transfer.into(),
+            flip_alpha: (transfer == "flip").then_some(0.95),
             cfl: 0.5,
             errors: BTreeMap::from([("front".to_string(), error)]),
             outcome: "ok".into(),

@@ -27,8 +27,13 @@ pub struct Point {
     pub ppc: u32,
     /// Interpolation kernel (`quadratic`, `cubic`).
     pub kernel: String,
-    /// Transfer scheme (`mls`, `apic`, `pic`, `flip`).
+    /// Transfer scheme (`mls`, `apic`, `pic`, `flip`; a study may add FLIP's fraction to the
+    /// name, e.g. `flip-1`, where it compares fractions).
     pub transfer: String,
+    /// FLIP's fraction of a FLIP run (0 = PIC, 1 = pure FLIP); none for the other transfers
+    /// (and in files written before the column existed).
+    #[serde(default)]
+    pub flip_alpha: Option<f64>,
     /// CFL number of the adaptive time step.
     pub cfl: f64,
     /// The measured errors by name, each relative to the problem's reference unless its
@@ -127,6 +132,7 @@ impl Run<'_> {
             ppc: n.ppc,
             kernel: n.kernel.to_string(),
             transfer: n.transfer.to_string(),
+            flip_alpha: flip_alpha(n.transfer),
             cfl: wide(n.cfl),
             errors,
             outcome: outcome.into(),
@@ -142,6 +148,14 @@ impl Run<'_> {
 /// Settings in words: `dx 0.25 m, 4 ppc, quadratic, mls, cfl 0.5`.
 pub(crate) fn settings_text(dx: f64, ppc: u32, kernel: &str, transfer: &str, cfl: f64) -> String {
     format!("dx {dx} m, {ppc} ppc, {kernel}, {transfer}, cfl {cfl}")
+}
+
+/// FLIP's fraction of `transfer`, as written in the points; none unless it is FLIP.
+pub(crate) fn flip_alpha(transfer: firn_sim::Transfer) -> Option<f64> {
+    match transfer {
+        firn_sim::Transfer::Flip { alpha } => Some(wide(alpha)),
+        _ => None,
+    }
 }
 
 /// The `f64` whose shortest decimal is the `f32`'s (`0.1f32` becomes `0.1`, not
@@ -161,7 +175,7 @@ pub(crate) fn errors<const N: usize>(named: [(&str, f64); N]) -> BTreeMap<String
 }
 
 /// The fixed columns of `points.csv`, before the error columns.
-const COLUMNS: [&str; 16] = [
+const COLUMNS: [&str; 17] = [
     "study",
     "problem",
     "sweep",
@@ -171,6 +185,7 @@ const COLUMNS: [&str; 16] = [
     "ppc",
     "kernel",
     "transfer",
+    "flip_alpha",
     "cfl",
     "outcome",
     "wall_s",
@@ -182,7 +197,7 @@ const COLUMNS: [&str; 16] = [
 /// The suffix of an error column.
 const ERROR_SUFFIX: &str = "_error";
 
-fn row(p: &Point) -> [String; 16] {
+fn row(p: &Point) -> [String; 17] {
     [
         p.study.clone(),
         p.problem.clone(),
@@ -193,6 +208,7 @@ fn row(p: &Point) -> [String; 16] {
         p.ppc.to_string(),
         p.kernel.clone(),
         p.transfer.clone(),
+        p.flip_alpha.map_or(String::new(), |a| a.to_string()),
         p.cfl.to_string(),
         p.outcome.clone(),
         p.wall_s.to_string(),
@@ -283,14 +299,18 @@ pub fn read_points_csv(bytes: &[u8], path: &Path) -> Result<Vec<Point>, StudyErr
             ppc: num(field(6), COLUMNS[6]).map_err(|e| bad(line, e))?,
             kernel: field(7).into(),
             transfer: field(8).into(),
-            cfl: n(9)?,
+            flip_alpha: match field(9) {
+                "" => None,
+                a => Some(n(9).map_err(|_| bad(line, format!("column `flip_alpha`: `{a}`")))?),
+            },
+            cfl: n(10)?,
             errors,
-            outcome: field(10).into(),
-            wall_s: n(11)?,
-            particles: u(12)?,
-            substeps: u(13)?,
-            particle_steps: u(14)?,
-            peak_memory_bytes: u(15)?,
+            outcome: field(11).into(),
+            wall_s: n(12)?,
+            particles: u(13)?,
+            substeps: u(14)?,
+            particle_steps: u(15)?,
+            peak_memory_bytes: u(16)?,
         });
     }
     Ok(points)

@@ -117,6 +117,14 @@ fn the_time_centred_energy_never_rises_above_its_start() {
 fn csv_and_json_hold_the_same_points() {
     let (report, dir) = quick();
     common::assert_files_agree(report, dir);
+    // The two FLIP runs differ in the fraction column, not only in their labels.
+    for (label, alpha) in [("flip-0.95", 0.95), ("flip-1", 1.0)] {
+        assert_eq!(
+            point("dam-break", 8.0, label).flip_alpha,
+            Some(alpha),
+            "{label}"
+        );
+    }
 }
 
 /// The time histories' file has every run from its start to its last step, and its

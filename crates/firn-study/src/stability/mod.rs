@@ -246,6 +246,7 @@ fn point(setup: &Setup, sweep: &str, run: &Run) -> Point {
         ppc: setup.ppc,
         kernel: setup.kernel.to_string(),
         transfer: transfer_name(setup.transfer),
+        flip_alpha: crate::point::flip_alpha(setup.transfer),
         cfl: setup.stepping.cfl(),
         errors,
         outcome,

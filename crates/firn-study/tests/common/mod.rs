@@ -47,6 +47,18 @@ pub fn assert_files_agree(report: &StudyReport, dir: &Path) {
             .iter()
             .all(|p| p.particle_steps == p.particles * p.substeps)
     );
+    // FLIP's fraction is a column of its own: set for FLIP runs, in [0, 1], absent otherwise.
+    for p in &from_csv {
+        let flip = p.transfer.starts_with("flip");
+        assert_eq!(
+            p.flip_alpha.is_some(),
+            flip,
+            "{}: {}",
+            p.problem,
+            p.settings()
+        );
+        assert!(p.flip_alpha.is_none_or(|a| (0.0..=1.0).contains(&a)));
+    }
 }
 
 /// `STEM.png` in `dir` decodes to an x-y chart's 900 x 620 image that is not blank, and
