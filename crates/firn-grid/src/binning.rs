@@ -97,34 +97,54 @@ impl<const D: usize> Binning<D> {
     /// Sort all particles by block from scratch; `block_of[i]` is particle `i`'s block.
     ///
     /// Returns the gather order: the new particle `j` is the old particle `order[j]`.
+    ///
+    /// Every pass runs in parallel over chunks of particles. A sequence that is nearly binned
+    /// already (the previous binned order with emitted particles after it) is mostly runs of
+    /// equal blocks, so only the first key of each run is sorted and looked up.
     pub fn full_sort(&mut self, block_of: &[[i32; D]]) -> &[u32] {
         let n = block_of.len();
+        let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
+        // The distinct keys in Morton order, from the first key of every run.
+        let mut keys = std::mem::take(&mut self.new_keys);
+        keys.clear();
+        keys.par_extend(block_of.par_chunks(chunk).flat_map_iter(|part| {
+            let mut firsts = Vec::new();
+            let mut last = None;
+            for c in part {
+                let k = BlockKey::from_coord(*c);
+                if last != Some(k) {
+                    firsts.push(k);
+                    last = Some(k);
+                }
+            }
+            firsts
+        }));
+        keys.par_sort_unstable();
+        keys.dedup();
         self.new_map.clear();
-        self.new_keys.clear();
+        for (r, k) in keys.iter().enumerate() {
+            self.new_map.insert(*k, r as u32);
+        }
+        // Each particle's bucket: the rank of its key.
         self.bucket.clear();
-        self.bucket.reserve(n);
-        for c in block_of {
-            let k = BlockKey::from_coord(*c);
-            let next = self.new_keys.len() as u32;
-            let slot = *self.new_map.entry(k).or_insert_with(|| {
-                self.new_keys.push(k);
-                next
+        self.bucket.resize(n, 0);
+        let ranks = &self.new_map;
+        self.bucket
+            .par_chunks_mut(chunk)
+            .zip(block_of.par_chunks(chunk))
+            .for_each(|(out, part)| {
+                let mut last: Option<(BlockKey, u32)> = None;
+                for (b, c) in out.iter_mut().zip(part) {
+                    let k = BlockKey::from_coord(*c);
+                    let r = match last {
+                        Some((lk, r)) if lk == k => r,
+                        _ => ranks[&k],
+                    };
+                    last = Some((k, r));
+                    *b = r;
+                }
             });
-            self.bucket.push(slot);
-        }
-        // Rank the unique keys in Morton order; remap provisional slots to ranks.
-        let mut ranked: Vec<u32> = (0..self.new_keys.len() as u32).collect();
-        ranked.sort_unstable_by_key(|&s| self.new_keys[s as usize]);
-        let mut rank_of_slot = vec![0u32; ranked.len()];
-        for (r, &s) in ranked.iter().enumerate() {
-            rank_of_slot[s as usize] = r as u32;
-        }
-        for b in &mut self.bucket {
-            *b = rank_of_slot[*b as usize];
-        }
-        self.keys.clear();
-        self.keys
-            .extend(ranked.iter().map(|&s| self.new_keys[s as usize]));
+        self.new_keys = std::mem::replace(&mut self.keys, keys);
         self.finish_sort(n)
     }
 

@@ -29,11 +29,15 @@ impl Fluid {
         })
     }
 
-    /// Pressure (Pa) at volume ratio `j`.
+    /// Pressure (Pa) at volume ratio `j`. Water's exponent 7 is four products and a division
+    /// (`powi` with a constant exponent) instead of `powf`, which took 8% of a water pour's
+    /// step; other exponents take `powf`.
     #[inline(always)]
     pub fn pressure(&self, j: Real) -> Real {
         if self.gamma == 1.0 {
             self.bulk * (1.0 / j - 1.0)
+        } else if self.gamma == 7.0 {
+            self.bulk / 7.0 * (j.powi(-7) - 1.0)
         } else {
             self.bulk / self.gamma * (j.powf(-self.gamma) - 1.0)
         }
@@ -130,5 +134,27 @@ mod tests {
         assert!(f.pressure(0.9) > 0.0);
         let w = Fluid::new(1e5, 7.0, 1000.0).unwrap();
         assert!(w.pressure(0.99) > 0.0 && w.pressure(1.01) < 0.0);
+    }
+
+    #[test]
+    fn the_water_exponent_by_products_agrees_with_powf() {
+        // Over J in [0.5, 1.5], water's pressure by products agrees with the f64 law and with
+        // the f32 `powf` form to 1e-5 of the pressure plus 0.05 Pa (the cancellation in
+        // J^-7 - 1 near J = 1 is f32's either way).
+        let w = Fluid::new(1e5, 7.0, 1000.0).unwrap();
+        for i in 0..=1000 {
+            let j = 0.5 + i as Real / 1000.0;
+            let exact = (f64::from(j).powf(-7.0) - 1.0) * 1e5 / 7.0;
+            let p = f64::from(w.pressure(j));
+            assert!(
+                (p - exact).abs() <= 1e-5 * exact.abs() + 0.05,
+                "J = {j}: {p} against {exact}"
+            );
+            let q = f64::from(w.bulk / w.gamma * (j.powf(-w.gamma) - 1.0));
+            assert!(
+                (p - q).abs() <= 1e-5 * q.abs() + 0.05,
+                "J = {j}: {p} against powf {q}"
+            );
+        }
     }
 }
