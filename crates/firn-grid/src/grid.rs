@@ -65,6 +65,7 @@ pub struct SparseGrid<const D: usize> {
     targets: Vec<Vec<u32>>,
     octant_map: Vec<u32>,
     cursor: Vec<u32>,
+    touched: Vec<u32>,
 }
 
 impl<const D: usize> SparseGrid<D> {
@@ -106,6 +107,7 @@ impl<const D: usize> SparseGrid<D> {
             targets: Vec::new(),
             octant_map,
             cursor: Vec::new(),
+            touched: Vec::new(),
         }
     }
 
@@ -180,6 +182,7 @@ impl<const D: usize> SparseGrid<D> {
             + self.src_start.capacity() * 4
             + self.map.capacity() * 16
             + self.targets.iter().map(|t| t.capacity() * 4).sum::<usize>()
+            + (self.cursor.capacity() + self.touched.capacity()) * 4
     }
 
     /// Grid slots that particle block `pblock` of set `set` writes into, one per octant.
@@ -353,31 +356,37 @@ impl<const D: usize> SparseGrid<D> {
     /// only one wave of tiles at a time.
     pub fn fold_wave(&mut self, tiles: &[&[f32]], tile_channels: usize, wave: &[Range<u32>]) {
         let stride = self.stride();
-        let n = self.keys.len();
+        // The blocks this wave writes into, in slot order: a wave touches about 8 blocks per
+        // particle block, so the fold never walks the whole grid (at 64M particles that would
+        // be 150k blocks times a thousand waves a step).
+        let mut touched = std::mem::take(&mut self.touched);
+        touched.clear();
+        for (set, r) in wave.iter().enumerate() {
+            for b in r.clone() {
+                touched.extend_from_slice(self.targets(set, b as usize));
+            }
+        }
+        touched.sort_unstable();
+        touched.dedup();
         let mut data = std::mem::take(&mut self.data);
         let mut cursor = std::mem::take(&mut self.cursor);
+        let work = carve(&touched, stride, &mut data, &mut cursor);
         let this = &*self;
-        data[..n * stride]
-            .par_chunks_mut(stride)
-            .zip(cursor.par_iter_mut())
-            .enumerate()
-            .for_each(|(s, (block, at))| {
-                let srcs = &this.srcs[*at as usize..this.src_start[s + 1] as usize];
-                let now = srcs
-                    .iter()
-                    .take_while(|src| src.tile < wave[src.set as usize].end)
-                    .count();
-                if now == 0 {
-                    return;
-                }
-                if *at == this.src_start[s] {
-                    block.fill(0.0);
-                }
-                this.add_sources(&srcs[..now], tiles, tile_channels, Some(wave), block);
-                *at += now as u32;
-            });
+        work.into_par_iter().for_each(|(s, block, at)| {
+            let srcs = &this.srcs[*at as usize..this.src_start[s + 1] as usize];
+            let now = srcs
+                .iter()
+                .take_while(|src| src.tile < wave[src.set as usize].end)
+                .count();
+            if *at == this.src_start[s] {
+                block.fill(0.0);
+            }
+            this.add_sources(&srcs[..now], tiles, tile_channels, Some(wave), block);
+            *at += now as u32;
+        });
         self.data = data;
         self.cursor = cursor;
+        self.touched = touched;
     }
 
     /// Re-sum the blocks in `slots` as contributions from other ranks followed by the local
@@ -484,6 +493,28 @@ impl<const D: usize> SparseGrid<D> {
             }
         }
     }
+}
+
+/// The blocks `slots` (increasing) of `data` (`stride` floats each) and their entries of
+/// `cursor`, as disjoint mutable borrows for a parallel pass.
+fn carve<'a>(
+    slots: &[u32],
+    stride: usize,
+    data: &'a mut [f32],
+    cursor: &'a mut [u32],
+) -> Vec<(usize, &'a mut [f32], &'a mut u32)> {
+    let mut out = Vec::with_capacity(slots.len());
+    let (mut data, mut cursor, mut next) = (data, cursor, 0usize);
+    for &s in slots {
+        let s = s as usize;
+        let (block, rest) = data[(s - next) * stride..].split_at_mut(stride);
+        let (at, after) = cursor[s - next..]
+            .split_first_mut()
+            .expect("a touched slot is a block of the grid");
+        out.push((s, block, at));
+        (data, cursor, next) = (rest, after, s + 1);
+    }
+    out
 }
 
 /// Block coordinate `c + octant` (bit `a` of the octant adds one along axis `a`).
