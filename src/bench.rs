@@ -486,7 +486,14 @@ mod tests {
 
     #[test]
     fn a_rank_of_a_distributed_bench_builds_and_holds_only_its_share() {
-        let one = run_case("fluid-131k", 1, 1).unwrap();
+        // Against one rank of a distributed run, which keeps every P2G tile as the ranks of a
+        // larger one do (`Halo::needs_tiles`); a plain one-process run keeps one wave of them.
+        let one = firn_mpi::local::run(1, |c| {
+            run_case_with("fluid-131k", 1, 1, Lanes::Vector, Some(Box::new(c))).unwrap()
+        })
+        .pop()
+        .unwrap()
+        .unwrap();
         let reports = firn_mpi::local::run(2, |c| {
             run_case_with("fluid-131k", 1, 1, Lanes::Vector, Some(Box::new(c))).unwrap()
         });
@@ -499,7 +506,8 @@ mod tests {
         );
         for (r, p) in reports.iter().zip(per) {
             // About half the particles each (the cut balances blocks), and about half the
-            // heap (measured 0.51 and 0.47): the share was built alone, not cut from a whole
+            // heap (0.51 and 0.47 on 2026-12-23, when one process kept every tile too): the
+            // share was built alone, not cut from a whole
             // build, and migration does not double the arrays' capacity (0.85 and 0.91 before).
             let share = p.particles as f64 / one.particles as f64;
             let heap = r.sim_heap_bytes as f64 / one.sim_heap_bytes as f64;

@@ -289,7 +289,7 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
     }
 
     fn needs_tiles(&self) -> bool {
-        self.comm.size() > 1
+        true
     }
 
     fn exchange_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
