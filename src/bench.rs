@@ -507,8 +507,8 @@ mod tests {
         for (r, p) in reports.iter().zip(per) {
             // About half the particles each (the cut balances blocks), and about half the
             // heap (0.51 and 0.47 on 2026-12-23, when one process kept every tile too): the
-            // share was built alone, not cut from a whole
-            // build, and migration does not double the arrays' capacity (0.85 and 0.91 before).
+            // share was built alone, not cut from a whole build, and migration does not
+            // double the arrays' capacity (0.85 and 0.91 before).
             let share = p.particles as f64 / one.particles as f64;
             let heap = r.sim_heap_bytes as f64 / one.sim_heap_bytes as f64;
             assert!((0.4..0.6).contains(&share), "{share}");
