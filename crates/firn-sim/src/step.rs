@@ -98,8 +98,8 @@ impl<const D: usize> Simulation<D> {
         let ctx = self.step_ctx(dt);
         let kernel = self.config.kernel;
         let channels = ctx.transfer.channels(D).count();
-        let blocks: Vec<&[[i32; D]]> = self.bodies.iter().map(|b| b.particle_blocks()).collect();
-        let plan = waves::plan(&blocks, per_wave);
+        let keys: Vec<&[BlockKey]> = self.bodies.iter().map(|b| b.block_keys()).collect();
+        let plan = waves::plan(&keys, per_wave);
         let pool = Arc::clone(&self.pool);
         pool.install(|| {
             self.grid.begin_fold();

@@ -15,31 +15,25 @@ use std::ops::Range;
 pub const WAVE_BLOCKS_PER_THREAD: usize = 64;
 
 /// Particle blocks whose tiles a P2G on `threads` threads holds at once, out of
-/// `particle_blocks` (for memory plans). A distributed run with ghosts holds them all (its halo
-/// sends tiles after the whole P2G).
+/// `particle_blocks` (for memory plans). A distributed run holds them all (its halo sends tiles
+/// after the whole P2G).
 pub fn tiles_held(particle_blocks: usize, threads: usize) -> usize {
     particle_blocks.min(WAVE_BLOCKS_PER_THREAD * threads.max(1))
 }
 
-/// Cut the particle blocks of every set (`blocks[set]`, in Morton order) into waves of about
-/// `per_wave` blocks in all: wave `w` is, per set, the range of its blocks whose keys lie in the
-/// wave's key range. Blocks of equal keys in different sets fall in the same wave. `None`
-/// for `per_wave` makes one wave of everything.
-pub(crate) fn plan<const D: usize>(
-    blocks: &[&[[i32; D]]],
-    per_wave: Option<usize>,
-) -> Vec<Vec<Range<u32>>> {
-    let whole = || blocks.iter().map(|b| 0..b.len() as u32).collect();
-    let total: usize = blocks.iter().map(|b| b.len()).sum();
+/// Cut the particle blocks of every set (`keys[set]`, their keys in Morton order, as
+/// [`crate::BodyDyn::block_keys`] gives them) into waves of about `per_wave` blocks in all: wave
+/// `w` is, per set, the range of its blocks whose keys lie in the wave's key range. Blocks of
+/// equal keys in different sets fall in the same wave. `None` for `per_wave` makes one wave
+/// of everything.
+pub(crate) fn plan(keys: &[&[BlockKey]], per_wave: Option<usize>) -> Vec<Vec<Range<u32>>> {
+    let whole = || keys.iter().map(|k| 0..k.len() as u32).collect();
+    let total: usize = keys.iter().map(|k| k.len()).sum();
     let per_wave = match per_wave {
         Some(n) if n > 0 && total > n => n,
         _ => return vec![whole()],
     };
-    let keys: Vec<Vec<BlockKey>> = blocks
-        .iter()
-        .map(|b| b.iter().map(|c| BlockKey::from_coord(*c)).collect())
-        .collect();
-    let mut all: Vec<BlockKey> = keys.iter().flatten().copied().collect();
+    let mut all: Vec<BlockKey> = keys.iter().copied().flatten().copied().collect();
     all.sort_unstable();
     // Wave ends: the key of every `per_wave`-th block, skipping repeats, then past the last.
     let mut ends: Vec<BlockKey> = all
@@ -50,7 +44,7 @@ pub(crate) fn plan<const D: usize>(
         .collect();
     ends.dedup();
     let mut waves = Vec::with_capacity(ends.len() + 1);
-    let mut start = vec![0u32; blocks.len()];
+    let mut start = vec![0u32; keys.len()];
     for end in ends {
         let wave: Vec<Range<u32>> = keys
             .iter()
@@ -157,7 +151,7 @@ mod tests {
         }
     }
 
-    fn cover<const D: usize>(blocks: &[&[[i32; D]]], waves: &[Vec<Range<u32>>]) {
+    fn cover(blocks: &[&[BlockKey]], waves: &[Vec<Range<u32>>]) {
         for (set, b) in blocks.iter().enumerate() {
             let mut next = 0;
             for w in waves {
@@ -176,14 +170,14 @@ mod tests {
                 w.iter()
                     .zip(blocks)
                     .filter(|(r, _)| !r.is_empty())
-                    .map(|(r, b)| BlockKey::from_coord(b[r.end as usize - 1]))
+                    .map(|(r, b)| b[r.end as usize - 1])
                     .max()
             };
             let bottom = |w: &Vec<Range<u32>>| {
                 w.iter()
                     .zip(blocks)
                     .filter(|(r, _)| !r.is_empty())
-                    .map(|(r, b)| BlockKey::from_coord(b[r.start as usize]))
+                    .map(|(r, b)| b[r.start as usize])
                     .min()
             };
             if let (Some(t), Some(b)) = (top(&pair[0]), bottom(&pair[1])) {
@@ -192,17 +186,17 @@ mod tests {
         }
     }
 
-    fn morton_blocks(coords: impl Iterator<Item = [i32; 3]>) -> Vec<[i32; 3]> {
-        let mut v: Vec<[i32; 3]> = coords.collect();
-        v.sort_by_key(|c| BlockKey::from_coord(*c));
+    fn morton_keys(coords: impl Iterator<Item = [i32; 3]>) -> Vec<BlockKey> {
+        let mut v: Vec<BlockKey> = coords.map(BlockKey::from_coord).collect();
+        v.sort_unstable();
         v
     }
 
     #[test]
     fn waves_cut_two_overlapping_sets_by_key_and_cover_them() {
-        let a = morton_blocks((0..64).map(|i| [i % 4, (i / 4) % 4, i / 16]));
-        let b = morton_blocks((0..27).map(|i| [2 + i % 3, 1 + (i / 3) % 3, i / 9]));
-        let blocks: [&[[i32; 3]]; 2] = [&a, &b];
+        let a = morton_keys((0..64).map(|i| [i % 4, (i / 4) % 4, i / 16]));
+        let b = morton_keys((0..27).map(|i| [2 + i % 3, 1 + (i / 3) % 3, i / 9]));
+        let blocks: [&[BlockKey]; 2] = [&a, &b];
         let waves = plan(&blocks, Some(10));
         assert!(
             waves.len() >= 8,
@@ -221,8 +215,8 @@ mod tests {
 
     #[test]
     fn no_wave_size_or_a_large_one_gives_one_wave() {
-        let a = morton_blocks((0..8).map(|i| [i % 2, (i / 2) % 2, i / 4]));
-        let blocks: [&[[i32; 3]]; 1] = [&a];
+        let a = morton_keys((0..8).map(|i| [i % 2, (i / 2) % 2, i / 4]));
+        let blocks: [&[BlockKey]; 1] = [&a];
         assert_eq!(plan(&blocks, None), vec![vec![0..8]]);
         assert_eq!(plan(&blocks, Some(8)), vec![vec![0..8]]);
         let waves = plan(&blocks, Some(3));
