@@ -398,9 +398,29 @@ fn time_steps<const D: usize>(
     Ok((median, blocks, report))
 }
 
+/// How a bench runs a case, beyond its name, steps and threads: what `firn bench` lets a user
+/// switch, to time one choice against the other.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Knobs {
+    /// The MLS-MPM scatter and gather kernels.
+    pub lanes: Lanes,
+    /// A distributed run overlaps its halo exchanges with interior work
+    /// ([`DistributedHalo::set_overlap`]).
+    pub overlap: bool,
+}
+
+impl Default for Knobs {
+    fn default() -> Self {
+        Knobs {
+            lanes: Lanes::Vector,
+            overlap: true,
+        }
+    }
+}
+
 /// Run a case for `steps` timed steps on `threads` workers.
 pub fn run_case(name: &str, steps: u32, threads: usize) -> Result<BenchReport, BenchError> {
-    run_case_with(name, steps, threads, Lanes::Vector, None)
+    run_case_with(name, steps, threads, Knobs::default(), None)
 }
 
 /// [`run_case`] as one rank of a distributed run over `comm`: every rank builds only its
@@ -410,7 +430,7 @@ pub fn run_case_with(
     name: &str,
     steps: u32,
     threads: usize,
-    lanes: Lanes,
+    knobs: Knobs,
     comm: Option<Box<dyn Comm>>,
 ) -> Result<BenchReport, BenchError> {
     let pool = crate::run::pool(threads);
@@ -420,12 +440,12 @@ pub fn run_case_with(
     let comm = comm.map(|c| (c, part));
     match sim {
         CaseSim::D2(mut s) => {
-            s.set_lanes(lanes);
-            bench_sim(name, s, (steps, threads, total), comm)
+            s.set_lanes(knobs.lanes);
+            bench_sim(name, s, (steps, threads, total), knobs, comm)
         }
         CaseSim::D3(mut s) => {
-            s.set_lanes(lanes);
-            bench_sim(name, s, (steps, threads, total), comm)
+            s.set_lanes(knobs.lanes);
+            bench_sim(name, s, (steps, threads, total), knobs, comm)
         }
     }
 }
@@ -434,11 +454,16 @@ fn bench_sim<const D: usize>(
     name: &str,
     mut sim: Simulation<D>,
     (steps, threads, total_particles): (u32, usize, usize),
+    knobs: Knobs,
     comm: Option<(Box<dyn Comm>, Partition)>,
 ) -> Result<BenchReport, BenchError> {
     let material = sim.bodies()[0].model_name();
     let mut halo = match comm {
-        Some((c, part)) => Some(DistributedHalo::new(c, part, Rebalance::Never, &mut sim)?),
+        Some((c, part)) => {
+            let mut h = DistributedHalo::new(c, part, Rebalance::Never, &mut sim)?;
+            h.set_overlap(knobs.overlap);
+            Some(h)
+        }
         None => None,
     };
     let (median, blocks, mine) = time_steps(&mut sim, steps, halo.as_mut())?;
@@ -489,13 +514,13 @@ mod tests {
         // Against one rank of a distributed run, which keeps every P2G tile as the ranks of a
         // larger one do (`Halo::needs_tiles`); a plain one-process run keeps one wave of them.
         let one = firn_mpi::local::run(1, |c| {
-            run_case_with("fluid-131k", 1, 1, Lanes::Vector, Some(Box::new(c))).unwrap()
+            run_case_with("fluid-131k", 1, 1, Knobs::default(), Some(Box::new(c))).unwrap()
         })
         .pop()
         .unwrap()
         .unwrap();
         let reports = firn_mpi::local::run(2, |c| {
-            run_case_with("fluid-131k", 1, 1, Lanes::Vector, Some(Box::new(c))).unwrap()
+            run_case_with("fluid-131k", 1, 1, Knobs::default(), Some(Box::new(c))).unwrap()
         });
         let reports: Vec<BenchReport> = reports.into_iter().map(|r| r.unwrap()).collect();
         let per = reports[0].per_rank.as_ref().unwrap();

@@ -167,6 +167,11 @@ enum Command {
         /// reference), to time one against the other.
         #[arg(long, default_value = "vector", value_parser = ["vector", "scalar"])]
         lanes: String,
+        /// Under mpirun: `on` overlaps each halo exchange with the work that needs nothing
+        /// from it, `off` waits for the messages first (same bits), to time one against the
+        /// other.
+        #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+        overlap: String,
         /// Print JSON (the only format; accepted for scripts).
         #[arg(long)]
         json: bool,
@@ -463,12 +468,16 @@ fn main() -> ExitCode {
             steps,
             threads,
             lanes,
+            overlap,
             ..
         } => {
-            let lanes = if lanes == "scalar" {
-                firn_sim::Lanes::Scalar
-            } else {
-                firn_sim::Lanes::Vector
+            let knobs = firn::bench::Knobs {
+                lanes: if lanes == "scalar" {
+                    firn_sim::Lanes::Scalar
+                } else {
+                    firn_sim::Lanes::Vector
+                },
+                overlap: overlap == "on",
             };
             let case = case.unwrap_or_default();
             // Under mpirun: every rank times its part; rank 0 prints the whole job's line.
@@ -478,7 +487,7 @@ fn main() -> ExitCode {
             };
             let rank = comm.as_ref().map_or(0, |c| c.rank());
             let threads = firn::mpi::launcher::threads_per_rank(threads);
-            match firn::bench::run_case_with(&case, steps, threads, lanes, comm) {
+            match firn::bench::run_case_with(&case, steps, threads, knobs, comm) {
                 Ok(r) => {
                     if rank == 0 {
                         println!("{}", serde_json::to_string(&r).unwrap_or_default());

@@ -46,13 +46,27 @@ enum Split {
 }
 
 /// The gathered state after `steps` steps on `ranks` in-process ranks (rank 0's result), or
-/// every rank's error.
+/// every rank's error; the halo overlaps its exchanges with interior work (the default).
 fn distributed<const D: usize>(
     src: &str,
     steps: usize,
     ranks: usize,
     split: Split,
     policy: Rebalance,
+    start: Option<&[u8]>,
+) -> Vec<Result<Option<Vec<u8>>, SimError>>
+where
+    FixedCorotated: Snapshot<D>,
+{
+    distributed_with(src, steps, ranks, (split, policy, true), start)
+}
+
+/// [`distributed`] with the halo's overlap on or off.
+fn distributed_with<const D: usize>(
+    src: &str,
+    steps: usize,
+    ranks: usize,
+    (split, policy, overlap): (Split, Rebalance, bool),
     start: Option<&[u8]>,
 ) -> Vec<Result<Option<Vec<u8>>, SimError>>
 where
@@ -77,6 +91,7 @@ where
                 DistributedHalo::new(comm, part, policy, &mut b.sim).unwrap()
             }
         };
+        halo.set_overlap(overlap);
         let mut result = Ok(());
         for _ in 0..steps {
             let dt = b.sim.stable_dt();
@@ -152,6 +167,25 @@ fn water_and_jelly_2d_match_one_process_at_every_rank_count() {
         Split::Balanced,
         Rebalance::Never,
     );
+}
+
+/// The halo's waits without overlap: the step runs the same passes one after the other.
+#[test]
+fn a_halo_without_overlap_matches_one_process_too() {
+    let reference = one_process::<2>(WATER_JELLY_2D, 30).unwrap();
+    for n in [2, 3] {
+        let got = distributed_with::<2>(
+            WATER_JELLY_2D,
+            30,
+            n,
+            (Split::Skewed, Rebalance::Never, false),
+            None,
+        );
+        assert!(
+            got[0].as_ref().unwrap().as_ref() == Some(&reference),
+            "{n} ranks without overlap differ from one process"
+        );
+    }
 }
 
 /// FLIP (extra grid channels) with the cubic kernel (a wider stencil in the same blocks).

@@ -9,7 +9,7 @@
 //! order, then its own sources. That is the one-process sequence of float additions.
 
 use crate::comm::{Comm, CommExt};
-use crate::partition::{Partition, block_weights, cost_per_particle, imbalance};
+use crate::partition::{Partition, block_weights, cost_per_particle, imbalance, merge_weights};
 use crate::wire::{Reader, Writer};
 use firn_grid::{BlockKey, Channels, Ownership, SparseGrid};
 use firn_sim::{AnyBody, Candidate, Halo, Part, PartSrc, SimError, Simulation};
@@ -59,7 +59,24 @@ pub struct DistributedHalo<C: Comm> {
     ghosts: Vec<(usize, Vec<u32>)>,
     /// This step's owned blocks that lower ranks wrote into, per sender: slots to answer.
     replies: Vec<(usize, Vec<u32>)>,
+    /// What the next [`Halo::transfer`] sends.
+    pending: Pending,
+    /// What the last [`Halo::transfer`] received, by source rank.
+    arrived: Vec<(usize, Vec<u8>)>,
+    /// Whether the step's independent work runs during transfers ([`Halo::overlaps`]).
+    overlap: bool,
     stats: HaloStats,
+}
+
+/// The messages a `post_*` hook prepared for the next [`Halo::transfer`].
+enum Pending {
+    /// Nothing to send.
+    Nothing,
+    /// Ghost-block contributions, per owner (a sparse exchange: senders are not known).
+    P2g(Vec<(usize, Vec<u8>)>),
+    /// Velocities for the ranks whose ghosts they are; one message comes back from each
+    /// owner of this rank's ghosts.
+    Velocities(Vec<(usize, Vec<u8>)>),
 }
 
 impl<C: Comm> DistributedHalo<C> {
@@ -79,6 +96,9 @@ impl<C: Comm> DistributedHalo<C> {
             policy,
             ghosts: Vec::new(),
             replies: Vec::new(),
+            pending: Pending::Nothing,
+            arrived: Vec::new(),
+            overlap: true,
             stats: HaloStats::default(),
         })
     }
@@ -96,6 +116,13 @@ impl<C: Comm> DistributedHalo<C> {
                 reason: e.to_string(),
             })?;
         Self::new(comm, part, policy, sim)
+    }
+
+    /// Whether each step runs the work that needs nothing from other ranks while its halo
+    /// messages travel (on by default; off, the step waits for them first). Either way the
+    /// bits are the same.
+    pub fn set_overlap(&mut self, on: bool) {
+        self.overlap = on;
     }
 
     /// The communicator.
@@ -151,21 +178,24 @@ impl<C: Comm> DistributedHalo<C> {
         if !force && threshold.is_some_and(|t| now <= t) {
             return false;
         }
-        // Every rank's block weights, in rank order: sorted by key, since ranges are.
+        // Every rank's block weights, merged by key: before migration (`Rebalance::EveryStep`)
+        // a rank still holds the particles that left its range in this step, so the ranks'
+        // lists, joined in rank order, are neither sorted nor free of repeated keys.
         let mine: Vec<u64> = block_weights(bodies)
             .into_iter()
             .flat_map(|(k, w)| [k.0, w])
             .collect();
-        let all: Vec<(BlockKey, u64)> = self
-            .comm
-            .all_gather_u64(&mine)
-            .into_iter()
-            .flat_map(|v| {
-                v.chunks_exact(2)
-                    .map(|c| (BlockKey(c[0]), c[1]))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
+        let all: Vec<(BlockKey, u64)> = merge_weights(
+            self.comm
+                .all_gather_u64(&mine)
+                .into_iter()
+                .flat_map(|v| {
+                    v.chunks_exact(2)
+                        .map(|c| (BlockKey(c[0]), c[1]))
+                        .collect::<Vec<_>>()
+                })
+                .collect(),
+        );
         let Ok(next) = Partition::balanced(&all, self.comm.size()) else {
             return false;
         };
@@ -292,7 +322,11 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         true
     }
 
-    fn exchange_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
+    fn overlaps(&self) -> bool {
+        self.overlap
+    }
+
+    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
         let t0 = Instant::now();
         let me = self.comm.rank();
         let n = tile_channels * SparseGrid::<D>::NODES;
@@ -336,7 +370,31 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         }
         self.stats.ghost_blocks += by_owner.iter().map(|e| e.1.len() as u64).sum::<u64>();
         self.ghosts = by_owner;
-        let got = self.comm.exchange(sends);
+        self.pending = Pending::P2g(sends);
+        self.stats.p2g += t0.elapsed();
+    }
+
+    fn transfer(&mut self) {
+        let t0 = Instant::now();
+        match std::mem::replace(&mut self.pending, Pending::Nothing) {
+            Pending::Nothing => {}
+            Pending::P2g(sends) => {
+                self.arrived = self.comm.exchange(sends);
+                self.stats.p2g += t0.elapsed();
+            }
+            Pending::Velocities(sends) => {
+                let from: Vec<usize> = self.ghosts.iter().map(|g| g.0).collect();
+                self.arrived = self.comm.exchange_known(sends, &from);
+                self.stats.velocities += t0.elapsed();
+            }
+        }
+    }
+
+    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
+        let t0 = Instant::now();
+        let me = self.comm.rank();
+        let n = tile_channels * SparseGrid::<D>::NODES;
+        let got = std::mem::take(&mut self.arrived);
         // Decode: per received block its partial sum and raw octants, in sender order.
         let mut floats: Vec<f32> = Vec::new();
         let mut order: Vec<BlockKey> = Vec::new();
@@ -397,7 +455,7 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         self.stats.p2g += t0.elapsed();
     }
 
-    fn exchange_velocities(&mut self, grid: &mut SparseGrid<D>) {
+    fn post_velocities(&mut self, grid: &SparseGrid<D>) {
         let t0 = Instant::now();
         let np = SparseGrid::<D>::NODES;
         let vel = (grid.channels() - Channels::VELOCITY) * np;
@@ -413,8 +471,16 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
                 (*dst, w.0)
             })
             .collect();
-        let from: Vec<usize> = self.ghosts.iter().map(|g| g.0).collect();
-        let got = self.comm.exchange_known(sends, &from);
+        self.pending = Pending::Velocities(sends);
+        self.stats.velocities += t0.elapsed();
+    }
+
+    fn fold_velocities(&mut self, grid: &mut SparseGrid<D>) {
+        let t0 = Instant::now();
+        let np = SparseGrid::<D>::NODES;
+        let vel = (grid.channels() - Channels::VELOCITY) * np;
+        let at = Channels::VELOCITY * np;
+        let got = std::mem::take(&mut self.arrived);
         let mut v = Vec::with_capacity(vel);
         for ((_, msg), (_, slots)) in got.iter().zip(&self.ghosts) {
             let mut r = Reader::new(msg);
@@ -488,6 +554,9 @@ mod tests {
             policy: Rebalance::Never,
             ghosts: Vec::new(),
             replies: Vec::new(),
+            pending: Pending::Nothing,
+            arrived: Vec::new(),
+            overlap: true,
             stats: HaloStats::default(),
         }
     }

@@ -38,6 +38,12 @@ pub enum PartitionError {
         /// Index of the offending cut.
         at: usize,
     },
+    /// Block weights to cut that are not sorted by strictly increasing key.
+    #[error("block weights must be sorted by strictly increasing key (entry {at} is not)")]
+    Unsorted {
+        /// Index of the offending entry.
+        at: usize,
+    },
 }
 
 impl Partition {
@@ -54,11 +60,16 @@ impl Partition {
         Ok(Partition { cuts })
     }
 
-    /// Cut `blocks` (sorted by key, with their weights) into `ranks` ranges of about equal
-    /// weight. Deterministic integer arithmetic: every rank computes the same cuts.
+    /// Cut `blocks` (sorted by strictly increasing key, with their weights; see
+    /// [`merge_weights`]) into `ranks` ranges of about equal weight. Deterministic integer
+    /// arithmetic: every rank computes the same cuts.
     pub fn balanced(blocks: &[(BlockKey, u64)], ranks: usize) -> Result<Self, PartitionError> {
         if ranks == 0 {
             return Err(PartitionError::NoRanks);
+        }
+        // Unsorted blocks would give decreasing cuts: ranges and owners that disagree.
+        if let Some(at) = blocks.windows(2).position(|w| w[1].0 <= w[0].0) {
+            return Err(PartitionError::Unsorted { at: at + 1 });
         }
         let total: u128 = blocks.iter().map(|b| b.1 as u128).sum();
         let mut cuts = Vec::with_capacity(ranks - 1);
@@ -193,6 +204,15 @@ mod tests {
         let p = Partition::balanced(&blocks[..3], 7).unwrap();
         assert_eq!(p.loads(&blocks[..3]).iter().sum::<u64>(), 30);
         assert!(Partition::from_cuts(vec![BlockKey(5), BlockKey(2)]).is_err());
+        // Unsorted weights (two ranks' lists joined before migration) are refused.
+        let joined = [(BlockKey(9), 1), (BlockKey(3), 1), (BlockKey(9), 1)];
+        assert_eq!(
+            Partition::balanced(&joined, 2),
+            Err(PartitionError::Unsorted { at: 1 })
+        );
+        let merged = merge_weights(joined.to_vec());
+        assert_eq!(merged, [(BlockKey(3), 1), (BlockKey(9), 2)]);
+        assert!(Partition::balanced(&merged, 2).is_ok());
         assert_eq!(
             Partition::balanced(&blocks, 0),
             Err(PartitionError::NoRanks)

@@ -246,8 +246,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
     fn g2p_impl<K: Kernel, const GRAD: bool>(
         &mut self,
         ctx: &StepCtx<D>,
-        grid: &SparseGrid<D>,
-        set: usize,
+        (grid, set, select): (&SparseGrid<D>, usize, Option<&[bool]>),
     ) -> G2pOutcome {
         let channels = ctx.transfer.channels(D).gathered();
         let starts = self.binning.starts();
@@ -276,6 +275,9 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         };
         let first = firn_grid::Channels::VELOCITY;
         let run = |b: usize, p: BlockParticlesMut<'_, D, M::State>| {
+            if select.is_some_and(|s| !s[b]) {
+                return G2pOutcome::default();
+            }
             let mut tile = [0.0f32; 6 * 512];
             let tile = &mut tile[..channels.max(crate::lanes::NODE) * nodes_per_tile(D)];
             grid.fill_tile(set, b, (first, channels), order, tile);
@@ -384,6 +386,8 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     /// This body's tiles after the last P2G, those of the blocks it was given.
     fn tiles(&self) -> &[f32];
     /// Gather from the grid and update particles; the body is tile set `set` of the grid.
+    /// `select` (one flag per particle block) limits it to the flagged blocks; the fault
+    /// index of the outcome counts every block either way.
     #[doc(hidden)]
     fn g2p(
         &mut self,
@@ -391,6 +395,7 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
         kernel: KernelKind,
         grid: &SparseGrid<D>,
         set: usize,
+        select: Option<&[bool]>,
     ) -> crate::transfer::G2pOutcome;
     /// Re-bin after G2P using the move codes it wrote.
     fn rebin(&mut self, origin: &Vector<D>, inv_dx: Real, kernel: KernelKind);
@@ -580,13 +585,15 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         kernel: KernelKind,
         grid: &SparseGrid<D>,
         set: usize,
+        select: Option<&[bool]>,
     ) -> G2pOutcome {
         let grad = !matches!(ctx.transfer, Transfer::Mls);
+        let at = (grid, set, select);
         match (kernel, grad) {
-            (KernelKind::Quadratic, false) => self.g2p_impl::<Quadratic, false>(ctx, grid, set),
-            (KernelKind::Quadratic, true) => self.g2p_impl::<Quadratic, true>(ctx, grid, set),
-            (KernelKind::Cubic, false) => self.g2p_impl::<Cubic, false>(ctx, grid, set),
-            (KernelKind::Cubic, true) => self.g2p_impl::<Cubic, true>(ctx, grid, set),
+            (KernelKind::Quadratic, false) => self.g2p_impl::<Quadratic, false>(ctx, at),
+            (KernelKind::Quadratic, true) => self.g2p_impl::<Quadratic, true>(ctx, at),
+            (KernelKind::Cubic, false) => self.g2p_impl::<Cubic, false>(ctx, at),
+            (KernelKind::Cubic, true) => self.g2p_impl::<Cubic, true>(ctx, at),
         }
     }
     fn emit(&mut self, positions: &[Vector<D>], velocity: &Vector<D>, ids: &[u32]) {

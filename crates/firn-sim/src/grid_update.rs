@@ -21,10 +21,16 @@ pub(crate) struct GridCtx<'a, const D: usize> {
     pub keep_old: bool,
 }
 
-/// Update every owned block: `v = p / m + dt g` (Jiang 2016, eq. 177), then walls and
-/// colliders. Channels `1 ..= D` hold momentum on entry and velocity on exit. For FLIP the
-/// stress force arrives separately: `v_old = p / m`, `v = (p + f) / m + dt g`.
-pub(crate) fn update_grid<const D: usize>(grid: &mut SparseGrid<D>, ctx: &GridCtx<'_, D>) {
+/// Update every owned block (with `select`, one flag per slot, only the flagged ones among
+/// them): `v = p / m + dt g` (Jiang 2016, eq. 177), then walls and colliders. Channels
+/// `1 ..= D` hold momentum on entry and velocity on exit. For FLIP the stress force arrives
+/// separately: `v_old = p / m`, `v = (p + f) / m + dt g`. Blocks are independent, so updating
+/// them in several calls gives the same bits as one.
+pub(crate) fn update_grid<const D: usize>(
+    grid: &mut SparseGrid<D>,
+    ctx: &GridCtx<'_, D>,
+    select: Option<&[bool]>,
+) {
     let np = SparseGrid::<D>::NODES;
     let ch = Channels::new(D, ctx.keep_old);
     let stride = grid.stride();
@@ -32,8 +38,9 @@ pub(crate) fn update_grid<const D: usize>(grid: &mut SparseGrid<D>, ctx: &GridCt
     data.par_chunks_mut(stride)
         .zip(coords.par_iter())
         .zip(owned.par_iter())
-        .for_each(|((block, coord), &own)| {
-            if !own {
+        .enumerate()
+        .for_each(|(slot, ((block, coord), &own))| {
+            if !own || select.is_some_and(|s| !s[slot]) {
                 return;
             }
             for l in 0..np {

@@ -98,22 +98,44 @@ impl Candidate {
 
 /// Communication added to a step by a distributed driver. Every rank calls every hook in the
 /// same order; hooks that communicate are collective.
+///
+/// Each exchange has three parts, so that the stepper can overlap the wait with work that
+/// needs nothing from other ranks: `post_*` reads what to send from the grid, [`Halo::transfer`]
+/// moves the messages (the only hook that waits for other ranks; it touches neither grid nor
+/// particles), and `fold_*` writes what arrived into the grid. While the P2G messages travel
+/// the stepper updates the owned blocks no other rank writes into; while the velocities
+/// travel it runs G2P on the particle blocks that read no ghost block.
 pub trait Halo<const D: usize> {
     /// The blocks this rank owns: its grid updates them, its particles live in them, and
     /// emitted particles elsewhere are left to their owners.
     fn ownership(&self) -> Ownership;
 
-    /// After the local P2G and gather: send ghost-block contributions to their owners and
-    /// fold what arrives into the owned blocks (adding blocks only others write into), in the
-    /// one-process order. `tiles` are the bodies' tiles, `tile_channels` floats per node.
-    fn exchange_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
+    /// After the local P2G and gather: prepare the ghost-block contributions for their owners.
+    /// `tiles` are the bodies' tiles, `tile_channels` floats per node.
+    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
 
-    /// Whether [`Halo::exchange_p2g`] reads the tiles: then P2G keeps every particle block's
-    /// tile until it has run, instead of one wave at a time; otherwise it is given none.
+    /// Send what the last `post_*` prepared and receive what the other ranks sent for it.
+    /// Runs on the thread that steps, alongside the step's pool.
+    fn transfer(&mut self);
+
+    /// After [`Halo::transfer`] of the P2G messages: fold what arrived into the owned blocks
+    /// (adding blocks only others write into), in the one-process order. Only owned blocks
+    /// with a source block another rank owns change.
+    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
+
+    /// Whether the P2G hooks read the tiles: then P2G keeps every particle block's tile until
+    /// they have run, instead of one wave at a time; otherwise they are given none.
     fn needs_tiles(&self) -> bool;
 
-    /// After the grid update: copy the owners' velocity channels into the ghost blocks.
-    fn exchange_velocities(&mut self, grid: &mut SparseGrid<D>);
+    /// Whether the stepper runs its independent work while [`Halo::transfer`] waits (`false`:
+    /// the transfer first, then the work; the bits are the same either way).
+    fn overlaps(&self) -> bool;
+
+    /// After the grid update: prepare the owners' velocity channels for the ghost blocks.
+    fn post_velocities(&mut self, grid: &SparseGrid<D>);
+
+    /// After [`Halo::transfer`] of the velocities: copy them into the ghost blocks.
+    fn fold_velocities(&mut self, grid: &mut SparseGrid<D>);
 
     /// Element-wise maximum over all ranks, in place.
     fn max_all(&mut self, v: &mut [f64]);
@@ -137,11 +159,17 @@ impl<const D: usize> Halo<D> for Serial {
     fn ownership(&self) -> Ownership {
         Ownership::All
     }
-    fn exchange_p2g(&mut self, _: &mut SparseGrid<D>, _: &[&[f32]], _: usize) {}
+    fn post_p2g(&mut self, _: &SparseGrid<D>, _: &[&[f32]], _: usize) {}
+    fn transfer(&mut self) {}
+    fn fold_p2g(&mut self, _: &mut SparseGrid<D>, _: &[&[f32]], _: usize) {}
     fn needs_tiles(&self) -> bool {
         false
     }
-    fn exchange_velocities(&mut self, _: &mut SparseGrid<D>) {}
+    fn overlaps(&self) -> bool {
+        false
+    }
+    fn post_velocities(&mut self, _: &SparseGrid<D>) {}
+    fn fold_velocities(&mut self, _: &mut SparseGrid<D>) {}
     fn max_all(&mut self, _: &mut [f64]) {}
     fn first_of(&mut self, local: Option<Candidate>, _: &[usize]) -> Option<Candidate> {
         local

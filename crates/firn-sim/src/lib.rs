@@ -24,6 +24,7 @@ mod grid_update;
 pub mod halo;
 mod lanes;
 pub mod migrate;
+mod overlap;
 pub mod place;
 mod report;
 mod simulation;

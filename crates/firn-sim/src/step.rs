@@ -2,14 +2,15 @@
 //! [`Halo`] adds the communication of a distributed run between the passes; the one-process
 //! run uses [`Serial`], whose hooks do nothing, so both runs execute the same code.
 
-use crate::body::block_of;
+use crate::body::{AnyBody, block_of};
 use crate::config::Transfer;
 use crate::error::SimError;
 use crate::grid_update::{GridCtx, update_grid};
 use crate::halo::{Candidate, Halo, Serial};
 use crate::migrate::{Part, PartSrc};
+use crate::overlap::{self, overlapped};
 use crate::simulation::{Simulation, StepStats};
-use crate::transfer::Fault;
+use crate::transfer::{Fault, G2pOutcome};
 use crate::waves::{self, WAVE_BLOCKS_PER_THREAD};
 use firn_grid::{BlockKey, Ownership};
 use firn_math::{Real, Vector};
@@ -115,6 +116,11 @@ impl<const D: usize> Simulation<D> {
 
     /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks.
     pub fn phase_grid_update(&mut self, dt: f64) {
+        self.update_blocks(dt, None);
+    }
+
+    /// The grid update of the owned blocks `select` flags (one flag per slot; `None`: all).
+    fn update_blocks(&mut self, dt: f64, select: Option<&[bool]>) {
         let gctx = GridCtx {
             origin: Vector::<D>::from(self.config.domain_min),
             dx: self.config.dx,
@@ -127,18 +133,40 @@ impl<const D: usize> Simulation<D> {
             keep_old: matches!(self.config.transfer, Transfer::Flip { .. }),
         };
         let grid = &mut self.grid;
-        self.pool.install(|| update_grid(grid, &gctx));
+        self.pool.install(|| update_grid(grid, &gctx, select));
     }
 
     /// Phase 3: gather velocities, update particle state, advect, check every particle, re-bin.
     /// Time advances by `dt` when it succeeds.
     pub fn phase_g2p(&mut self, dt: f64) -> Result<StepStats, SimError> {
-        self.finish_step(dt, &mut Serial)
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        let outcomes = self.g2p_pass(dt, None);
+        self.finish_step(dt, outcomes, &mut Serial)
     }
 
-    /// G2P and re-binning of this rank's particles; every body is advanced and re-binned even
-    /// when one faults, so the state stays consistent (and inspectable).
-    fn g2p_local(&mut self, dt: f64) -> LocalOutcome {
+    /// G2P of the particle blocks `select` flags (one list of flags per body; `None`: all),
+    /// without re-binning; one outcome per body.
+    fn g2p_pass(&mut self, dt: f64, select: Option<&[Vec<bool>]>) -> Vec<G2pOutcome> {
+        let ctx = self.step_ctx(dt);
+        let kernel = self.config.kernel;
+        let (bodies, grid) = (&mut self.bodies, &self.grid);
+        self.pool.install(|| {
+            bodies
+                .iter_mut()
+                .enumerate()
+                .map(|(set, b)| {
+                    let sel = select.map(|s| s[set].as_slice());
+                    b.g2p(&ctx, kernel, grid, set, sel)
+                })
+                .collect()
+        })
+    }
+
+    /// What this rank's G2P found (`outcomes`, one per body), and the re-binning of every body
+    /// (also when one faulted, so the state stays consistent and inspectable).
+    fn g2p_local(&mut self, dt: f64, outcomes: Vec<G2pOutcome>) -> LocalOutcome {
         let ctx = self.step_ctx(dt);
         let kernel = self.config.kernel;
         let pool = Arc::clone(&self.pool);
@@ -149,8 +177,7 @@ impl<const D: usize> Simulation<D> {
                 body_speed: Vec::with_capacity(self.bodies.len()),
                 fault: None,
             };
-            for (set, b) in self.bodies.iter_mut().enumerate() {
-                let o = b.g2p(&ctx, kernel, &self.grid, set);
+            for (set, (b, o)) in self.bodies.iter_mut().zip(outcomes).enumerate() {
                 if let (None, Some((i, fault))) = (&out.fault, o.fault) {
                     // Its position before re-binning changes what binned index i means.
                     let x = b.positions()[b.binned_order()[i] as usize];
@@ -165,14 +192,16 @@ impl<const D: usize> Simulation<D> {
         })
     }
 
-    /// G2P, the agreement of all ranks on the maxima and faults (one max reduction of the
-    /// maxima, the fault flag and each body's fastest speed), the report and, when the step
-    /// succeeded, migration.
-    fn finish_step(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
-        if let Some(e) = &self.failed {
-            return Err(e.clone());
-        }
-        let local = self.g2p_local(dt);
+    /// After G2P (`outcomes`, one per body): re-binning, the agreement of all ranks on the
+    /// maxima and faults (one max reduction of the maxima, the fault flag and each body's
+    /// fastest speed), the report and, when the step succeeded, migration.
+    fn finish_step(
+        &mut self,
+        dt: f64,
+        outcomes: Vec<G2pOutcome>,
+        halo: &mut dyn Halo<D>,
+    ) -> Result<StepStats, SimError> {
+        let local = self.g2p_local(dt, outcomes);
         let mut m = vec![
             f64::from(local.max_speed),
             f64::from(local.max_wave),
@@ -243,10 +272,11 @@ impl<const D: usize> Simulation<D> {
         self.step_with(dt, &mut Serial)
     }
 
-    /// One step with a [`Halo`]'s communication between the passes: emit, P2G,
-    /// `exchange_p2g`, grid update, `exchange_velocities`, G2P, one max reduction of
-    /// (max speed, max wave speed, fault flag), report, `migrate`. With [`Serial`] this is
-    /// [`Simulation::step`].
+    /// One step with a [`Halo`]'s communication between the passes: emit, P2G, the ghost
+    /// contributions to their owners, grid update, the owners' velocities to the ghosts, G2P,
+    /// one max reduction of (max speed, max wave speed, fault flag), report, `migrate`. Each
+    /// exchange overlaps with the work that needs nothing from it ([`crate::overlap`]). With
+    /// [`Serial`] this is [`Simulation::step`].
     pub fn step_with(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
         if let Some(e) = &self.failed {
             return Err(e.clone());
@@ -264,20 +294,43 @@ impl<const D: usize> Simulation<D> {
         } else {
             self.phase_p2g(dt);
         }
-        {
-            let tiles: Vec<&[f32]> = match keep {
-                true => self.bodies.iter().map(|b| b.tiles()).collect(),
-                false => Vec::new(),
-            };
-            halo.exchange_p2g(
-                &mut self.grid,
-                &tiles,
-                self.config.transfer.channels(D).count(),
-            );
+        let channels = self.config.transfer.channels(D).count();
+        halo.post_p2g(&self.grid, &tiles_of(&self.bodies, keep), channels);
+        // One process owns everything: one pass each, nothing to wait for.
+        let split = own != Ownership::All;
+        let done = split.then(|| overlap::final_after_local_fold(&self.grid, own));
+        let pool = Arc::clone(&self.pool);
+        overlapped(&pool, halo, || self.update_blocks(dt, done.as_deref()));
+        halo.fold_p2g(&mut self.grid, &tiles_of(&self.bodies, keep), channels);
+        if split {
+            let rest: Vec<bool> = overlap::final_after_local_fold(&self.grid, own)
+                .iter()
+                .map(|f| !f)
+                .collect();
+            self.update_blocks(dt, Some(&rest));
         }
-        self.phase_grid_update(dt);
-        halo.exchange_velocities(&mut self.grid);
-        self.finish_step(dt, halo)
+        halo.post_velocities(&self.grid);
+        let interior: Option<Vec<Vec<bool>>> = split.then(|| {
+            (0..self.bodies.len())
+                .map(|set| {
+                    let blocks = self.bodies[set].particle_blocks().len();
+                    overlap::reads_only_owned(&self.grid, set, blocks)
+                })
+                .collect()
+        });
+        let mut outcomes = overlapped(&pool, halo, || self.g2p_pass(dt, interior.as_deref()));
+        halo.fold_velocities(&mut self.grid);
+        if let Some(interior) = interior {
+            let boundary: Vec<Vec<bool>> = interior
+                .iter()
+                .map(|b| b.iter().map(|i| !i).collect())
+                .collect();
+            let rest = self.g2p_pass(dt, Some(&boundary));
+            for (o, r) in outcomes.iter_mut().zip(rest) {
+                *o = o.merge(r);
+            }
+        }
+        self.finish_step(dt, outcomes, halo)
     }
 
     /// Add this step's particles from every active emitter (fractional counts carry over),
@@ -375,5 +428,14 @@ impl<const D: usize> Simulation<D> {
             n += 1;
         }
         Ok(n)
+    }
+}
+
+/// The bodies' tiles, for a halo that reads them (`keep`); none otherwise.
+fn tiles_of<const D: usize>(bodies: &[AnyBody<D>], keep: bool) -> Vec<&[f32]> {
+    if keep {
+        bodies.iter().map(|b| b.tiles()).collect()
+    } else {
+        Vec::new()
     }
 }
