@@ -326,8 +326,11 @@ mod tests {
 
     #[test]
     fn only_a_regular_file_of_the_length_its_header_gives_is_read() {
-        let dir = std::env::temp_dir().join(format!("firn-ckpt-read-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::Builder::new()
+            .prefix("firn-ckpt-read-")
+            .tempdir()
+            .unwrap();
+        let dir = scratch.path().to_path_buf();
         let b = encode(&sample());
         let good = dir.join("good.firnckpt");
         std::fs::write(&good, &b).unwrap();
@@ -345,7 +348,6 @@ mod tests {
             "not a regular file"
         );
         assert!(read(&dir).unwrap_err().contains("not a regular file"));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -146,16 +146,20 @@ pub(crate) fn claim(out: &Path, how: &Claim) -> Result<(), RunError> {
 mod tests {
     use super::*;
 
-    fn dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("firn-claim-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(d.join("checkpoint")).unwrap();
+    /// A scratch directory with a `checkpoint/` inside, removed when the guard drops.
+    fn dir(name: &str) -> tempfile::TempDir {
+        let d = tempfile::Builder::new()
+            .prefix(&format!("firn-claim-{name}-"))
+            .tempdir()
+            .unwrap();
+        std::fs::create_dir_all(d.path().join("checkpoint")).unwrap();
         d
     }
 
     #[test]
     fn a_directory_of_another_scene_is_refused_and_force_clears_only_its_outputs() {
         let d = dir("other");
+        let d = d.path().to_path_buf();
         let how = |mine: &RunManifest, force: bool| Claim {
             mine: mine.clone(),
             force,
@@ -195,6 +199,7 @@ mod tests {
     #[test]
     fn frames_without_a_manifest_are_refused() {
         let d = dir("bare");
+        let d = d.path().to_path_buf();
         std::fs::write(d.join("volume_0003.vdb"), b"x").unwrap();
         let how = Claim {
             mine: RunManifest::new(Path::new("a.toml"), 1),

@@ -299,11 +299,12 @@ fn utc(secs: u64) -> String {
 mod tests {
     use super::*;
 
-    fn dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("firn-lock-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch directory, removed when the returned guard drops.
+    fn dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("firn-lock-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
@@ -316,6 +317,7 @@ mod tests {
     #[test]
     fn a_held_directory_is_refused_and_freed_on_drop() {
         let d = dir("held");
+        let d = d.path().to_path_buf();
         let lock = OutLock::acquire(&d).unwrap();
         assert!(lock.took_over().is_none());
         let text = std::fs::read_to_string(lock.path()).unwrap();
@@ -334,6 +336,7 @@ mod tests {
     #[test]
     fn a_dead_holders_file_is_taken_over_and_a_link_is_refused() {
         let d = dir("stale");
+        let d = d.path().to_path_buf();
         let dead = Holder {
             pid: 4_000_000,
             host: "elsewhere".into(),

@@ -248,7 +248,11 @@ mod tests {
 
     #[test]
     fn a_sweep_writes_its_table_and_both_charts() {
-        let dir = std::env::temp_dir().join(format!("firn-sweep-{}", std::process::id()));
+        let scratch = tempfile::Builder::new()
+            .prefix("firn-sweep-")
+            .tempdir()
+            .unwrap();
+        let dir = scratch.path().join("sweep");
         let reports = vec![
             report("fluid-131k", "fluid", 131_072, 1.2e7, 25 << 20),
             report("fluid-1m", "fluid", 1 << 20, 1.1e7, 180 << 20),

@@ -39,7 +39,7 @@ fn restored_state(scene: &Path, out: &Path, frame: u32) -> Vec<u8> {
 }
 
 /// A fresh directory named after `tag` holding the 2D pour at 48 fps (`pour.toml`).
-fn pour_scene(tag: &str) -> (PathBuf, PathBuf) {
+fn pour_scene(tag: &str) -> (common::Scratch, PathBuf) {
     let dir = common::tempdir(tag);
     let scene = dir.join("pour.toml");
     std::fs::write(&scene, format!("{POUR_2D}[sim]\nfps = 48\n")).unwrap();
@@ -47,7 +47,7 @@ fn pour_scene(tag: &str) -> (PathBuf, PathBuf) {
 }
 
 /// [`pour_scene`] and its one-process run to frame 3 in `one/`, the reference of a test.
-fn pour_and_one_process(tag: &str) -> (PathBuf, PathBuf, PathBuf) {
+fn pour_and_one_process(tag: &str) -> (common::Scratch, PathBuf, PathBuf) {
     let (dir, scene) = pour_scene(tag);
     let one = dir.join("one");
     firn::run::run(&options(&scene, &one, 3, false)).unwrap();
@@ -101,7 +101,6 @@ fn part_sets_restore_the_one_process_state_at_any_rank_count() {
         &one.join("particles_0003.ply"),
         &out.join("particles_0003.ply"),
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -144,7 +143,6 @@ fn a_damaged_part_sends_every_rank_back_to_the_older_checkpoint() {
         &one.join("particles_0003.ply"),
         &out.join("particles_0003.ply"),
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -174,7 +172,6 @@ fn old_part_sets_are_pruned_like_whole_checkpoints() {
         .map(|c| c.frame)
         .collect();
     assert_eq!(frames, vec![5, 4, 3]);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -227,5 +224,4 @@ fn a_whole_checkpoint_resumed_on_ranks_is_read_by_rank_0_and_sent_in_shares() {
             .collect();
     assert!(errors[0].contains("different scene file"), "{}", errors[0]);
     assert_eq!(errors[0], errors[1]);
-    let _ = std::fs::remove_dir_all(&dir);
 }

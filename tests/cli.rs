@@ -379,7 +379,6 @@ fn a_run_without_a_terminal_prints_a_line_per_frame_and_quiet_keeps_the_summary(
     assert!(!quiet.contains("frame "), "{quiet}");
     assert_eq!(quiet.lines().count(), 1, "{quiet}");
     assert!(quiet.starts_with("wrote 4 frames of "), "{quiet}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -407,7 +406,6 @@ fn a_run_into_another_scenes_frames_is_refused_unless_forced() {
         "frame 2 of the other scene is removed"
     );
     assert!(std::fs::read(out.join("particles_0001.ply")).unwrap() != before);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -53,7 +53,9 @@ fn python(script: &str) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
-fn run_scene(name: &str) -> (PathBuf, firn::scene::BuiltScene<3>) {
+/// The scene run into `out/` of a scratch directory (kept alive by the caller), and the
+/// scene built once more to compare with.
+fn run_scene(name: &str) -> (common::Scratch, PathBuf, firn::scene::BuiltScene<3>) {
     let dir = tempdir(&format!("output-{name}"));
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, SCENE).unwrap();
@@ -61,12 +63,12 @@ fn run_scene(name: &str) -> (PathBuf, firn::scene::BuiltScene<3>) {
     run(&scene, &out, &[]);
     let pool = firn::run::pool(1);
     let s = firn::scene::Scene::parse(SCENE, &scene).unwrap();
-    (out, s.build::<3>(SCENE, &scene, pool).unwrap())
+    (dir, out, s.build::<3>(SCENE, &scene, pool).unwrap())
 }
 
 #[test]
 fn openvdb_reads_every_grid_firn_wrote() {
-    let (out, built) = run_scene("vdb");
+    let (_dir, out, built) = run_scene("vdb");
     let total_mass: f64 = built
         .sim
         .bodies()
@@ -179,7 +181,7 @@ print(json.dumps(out))
 
 #[test]
 fn meshio_reads_the_particles_with_every_column() {
-    let (out, built) = run_scene("ply");
+    let (_dir, out, built) = run_scene("ply");
     let path = out.join("particles_0001.ply");
     let m = python(&format!(
         r#"
@@ -477,7 +479,6 @@ fn a_settled_water_column_reads_back_hydrostatic_from_vtk() {
     let with = std::fs::read(out.join("particles_0004.ply")).unwrap();
     let without = std::fs::read(plain.join("particles_0004.ply")).unwrap();
     assert_eq!(strip_columns(&with, 15), without);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A firn PLY image without its last `k` float columns.
@@ -613,5 +614,4 @@ fn the_houdini_profile_numbers_files_from_one_names_vel_and_adds_pscale() {
             "{name} differs after --resume"
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -97,5 +97,4 @@ fn ids_are_unique_persist_and_follow_their_particles() {
     // The rows really were shuffled (re-binning, emission), so the check above is not
     // satisfied by ids that merely count rows.
     assert!(moved_rows > 1000, "only {moved_rows} row changes");
-    let _ = std::fs::remove_dir_all(&dir);
 }

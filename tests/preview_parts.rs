@@ -107,7 +107,6 @@ fn same_previews(name: &str, src: &str, frames: u32, ranks: &[usize]) {
             "{name} on {n} ranks"
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

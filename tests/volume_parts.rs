@@ -91,7 +91,6 @@ fn same_volumes(name: &str, src: &str, frames: u32, ranks: &[usize], first: &str
             .replace(".vdb", ".part_0001.ply");
         assert!(out.join(part).exists(), "{name} on {n} ranks");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

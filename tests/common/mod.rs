@@ -3,7 +3,7 @@
 
 pub mod ranks;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// The `firn` binary under test.
@@ -11,12 +11,54 @@ pub fn firn() -> Command {
     Command::new(env!("CARGO_BIN_EXE_firn"))
 }
 
-/// An empty directory `firn-NAME-PID` under the system's temp dir.
-pub fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("firn-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh, empty scratch directory `firn-NAME-*` under the system's temp dir: removed when it
+/// drops, unless the test is failing (a panic is unwinding), when it is kept for a look at
+/// what the run wrote and its path is printed.
+pub struct Scratch(Option<tempfile::TempDir>);
+
+impl Scratch {
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        self.0.as_ref().map_or(Path::new(""), |d| d.path())
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.path().as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking()
+            && let Some(d) = self.0.take()
+        {
+            eprintln!("kept the failing test's directory {}", d.keep().display());
+        }
+    }
+}
+
+/// A new [`Scratch`] directory named after `name`.
+pub fn tempdir(name: &str) -> Scratch {
+    let d = tempfile::Builder::new()
+        .prefix(&format!("firn-{name}-"))
+        .tempdir()
+        .unwrap_or_else(|e| panic!("cannot create a scratch directory for {name}: {e}"));
+    Scratch(Some(d))
 }
 
 /// `firn run SCENE --out OUT --quiet --threads 2 EXTRA...`, asserted to succeed.

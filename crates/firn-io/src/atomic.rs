@@ -116,7 +116,7 @@ fn sync_parent_dir(path: &Path) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::TempDir;
+    use crate::test_util::scratch;
 
     fn entries(dir: &Path) -> Vec<String> {
         let mut v: Vec<String> = std::fs::read_dir(dir)
@@ -129,7 +129,7 @@ mod tests {
 
     #[test]
     fn writes_content_and_leaves_no_temp_file() {
-        let dir = TempDir::new("atomic-content");
+        let dir = scratch("atomic-content");
         let path = dir.path().join("frame.bin");
         write_atomic(&path, b"hello firn").unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"hello firn");
@@ -138,7 +138,7 @@ mod tests {
 
     #[test]
     fn overwrites_existing_file() {
-        let dir = TempDir::new("atomic-overwrite");
+        let dir = scratch("atomic-overwrite");
         let path = dir.path().join("f.txt");
         write_atomic(&path, b"a much longer first version").unwrap();
         write_atomic(&path, b"short").unwrap();
@@ -148,7 +148,7 @@ mod tests {
 
     #[test]
     fn streaming_writer_is_buffered_and_complete() {
-        let dir = TempDir::new("atomic-stream");
+        let dir = scratch("atomic-stream");
         let path = dir.path().join("s.txt");
         write_atomic_with(&path, |w| {
             for i in 0..10_000 {
@@ -165,7 +165,7 @@ mod tests {
 
     #[test]
     fn failing_callback_keeps_old_file_and_removes_temp() {
-        let dir = TempDir::new("atomic-fail");
+        let dir = scratch("atomic-fail");
         let path = dir.path().join("keep.txt");
         write_atomic(&path, b"old").unwrap();
         let err = write_atomic_with(&path, |w| {
@@ -180,7 +180,7 @@ mod tests {
 
     #[test]
     fn missing_directory_error_names_path() {
-        let dir = TempDir::new("atomic-missing");
+        let dir = scratch("atomic-missing");
         let path = dir.path().join("no-such-dir").join("out.ply");
         let err = write_atomic(&path, b"x").unwrap_err();
         assert!(matches!(err, IoError::Write { .. }));
@@ -190,7 +190,7 @@ mod tests {
 
     #[test]
     fn stale_temps_of_other_processes_are_removed() {
-        let dir = TempDir::new("atomic-stale");
+        let dir = scratch("atomic-stale");
         let own = temp_sibling(&dir.path().join("b.ply")).unwrap();
         for name in [
             ".a.ply.tmp-1",

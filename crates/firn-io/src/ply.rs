@@ -448,7 +448,7 @@ pub fn decode_ply(bytes: &[u8]) -> std::result::Result<PlyData, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::TempDir;
+    use crate::test_util::scratch;
 
     const MATS: [&str; 2] = ["fluid", "snow"];
 
@@ -534,7 +534,7 @@ mod tests {
 
     #[test]
     fn round_trip_through_file() {
-        let dir = TempDir::new("ply-roundtrip");
+        let dir = scratch("ply-roundtrip");
         let path = dir.path().join("frame_0001.ply");
         let (x, v, b, j, d) = sample(257);
         let scalars = [
@@ -651,7 +651,7 @@ mod tests {
         };
         assert!(encode_ply(&p).unwrap_err().contains("id has 3"));
 
-        let dir = TempDir::new("ply-mismatch");
+        let dir = scratch("ply-mismatch");
         let path = dir.path().join("bad.ply");
         let err = write_ply(&path, &p).unwrap_err();
         assert!(matches!(err, IoError::InvalidData { .. }));
@@ -768,7 +768,7 @@ mod tests {
 
     #[test]
     fn read_errors_name_the_path() {
-        let dir = TempDir::new("ply-readerr");
+        let dir = scratch("ply-readerr");
         let missing = dir.path().join("missing.ply");
         let err = read_ply(&missing).unwrap_err();
         assert!(matches!(err, IoError::Read { .. }));

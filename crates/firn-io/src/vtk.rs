@@ -199,7 +199,7 @@ pub fn write_pvd(path: &Path, entries: &[PvdEntry]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::test_util::TempDir;
+    use crate::test_util::scratch;
 
     /// The point data of `vtk`'s only piece, by name.
     fn arrays(vtk: Vtk) -> (Vec<f32>, Vec<(String, IOBuffer)>) {
@@ -227,7 +227,7 @@ mod tests {
 
     #[test]
     fn round_trips_through_vtkio() {
-        let dir = TempDir::new("vtu-roundtrip");
+        let dir = scratch("vtu-roundtrip");
         let path = dir.path().join("particles_0001.vtu");
         let x = [[0.0, 1.0, 2.0], [-1.5, 0.25, 1e-3], [3.0, 4.0, 5.0]];
         let v: Vec<f32> = (0..9).map(|i| i as f32 * 0.5).collect();

@@ -13,7 +13,7 @@ use firn_io::{
     VdbTransform, VectorType, VolumeSettings, rasterise, write_vdb,
 };
 use serde_json::Value;
-use test_util::TempDir;
+use test_util::scratch;
 
 /// Debian's interpreter: `pyopenvdb` is built for it only.
 const PYTHON: &str = "/usr/bin/python3";
@@ -162,7 +162,7 @@ const COMPRESSIONS: [VdbCompression; 3] = [
 #[test]
 fn hand_placed_voxels_and_tiles_read_back_exactly() {
     require_openvdb();
-    let dir = TempDir::new("vdb-hand");
+    let dir = scratch("vdb-hand");
     let transform = VdbTransform {
         voxel_size: 0.25,
         origin: [1.0, -2.0, 0.5],
@@ -322,7 +322,7 @@ fn ball(center: [f32; 3], radius: f32, spacing: f32) -> Vec<[f32; 3]> {
 #[test]
 fn rasterised_particle_ball_matches_in_openvdb() {
     require_openvdb();
-    let dir = TempDir::new("vdb-ball");
+    let dir = scratch("vdb-ball");
     let dx = 0.02f32;
     let spacing = 0.01f32;
     let center = [-0.13f32, 0.21, -0.05];
@@ -451,7 +451,7 @@ fn rasterised_particle_ball_matches_in_openvdb() {
 #[test]
 fn plane_scene_writes_one_layer() {
     require_openvdb();
-    let dir = TempDir::new("vdb-plane");
+    let dir = scratch("vdb-plane");
     let pos: Vec<[f32; 3]> = (0..2000)
         .map(|i| [(i % 50) as f32 * 0.01, (i / 50) as f32 * 0.01, 0.0])
         .collect();

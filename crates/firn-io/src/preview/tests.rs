@@ -3,7 +3,7 @@
 use super::camera::{Camera, PITCH_DEG, YAW_DEG};
 use super::*;
 use crate::error::IoError;
-use crate::test_util::TempDir;
+use crate::test_util::scratch;
 use std::path::PathBuf;
 
 fn settings(dim: usize, w: u32, h: u32) -> PreviewSettings {
@@ -345,7 +345,7 @@ fn the_frame_stamp_is_drawn_top_left_and_recorded_in_the_png() {
     FrameStamp { frame: 13, ..stamp }.draw(&mut other);
     assert_ne!(other, img);
 
-    let dir = TempDir::new("stamp");
+    let dir = scratch("stamp");
     let path = dir.path().join("preview_0012.png");
     write_png_with_text(&path, &img, &stamp.to_png_text()).unwrap();
     let (back, text) = read_png_with_text(&path).unwrap();
@@ -371,7 +371,7 @@ fn png_has_signature_and_round_trips() {
     assert_eq!((info.width, info.height), (32, 24));
     assert_eq!(&buf[..info.buffer_size()], &img.pixels[..]);
 
-    let dir = TempDir::new("png");
+    let dir = scratch("png");
     let path = dir.path().join("preview.png");
     write_png(&path, &img).unwrap();
     assert_eq!(std::fs::read(&path).unwrap(), bytes);
@@ -409,7 +409,7 @@ fn png_errors_name_the_path() {
             .to_string()
             .contains("<in-memory>")
     );
-    let dir = TempDir::new("png-bad");
+    let dir = scratch("png-bad");
     let path = dir.path().join("bad.png");
     let err = write_png(&path, &bad).unwrap_err();
     assert!(matches!(err, IoError::Png { .. }));
