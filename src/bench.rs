@@ -99,6 +99,10 @@ pub struct RankReport {
     pub ghost_blocks: f64,
     /// Particles sent to other ranks.
     pub migrated: f64,
+    /// Particles whose G2P ran while the velocities travelled, in the last step
+    /// ([`firn_sim::StepStats::interior_particles`]).
+    #[serde(default)]
+    pub interior_particles: usize,
 }
 
 /// Why a bench could not run.
@@ -362,12 +366,13 @@ fn time_steps<const D: usize>(
     }
     let before = halo.as_mut().map(|h| (h.stats(), h.comm().traffic()));
     let mut times = Vec::with_capacity(steps as usize);
-    let mut blocks = 0;
+    let (mut blocks, mut interior) = (0, 0);
     for _ in 0..steps {
         let t0 = Instant::now();
         let s = step(sim, &mut halo)?;
         times.push(t0.elapsed().as_secs_f64());
         blocks = s.active_blocks;
+        interior = s.interior_particles;
     }
     let total: f64 = times.iter().sum();
     times.sort_by(f64::total_cmp);
@@ -393,6 +398,7 @@ fn time_steps<const D: usize>(
             bytes_sent: (t1.bytes_sent - t0.bytes_sent) as f64 / n,
             ghost_blocks: (s1.ghost_blocks - s0.ghost_blocks) as f64 / n,
             migrated: (s1.migrated - s0.migrated) as f64 / n,
+            interior_particles: interior,
         }
     });
     Ok((median, blocks, report))

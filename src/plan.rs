@@ -55,6 +55,9 @@ pub struct RankPlan {
     pub bytes_per_step: u64,
     /// Halo messages sent and received per step.
     pub messages_per_step: u64,
+    /// Particles in particle blocks whose `2^D` target blocks the rank owns: their G2P reads
+    /// no ghost, so it runs while the velocities travel (`firn_sim::StepStats`).
+    pub interior_particles: u64,
 }
 
 /// What `firn partition` prints.
@@ -76,6 +79,9 @@ pub struct PlanReport {
     pub max_peers: usize,
     /// Most halo bytes per step of any rank.
     pub max_bytes_per_step: u64,
+    /// The smallest share of its particles any rank can advance while its velocities travel
+    /// ([`RankPlan::interior_particles`] over [`RankPlan::particles`]).
+    pub min_interior_share: f64,
     /// Compute time per step of the busiest rank at `threads` threads (s, model).
     pub compute_s: f64,
     /// Worker threads per rank assumed.
@@ -140,10 +146,22 @@ pub fn plan<const D: usize>(
     for (i, b) in sim.bodies().iter().enumerate() {
         let cost = cost_per_particle(b.model_name()) as f64;
         for (k, w) in b.block_keys().iter().zip(b.block_starts().windows(2)) {
-            let r = &mut per[part.owner(*k)];
+            let owner = part.owner(*k);
+            let r = &mut per[owner];
             let n = (w[1] - w[0]) as f64 * factor(i);
             r.particles += n.round() as u64;
             r.load += (n * cost).round() as u64;
+            let c = k.coord::<D>();
+            let interior = (0..1usize << D).all(|o| {
+                let mut t = c;
+                for (a, x) in t.iter_mut().enumerate() {
+                    *x += ((o >> a) & 1) as i32;
+                }
+                part.owner(BlockKey::from_coord(t)) == owner
+            });
+            if interior {
+                r.interior_particles += n.round() as u64;
+            }
         }
     }
     // Grid blocks and their sources: the active set is every particle block dilated by
@@ -222,6 +240,11 @@ pub fn plan<const D: usize>(
         ghost_blocks: per.iter().map(|p| p.ghost_blocks).sum(),
         max_peers: per.iter().map(|p| p.peers).max().unwrap_or(0),
         max_bytes_per_step: per.iter().map(|p| p.bytes_per_step).max().unwrap_or(0),
+        min_interior_share: per
+            .iter()
+            .filter(|p| p.particles > 0)
+            .map(|p| p.interior_particles as f64 / p.particles as f64)
+            .fold(1.0, f64::min),
         compute_s,
         threads,
         networks,
@@ -242,6 +265,12 @@ impl std::fmt::Display for PlanReport {
             f,
             "max halo       {:.1} KiB per step (P2G sums + velocities; migration not included)",
             self.max_bytes_per_step as f64 / 1024.0
+        )?;
+        writeln!(
+            f,
+            "interior       {:.1}% of a rank's particles at least (their G2P overlaps the \
+             velocity exchange)",
+            self.min_interior_share * 100.0
         )?;
         writeln!(
             f,
@@ -266,12 +295,16 @@ impl std::fmt::Display for PlanReport {
             )?;
         }
         if self.ranks <= 16 {
-            writeln!(f, "rank  particles  owned  ghosts  peers  KiB/step")?;
+            writeln!(
+                f,
+                "rank  particles  interior  owned  ghosts  peers  KiB/step"
+            )?;
             for (r, p) in self.per_rank.iter().enumerate() {
                 writeln!(
                     f,
-                    "{r:>4}  {:>9}  {:>5}  {:>6}  {:>5}  {:>8.1}",
+                    "{r:>4}  {:>9}  {:>7.1}%  {:>5}  {:>6}  {:>5}  {:>8.1}",
                     p.particles,
+                    100.0 * p.interior_particles as f64 / p.particles.max(1) as f64,
                     p.owned_blocks,
                     p.ghost_blocks,
                     p.peers,

@@ -424,7 +424,6 @@ fn firn_run_on_several_ranks_writes_the_one_process_files_byte_for_byte() {
     run_ranks(2, &scene, &out, 2, false);
     run_ranks(4, &scene, &out, 3, true);
     assert_same_files(&one, &out);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -436,22 +435,38 @@ fn firn_partition_predicts_the_ghost_blocks_a_step_sends() {
     let plan = firn::plan::plan("pour", &mut b.sim, n, 1, &[]).unwrap();
     assert_eq!(plan.particles as usize, b.sim.num_particles());
     assert!(plan.ghost_blocks > 0 && plan.imbalance < 1.1, "{plan}");
-    let ghosts = local::run(n, |comm| {
+    let steps = local::run(n, |comm| {
         let mut b = build::<2>(&src);
         let mut halo = DistributedHalo::balanced(comm, Rebalance::Never, &mut b.sim).unwrap();
         let dt = b.sim.stable_dt();
-        b.sim.step_with(dt, &mut halo).unwrap();
-        halo.stats().ghost_blocks as usize
+        let s = b.sim.step_with(dt, &mut halo).unwrap();
+        (halo.stats().ghost_blocks as usize, s.interior_particles)
     });
-    let measured: Vec<usize> = ghosts.into_iter().map(|g| g.unwrap()).collect();
-    let planned: Vec<usize> = plan.per_rank.iter().map(|r| r.ghost_blocks).collect();
+    let measured: Vec<(usize, usize)> = steps.into_iter().map(|g| g.unwrap()).collect();
+    let planned: Vec<(usize, usize)> = plan
+        .per_rank
+        .iter()
+        .map(|r| (r.ghost_blocks, r.interior_particles as usize))
+        .collect();
     assert_eq!(measured, planned);
+    // Ghosts lie on the + side only, so the last rank has none and all its particles overlap
+    // the exchange; on the others some do and some wait for it.
+    let (last, below) = plan.per_rank.split_last().unwrap();
+    assert_eq!(last.interior_particles, last.particles, "{plan}");
+    for r in below {
+        assert!(
+            0 < r.interior_particles && r.interior_particles < r.particles,
+            "{plan}"
+        );
+    }
     // One rank: nothing to exchange.
     let one = firn::plan::plan("pour", &mut b.sim, 1, 1, &[]).unwrap();
     assert_eq!(
         (one.ghost_blocks, one.max_peers, one.max_bytes_per_step),
         (0, 0, 0)
     );
+    assert_eq!(one.per_rank[0].interior_particles, one.particles);
+    assert_eq!(one.min_interior_share, 1.0);
 }
 
 #[test]
@@ -506,7 +521,6 @@ fn per_rank_parts_merge_into_the_one_process_files() {
     std::fs::write(&part, &bytes[..bytes.len() - 3]).unwrap();
     let e = firn::parts::merge(&out, false).unwrap_err().to_string();
     assert!(e.contains("part_0001"), "{e}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -546,7 +560,6 @@ fn houdini_parts_with_opt_in_columns_merge_into_the_one_process_files() {
         );
         assert!(a == b, "{name} differs after merging");
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -617,7 +630,6 @@ print(json.dumps(dict(sets=sets, same=same)))
     assert_eq!(v["sets"], expect);
     // Rank by rank, the pieces are the one-process frame: the same rows and values.
     assert_eq!(v["same"], serde_json::json!([true, true, true]));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A small box of every preset (every material model and state layout: fluid, viscous,

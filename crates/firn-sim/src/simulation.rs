@@ -17,6 +17,10 @@ pub struct StepStats {
     pub active_blocks: usize,
     /// Fastest particle speed after the step (m/s).
     pub max_speed: Real,
+    /// This rank's particles whose G2P read no ghost block: in a distributed step they are
+    /// advanced while the owners' velocities travel ([`crate::Simulation::step_with`]); in
+    /// one process, all of them.
+    pub interior_particles: usize,
 }
 
 /// A running MPM simulation in dimension `D`.

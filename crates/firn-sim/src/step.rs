@@ -263,6 +263,7 @@ impl<const D: usize> Simulation<D> {
             dt,
             active_blocks: self.grid.num_blocks(),
             max_speed,
+            interior_particles: self.num_particles(),
         })
     }
 
@@ -320,6 +321,7 @@ impl<const D: usize> Simulation<D> {
         });
         let mut outcomes = overlapped(&pool, halo, || self.g2p_pass(dt, interior.as_deref()));
         halo.fold_velocities(&mut self.grid);
+        let overlapped_particles = interior.as_ref().map(|sel| self.selected_particles(sel));
         if let Some(interior) = interior {
             let boundary: Vec<Vec<bool>> = interior
                 .iter()
@@ -330,7 +332,27 @@ impl<const D: usize> Simulation<D> {
                 *o = o.merge(r);
             }
         }
-        self.finish_step(dt, outcomes, halo)
+        let stats = self.finish_step(dt, outcomes, halo)?;
+        Ok(StepStats {
+            interior_particles: overlapped_particles.unwrap_or(stats.interior_particles),
+            ..stats
+        })
+    }
+
+    /// Particles in the particle blocks `select` flags (one list per body).
+    fn selected_particles(&self, select: &[Vec<bool>]) -> usize {
+        self.bodies
+            .iter()
+            .zip(select)
+            .map(|(b, sel)| {
+                b.block_starts()
+                    .windows(2)
+                    .zip(sel)
+                    .filter(|(_, s)| **s)
+                    .map(|(w, _)| (w[1] - w[0]) as usize)
+                    .sum::<usize>()
+            })
+            .sum()
     }
 
     /// Add this step's particles from every active emitter (fractional counts carry over),
