@@ -80,27 +80,29 @@ mod tests {
     use super::*;
     use crate::halo::{Candidate, Serial};
     use crate::{AnyBody, Halo};
-    use std::sync::mpsc;
+    use std::sync::{Mutex, mpsc};
     use std::time::Duration;
 
-    /// A halo whose transfer waits for a message that only the overlapped work sends: run one
-    /// after the other, it would wait forever (here: time out and report it).
-    struct Waits(mpsc::Receiver<()>, bool);
+    /// A halo whose transfer runs `on_transfer`; every other hook does nothing.
+    struct Probe<'a> {
+        overlaps: bool,
+        on_transfer: Box<dyn FnMut() + 'a>,
+    }
 
-    impl Halo<2> for Waits {
+    impl Halo<2> for Probe<'_> {
         fn ownership(&self) -> Ownership {
             Ownership::All
         }
         fn post_p2g(&mut self, _: &SparseGrid<2>, _: &[&[f32]], _: usize) {}
         fn transfer(&mut self) {
-            self.1 = self.0.recv_timeout(Duration::from_secs(20)).is_ok();
+            (self.on_transfer)();
         }
         fn fold_p2g(&mut self, _: &mut SparseGrid<2>, _: &[&[f32]], _: usize) {}
         fn needs_tiles(&self) -> bool {
             false
         }
         fn overlaps(&self) -> bool {
-            true
+            self.overlaps
         }
         fn post_velocities(&mut self, _: &SparseGrid<2>) {}
         fn fold_velocities(&mut self, _: &mut SparseGrid<2>) {}
@@ -111,58 +113,49 @@ mod tests {
         fn migrate(&mut self, _: &mut [AnyBody<2>]) {}
     }
 
-    #[test]
-    fn the_work_runs_while_the_transfer_waits() {
-        let pool = rayon::ThreadPoolBuilder::new()
+    fn pool() -> ThreadPool {
+        rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
-            .unwrap();
+            .unwrap()
+    }
+
+    #[test]
+    fn the_work_runs_while_the_transfer_waits() {
+        // The transfer waits for a message that only the work sends: run one after the other,
+        // it would wait in vain (here: time out and say so).
         let (tx, rx) = mpsc::channel();
-        let mut halo = Waits(rx, false);
-        let got = overlapped(&pool, &mut halo, move || {
+        let heard = Mutex::new(false);
+        let mut halo = Probe {
+            overlaps: true,
+            on_transfer: Box::new(|| {
+                *heard.lock().unwrap() = rx.recv_timeout(Duration::from_secs(20)).is_ok();
+            }),
+        };
+        let got = overlapped(&pool(), &mut halo, move || {
             tx.send(()).unwrap();
             7
         });
+        drop(halo);
         assert_eq!(got, 7);
-        assert!(halo.1, "the transfer waited for the work in vain");
+        assert!(
+            *heard.lock().unwrap(),
+            "the transfer waited for the work in vain"
+        );
     }
 
     #[test]
     fn without_overlap_the_transfer_comes_first() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let log = std::sync::Mutex::new(Vec::new());
-        struct Logs<'a>(&'a std::sync::Mutex<Vec<&'static str>>);
-        impl Halo<2> for Logs<'_> {
-            fn ownership(&self) -> Ownership {
-                Ownership::All
-            }
-            fn post_p2g(&mut self, _: &SparseGrid<2>, _: &[&[f32]], _: usize) {}
-            fn transfer(&mut self) {
-                self.0.lock().unwrap().push("transfer");
-            }
-            fn fold_p2g(&mut self, _: &mut SparseGrid<2>, _: &[&[f32]], _: usize) {}
-            fn needs_tiles(&self) -> bool {
-                false
-            }
-            fn overlaps(&self) -> bool {
-                false
-            }
-            fn post_velocities(&mut self, _: &SparseGrid<2>) {}
-            fn fold_velocities(&mut self, _: &mut SparseGrid<2>) {}
-            fn max_all(&mut self, _: &mut [f64]) {}
-            fn first_of(&mut self, c: Option<Candidate>, _: &[usize]) -> Option<Candidate> {
-                c
-            }
-            fn migrate(&mut self, _: &mut [AnyBody<2>]) {}
-        }
-        let mut halo = Logs(&log);
-        overlapped(&pool, &mut halo, || log.lock().unwrap().push("work"));
+        let log = Mutex::new(Vec::new());
+        let mut halo = Probe {
+            overlaps: false,
+            on_transfer: Box::new(|| log.lock().unwrap().push("transfer")),
+        };
+        overlapped(&pool(), &mut halo, || log.lock().unwrap().push("work"));
+        drop(halo);
         assert_eq!(*log.lock().unwrap(), ["transfer", "work"]);
         // The serial halo neither overlaps nor waits.
-        assert_eq!(overlapped::<2, _>(&pool, &mut Serial, || 3), 3);
+        assert_eq!(overlapped::<2, _>(&pool(), &mut Serial, || 3), 3);
     }
 
     #[test]
