@@ -295,21 +295,46 @@ impl<const D: usize> Simulation<D> {
         } else {
             self.phase_p2g(dt);
         }
-        let channels = self.config.transfer.channels(D).count();
-        halo.post_p2g(&self.grid, &tiles_of(&self.bodies, keep), channels);
         // One process owns everything: one pass each, nothing to wait for.
         let split = own != Ownership::All;
-        let done = split.then(|| overlap::final_after_local_fold(&self.grid, own));
+        self.grid_with(dt, halo, split.then_some(own), keep);
+        let (outcomes, interior) = self.g2p_with(dt, halo, split);
+        let stats = self.finish_step(dt, outcomes, halo)?;
+        Ok(StepStats {
+            interior_particles: interior.unwrap_or(stats.interior_particles),
+            ..stats
+        })
+    }
+
+    /// The ghost contributions to their owners and the grid update: while they travel, the
+    /// update of the owned blocks that no other rank writes into; after the fold, the rest.
+    /// `split` is this rank's share of a distributed run (`None`: one process, one pass).
+    fn grid_with(&mut self, dt: f64, halo: &mut dyn Halo<D>, split: Option<Ownership>, keep: bool) {
+        let channels = self.config.transfer.channels(D).count();
+        halo.post_p2g(&self.grid, &tiles_of(&self.bodies, keep), channels);
+        let done = split.map(|own| overlap::final_after_local_fold(&self.grid, own));
         let pool = Arc::clone(&self.pool);
         overlapped(&pool, halo, || self.update_blocks(dt, done.as_deref()));
         halo.fold_p2g(&mut self.grid, &tiles_of(&self.bodies, keep), channels);
-        if split {
+        if let Some(own) = split {
             let rest: Vec<bool> = overlap::final_after_local_fold(&self.grid, own)
                 .iter()
                 .map(|f| !f)
                 .collect();
             self.update_blocks(dt, Some(&rest));
         }
+    }
+
+    /// The owners' velocities to the ghosts and G2P: while they travel, G2P of the particle
+    /// blocks that read no ghost block; after the fold, the rest (`split`: a distributed
+    /// run's rank). Returns each body's outcome and, when split, the particles of the first
+    /// pass.
+    fn g2p_with(
+        &mut self,
+        dt: f64,
+        halo: &mut dyn Halo<D>,
+        split: bool,
+    ) -> (Vec<G2pOutcome>, Option<usize>) {
         halo.post_velocities(&self.grid);
         let interior: Option<Vec<Vec<bool>>> = split.then(|| {
             (0..self.bodies.len())
@@ -319,24 +344,22 @@ impl<const D: usize> Simulation<D> {
                 })
                 .collect()
         });
+        let pool = Arc::clone(&self.pool);
         let mut outcomes = overlapped(&pool, halo, || self.g2p_pass(dt, interior.as_deref()));
         halo.fold_velocities(&mut self.grid);
-        let overlapped_particles = interior.as_ref().map(|sel| self.selected_particles(sel));
-        if let Some(interior) = interior {
-            let boundary: Vec<Vec<bool>> = interior
-                .iter()
-                .map(|b| b.iter().map(|i| !i).collect())
-                .collect();
-            let rest = self.g2p_pass(dt, Some(&boundary));
-            for (o, r) in outcomes.iter_mut().zip(rest) {
-                *o = o.merge(r);
-            }
+        let Some(interior) = interior else {
+            return (outcomes, None);
+        };
+        let first = self.selected_particles(&interior);
+        let boundary: Vec<Vec<bool>> = interior
+            .iter()
+            .map(|b| b.iter().map(|i| !i).collect())
+            .collect();
+        let rest = self.g2p_pass(dt, Some(&boundary));
+        for (o, r) in outcomes.iter_mut().zip(rest) {
+            *o = o.merge(r);
         }
-        let stats = self.finish_step(dt, outcomes, halo)?;
-        Ok(StepStats {
-            interior_particles: overlapped_particles.unwrap_or(stats.interior_particles),
-            ..stats
-        })
+        (outcomes, Some(first))
     }
 
     /// Particles in the particle blocks `select` flags (one list per body).
