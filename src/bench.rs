@@ -100,7 +100,8 @@ pub struct RankReport {
     /// Particles sent to other ranks.
     pub migrated: f64,
     /// Particles whose G2P ran while the velocities travelled, in the last step
-    /// ([`firn_sim::StepStats::interior_particles`]).
+    /// ([`firn_sim::StepStats::interior_particles`]); counted before that step's migration,
+    /// so it can exceed [`RankReport::particles`] by the particles that left.
     #[serde(default)]
     pub interior_particles: usize,
 }
