@@ -3,7 +3,7 @@
 //! the communication time that implies on common networks. A user can plan a 1024-rank run
 //! on a laptop.
 
-use firn_grid::{BlockKey, SparseGrid};
+use firn_grid::{BlockKey, SparseGrid, offset};
 use firn_mpi::Partition;
 use firn_mpi::partition::{cost_per_particle, imbalance};
 use firn_sim::Simulation;
@@ -152,13 +152,8 @@ pub fn plan<const D: usize>(
             r.particles += n.round() as u64;
             r.load += (n * cost).round() as u64;
             let c = k.coord::<D>();
-            let interior = (0..1usize << D).all(|o| {
-                let mut t = c;
-                for (a, x) in t.iter_mut().enumerate() {
-                    *x += ((o >> a) & 1) as i32;
-                }
-                part.owner(BlockKey::from_coord(t)) == owner
-            });
+            let interior =
+                (0..1usize << D).all(|o| part.owner(BlockKey::from_coord(offset(c, o))) == owner);
             if interior {
                 r.interior_particles += n.round() as u64;
             }

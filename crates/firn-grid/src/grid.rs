@@ -517,9 +517,11 @@ fn carve<'a>(
     out
 }
 
-/// Block coordinate `c + octant` (bit `a` of the octant adds one along axis `a`).
+/// Block coordinate `c + octant` (bit `a` of the octant adds one along axis `a`): for
+/// `octant` in `0 .. 2^D`, the blocks a particle block at `c` writes into, and with
+/// `c = G - (1, .., 1)` the blocks that can write into `G`.
 #[inline(always)]
-fn offset<const D: usize>(c: [i32; D], octant: usize) -> [i32; D] {
+pub fn offset<const D: usize>(c: [i32; D], octant: usize) -> [i32; D] {
     let mut out = c;
     for (a, o) in out.iter_mut().enumerate() {
         *o += ((octant >> a) & 1) as i32;

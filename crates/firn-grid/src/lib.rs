@@ -18,5 +18,5 @@ mod key;
 
 pub use binning::{Binning, FAR, delta_code, stay_code};
 pub use channels::{Channels, TileOrder};
-pub use grid::{Ownership, SparseGrid, TileSource};
+pub use grid::{Ownership, SparseGrid, TileSource, offset};
 pub use key::{BLOCK_BITS, BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};

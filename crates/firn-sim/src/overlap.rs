@@ -18,7 +18,7 @@
 //! `Funneled`).
 
 use crate::halo::Halo;
-use firn_grid::{BlockKey, Ownership, SparseGrid};
+use firn_grid::{BlockKey, Ownership, SparseGrid, offset};
 use rayon::ThreadPool;
 
 /// Per grid slot: whether the block is owned and every block that writes into it is owned too,
@@ -31,14 +31,8 @@ pub(crate) fn final_after_local_fold<const D: usize>(
         .iter()
         .zip(grid.owned())
         .map(|(c, &owned)| {
-            owned
-                && (0..1usize << D).all(|o| {
-                    let mut s = *c;
-                    for (a, x) in s.iter_mut().enumerate() {
-                        *x -= ((o >> a) & 1) as i32;
-                    }
-                    own.owns(BlockKey::from_coord(s))
-                })
+            let lowest = c.map(|x| x - 1);
+            owned && (0..1usize << D).all(|o| own.owns(BlockKey::from_coord(offset(lowest, o))))
         })
         .collect()
 }

@@ -316,11 +316,10 @@ impl<const D: usize> Simulation<D> {
         let pool = Arc::clone(&self.pool);
         overlapped(&pool, halo, || self.update_blocks(dt, done.as_deref()));
         halo.fold_p2g(&mut self.grid, &tiles_of(&self.bodies, keep), channels);
-        if let Some(own) = split {
-            let rest: Vec<bool> = overlap::final_after_local_fold(&self.grid, own)
-                .iter()
-                .map(|f| !f)
-                .collect();
+        if let Some(mut done) = done {
+            // The fold appends the blocks only other ranks write into: none of them is final.
+            done.resize(self.grid.num_blocks(), false);
+            let rest: Vec<bool> = done.iter().map(|f| !f).collect();
             self.update_blocks(dt, Some(&rest));
         }
     }
