@@ -6,6 +6,7 @@
 //! makes APIC / MLS-MPM conserve angular momentum.
 
 use crate::Real;
+use crate::simd::{Lane, SimdReal};
 
 /// Per-axis weights and their derivatives (with respect to `x / dx`) for one particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -18,6 +19,19 @@ pub struct Weights {
     pub dw: [Real; 4],
 }
 
+/// Per-axis weights and their derivatives for a batch of particles, one per lane
+/// ([`Kernel::lane_weights`]): lane `l` of each field holds what [`Kernel::weights`] gives for
+/// lane `l` of the position, bit for bit, with the first node as a (whole) real.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneWeights {
+    /// Index of the first node of the stencil along this axis, as a real.
+    pub base: SimdReal,
+    /// Weights of nodes `base .. base + WIDTH` (unused trailing entries are zero).
+    pub w: [SimdReal; 4],
+    /// Derivatives d w / d(x/dx) of the same nodes.
+    pub dw: [SimdReal; 4],
+}
+
 /// A B-spline kernel: support width and the inverse inertia-like tensor scale of APIC.
 pub trait Kernel: Copy + Send + Sync + 'static {
     /// Number of nodes per axis in the stencil.
@@ -28,6 +42,8 @@ pub trait Kernel: Copy + Send + Sync + 'static {
     const KIND: KernelKind;
     /// Stencil start and weights along one axis for a position `xg = x / dx` in grid units.
     fn weights(xg: Real) -> Weights;
+    /// [`Kernel::weights`] for a batch of positions, one per lane, from the same formula.
+    fn lane_weights(xg: SimdReal) -> LaneWeights;
     /// Only the stencil start of [`Kernel::weights`] (binning needs no weights).
     fn base(xg: Real) -> i32;
 }
@@ -82,20 +98,39 @@ impl Kernel for Quadratic {
 
     #[inline(always)]
     fn weights(xg: Real) -> Weights {
-        // Nodes base, base+1, base+2 with fx = xg - base in [0.5, 1.5).
-        let base = (xg - 0.5).floor();
-        let fx = xg - base;
-        let a = 1.5 - fx;
-        let c = fx - 0.5;
-        // The middle weight and derivative close the partition of unity exactly in f32, so the
-        // transfers neither create nor destroy momentum through rounding.
-        let (w0, w2) = (0.5 * a * a, 0.5 * c * c);
+        let (base, w, dw) = quadratic(xg);
         Weights {
             base: base as i32,
-            w: [w0, 1.0 - w0 - w2, w2, 0.0],
-            dw: [-a, a - c, c, 0.0],
+            w,
+            dw,
         }
     }
+
+    #[inline(always)]
+    fn lane_weights(xg: SimdReal) -> LaneWeights {
+        let (base, w, dw) = quadratic(xg);
+        LaneWeights { base, w, dw }
+    }
+}
+
+/// The quadratic B-spline along one axis: first node, weights and derivatives.
+#[inline(always)]
+fn quadratic<T: Lane>(xg: T) -> (T, [T; 4], [T; 4]) {
+    // Nodes base, base+1, base+2 with fx = xg - base in [0.5, 1.5).
+    let half = T::splat(0.5);
+    let base = (xg - half).floor();
+    let fx = xg - base;
+    let a = T::splat(1.5) - fx;
+    let c = fx - half;
+    // The middle weight and derivative close the partition of unity exactly in f32, so the
+    // transfers neither create nor destroy momentum through rounding.
+    let (w0, w2) = (half * a * a, half * c * c);
+    let zero = T::splat(0.0);
+    (
+        base,
+        [w0, T::splat(1.0) - w0 - w2, w2, zero],
+        [-a, a - c, c, zero],
+    )
 }
 
 impl Kernel for Cubic {
@@ -110,26 +145,42 @@ impl Kernel for Cubic {
 
     #[inline(always)]
     fn weights(xg: Real) -> Weights {
-        // Nodes base .. base+3 with fx = xg - base in [1, 2); distances 1+t, t, 1-t, 2-t.
-        let base = xg.floor() - 1.0;
-        let t = xg - base - 1.0;
-        let s = 1.0 - t;
-        let w0 = s * s * s / 6.0;
-        let w1 = (0.5 * t - 1.0) * t * t + 2.0 / 3.0;
-        let w3 = t * t * t / 6.0;
-        // w2 closes the partition of unity exactly: 2/3 rounds up in f32, and two rounded
-        // copies of it made the weights sum to 1 + 3e-8, a steady momentum gain per step.
-        let w2 = 1.0 - w0 - w1 - w3;
-        let dw0 = -0.5 * s * s;
-        let dw1 = (1.5 * t - 2.0) * t;
-        let dw3 = 0.5 * t * t;
-        let dw2 = -(dw0 + dw1 + dw3);
+        let (base, w, dw) = cubic(xg);
         Weights {
             base: base as i32,
-            w: [w0, w1, w2, w3],
-            dw: [dw0, dw1, dw2, dw3],
+            w,
+            dw,
         }
     }
+
+    #[inline(always)]
+    fn lane_weights(xg: SimdReal) -> LaneWeights {
+        let (base, w, dw) = cubic(xg);
+        LaneWeights { base, w, dw }
+    }
+}
+
+/// The cubic B-spline along one axis: first node, weights and derivatives.
+#[inline(always)]
+fn cubic<T: Lane>(xg: T) -> (T, [T; 4], [T; 4]) {
+    // Nodes base .. base+3 with fx = xg - base in [1, 2); distances 1+t, t, 1-t, 2-t.
+    let one = T::splat(1.0);
+    let half = T::splat(0.5);
+    let sixth = |x: T| x / T::splat(6.0);
+    let base = xg.floor() - one;
+    let t = xg - base - one;
+    let s = one - t;
+    let w0 = sixth(s * s * s);
+    let w1 = (half * t - one) * t * t + T::splat(2.0 / 3.0);
+    let w3 = sixth(t * t * t);
+    // w2 closes the partition of unity exactly: 2/3 rounds up in f32, and two rounded
+    // copies of it made the weights sum to 1 + 3e-8, a steady momentum gain per step.
+    let w2 = one - w0 - w1 - w3;
+    let dw0 = -(half * s * s);
+    let dw1 = (T::splat(1.5) * t - T::splat(2.0)) * t;
+    let dw3 = half * t * t;
+    let dw2 = -(dw0 + dw1 + dw3);
+    (base, [w0, w1, w2, w3], [dw0, dw1, dw2, dw3])
 }
 
 #[cfg(test)]
@@ -185,6 +236,33 @@ mod tests {
     #[test]
     fn cubic_is_a_partition_of_unity_with_consistent_gradients() {
         check::<Cubic>();
+    }
+
+    /// Lane `l` of the batch weights against the scalar weights of lane `l`'s position.
+    fn lanes_match<K: Kernel>() {
+        for k in 0..500 {
+            let xs: [Real; 8] = std::array::from_fn(|l| 2.0 + (k * 8 + l) as Real * 0.000_913);
+            let lw = K::lane_weights(SimdReal::new(xs));
+            let (base, w, dw) = (
+                lw.base.to_array(),
+                lw.w.map(|v| v.to_array()),
+                lw.dw.map(|v| v.to_array()),
+            );
+            for (l, &x) in xs.iter().enumerate() {
+                let wt = K::weights(x);
+                assert_eq!(base[l] as i32, wt.base, "base at {x}");
+                for i in 0..4 {
+                    assert_eq!(w[i][l].to_bits(), wt.w[i].to_bits(), "w[{i}] at {x}");
+                    assert_eq!(dw[i][l].to_bits(), wt.dw[i].to_bits(), "dw[{i}] at {x}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batch_weights_are_the_scalar_weights_bit_for_bit() {
+        lanes_match::<Quadratic>();
+        lanes_match::<Cubic>();
     }
 
     #[test]

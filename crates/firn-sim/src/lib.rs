@@ -13,6 +13,7 @@
 //!
 //! Parallelism is explicit: the caller hands a [`rayon::ThreadPool`] to [`Simulation::new`].
 
+mod batch;
 mod body;
 mod collider;
 mod config;

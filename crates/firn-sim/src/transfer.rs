@@ -4,9 +4,9 @@
 //! offsets `o_i` of stencil node `i` from the particle's first node and `f = x_p / dx - base`,
 //! the node offset is `x_i - x_p = (o_i - f) dx`.
 
+use crate::batch;
 use crate::config::{Lanes, Transfer};
 use crate::fast::{self, T2, T3};
-use crate::lanes;
 use crate::slots::Slots;
 use crate::stencil::{Stencil, node_offset, node_tile_offset, particle_block, stencil};
 use firn_grid::{Channels, delta_code, nodes_per_tile};
@@ -152,7 +152,7 @@ fn node_weight<K: Kernel, const D: usize, const GRAD: bool>(
 /// `A_bar = A dx` and (for `GRAD`) the force matrix; node momentum `w (b + A_bar o_i)`
 /// (+ force . g_i). A function, not a closure, so that it inlines into the hot loops.
 #[inline(always)]
-fn prepare<K: Kernel, M: Constitutive<D>, const D: usize, const GRAD: bool>(
+pub(crate) fn prepare<K: Kernel, M: Constitutive<D>, const D: usize, const GRAD: bool>(
     ctx: &StepCtx<D>,
     material: &M,
     (mass, volume, affine_on): (Real, Real, Real),
@@ -201,38 +201,8 @@ pub(crate) fn p2g_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
     let consts = (mass, volume, affine_on);
     let prepare = |k: usize| prepare::<K, M, D, GRAD>(ctx, material, consts, block, &p, k);
     let vector = ctx.lanes == Lanes::Vector;
-    if !GRAD && D == 3 && vector {
-        // Node-major scratch (lanes.rs), then the channel-major tile the grid folds.
-        let mut nm = [0.0f32; lanes::I3];
-        for i in 0..p.idx.len() {
-            let (st, b, abar, _) = prepare(i);
-            let cols = [
-                [abar[(0, 0)], abar[(1, 0)], abar[(2, 0)]],
-                [abar[(0, 1)], abar[(1, 1)], abar[(2, 1)]],
-                [abar[(0, 2)], abar[(1, 2)], abar[(2, 2)]],
-            ];
-            let b = [b[0], b[1], b[2]];
-            lanes::scatter3(K::WIDTH, &st.w, st.tile_base, mass, b, cols, &mut nm);
-        }
-        lanes::to_channels(&nm, 1 + D, tile);
-        return;
-    }
-    if !GRAD && D == 2 && vector {
-        let mut nm = [0.0f32; lanes::I2];
-        for i in 0..p.idx.len() {
-            let (st, b, abar, _) = prepare(i);
-            let cols = [[abar[(0, 0)], abar[(1, 0)]], [abar[(0, 1)], abar[(1, 1)]]];
-            lanes::scatter2(
-                K::WIDTH,
-                &st.w,
-                st.tile_base,
-                mass,
-                [b[0], b[1]],
-                cols,
-                &mut nm,
-            );
-        }
-        lanes::to_channels(&nm, 1 + D, tile);
+    if !GRAD && vector {
+        batch::p2g::<K, M, D>(ctx, material, (mass, volume), block, &p, tile);
         return;
     }
     tile.fill(0.0);
@@ -363,22 +333,15 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
     let affine = ctx.transfer.is_affine();
     // The vector gather's tile is node-major (`vector_gather`), the others channel-major.
     let vector = vector_gather::<D, GRAD>(ctx);
-    let vec3: Option<&[f32; lanes::I3]> = if vector && D == 3 {
-        tile.get(..lanes::I3).and_then(|t| t.try_into().ok())
-    } else {
-        None
-    };
-    let vec2: Option<&[f32; lanes::I2]> = if vector && D == 2 {
-        tile.get(..lanes::I2).and_then(|t| t.try_into().ok())
-    } else {
-        None
-    };
-    let fast3 = if !GRAD && D == 3 && !vector {
+    if vector {
+        return batch::g2p::<K, M, D>(ctx, material, block, &mut p, tile);
+    }
+    let fast3 = if !GRAD && D == 3 {
         velocity_arrays3(tile)
     } else {
         None
     };
-    let fast2 = if !GRAD && D == 2 && !vector {
+    let fast2 = if !GRAD && D == 2 {
         velocity_arrays2(tile)
     } else {
         None
@@ -394,23 +357,7 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         let mut s = Matrix::<D>::zeros();
         let mut grad = Matrix::<D>::zeros();
         let mut vold = Vector::<D>::zeros();
-        if let Some(nm) = vec3 {
-            let (v, cols) = lanes::gather3(K::WIDTH, &st.w, st.tile_base, nm);
-            for a in 0..3 {
-                vp[a] = v[a];
-                for b in 0..3 {
-                    s[(a, b)] = cols[b][a];
-                }
-            }
-        } else if let Some(nm) = vec2 {
-            let (v, cols) = lanes::gather2(K::WIDTH, &st.w, st.tile_base, nm);
-            for a in 0..2 {
-                vp[a] = v[a];
-                for b in 0..2 {
-                    s[(a, b)] = cols[b][a];
-                }
-            }
-        } else if let Some((x3, y3, z3)) = fast3 {
+        if let Some((x3, y3, z3)) = fast3 {
             let (v, cols) = fast::gather3(K::WIDTH, &st.w, st.tile_base, x3, y3, z3);
             for a in 0..3 {
                 vp[a] = v[a];
@@ -458,41 +405,53 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
         *q.v = v_new;
         *q.c = if affine { c_new } else { Matrix::<D>::zeros() };
         material.advance(q.s, &grad_v, ctx.dt);
-        let state = &*q.s;
-
-        // Divergence guard and the block move for re-binning.
-        let xg_new = (x_new - ctx.origin) * ctx.inv_dx;
-        let speed2 = v_new.norm_squared();
-        let speed = speed2.sqrt();
-        out.max_speed = out.max_speed.max(speed);
-        out.max_wave = out.max_wave.max(material.wave_speed_at(state));
-        if out.fault.is_none() {
-            // The floor is checked here, once for every model, after the model's own check
-            // (non-finite state, inversion).
-            let j = material.volume_ratio(state);
-            let fault = if !speed2.is_finite() {
-                Some(Fault::NonFiniteVelocity)
-            } else if let Err(f) = material.check(state) {
-                Some(Fault::Material(f))
-            } else if j < ctx.min_volume_ratio {
-                Some(Fault::Material(Failure::Collapsed {
-                    j,
-                    floor: ctx.min_volume_ratio,
-                }))
-            } else if speed > ctx.max_speed {
-                Some(Fault::Runaway(speed))
-            } else if (0..D).any(|a| !(xg_new[a] >= ctx.lo && xg_new[a] <= ctx.hi[a])) {
-                Some(Fault::LeftDomain)
-            } else {
-                None
-            };
-            if let Some(f) = fault {
-                out.fault = Some((i, f));
-            }
-        }
-        p.code[i] = delta_code(*block, particle_block::<K, D>(&xg_new));
+        p.code[i] = guard::<K, M, D>(ctx, material, block, (&*q.s, &v_new, &x_new), i, &mut out);
     }
     out
+}
+
+/// The divergence guard of binned particle `i` of `block` after its update (its state,
+/// velocity and position), recorded in `out` (the fastest speed and wave, the first fault),
+/// and its block move code for re-binning.
+#[inline(always)]
+pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
+    ctx: &StepCtx<D>,
+    material: &M,
+    block: &[i32; D],
+    (state, v_new, x_new): (&M::State, &Vector<D>, &Vector<D>),
+    i: usize,
+    out: &mut G2pOutcome,
+) -> u8 {
+    let xg_new = (x_new - ctx.origin) * ctx.inv_dx;
+    let speed2 = v_new.norm_squared();
+    let speed = speed2.sqrt();
+    out.max_speed = out.max_speed.max(speed);
+    out.max_wave = out.max_wave.max(material.wave_speed_at(state));
+    if out.fault.is_none() {
+        // The floor is checked here, once for every model, after the model's own check
+        // (non-finite state, inversion).
+        let j = material.volume_ratio(state);
+        let fault = if !speed2.is_finite() {
+            Some(Fault::NonFiniteVelocity)
+        } else if let Err(f) = material.check(state) {
+            Some(Fault::Material(f))
+        } else if j < ctx.min_volume_ratio {
+            Some(Fault::Material(Failure::Collapsed {
+                j,
+                floor: ctx.min_volume_ratio,
+            }))
+        } else if speed > ctx.max_speed {
+            Some(Fault::Runaway(speed))
+        } else if (0..D).any(|a| !(xg_new[a] >= ctx.lo && xg_new[a] <= ctx.hi[a])) {
+            Some(Fault::LeftDomain)
+        } else {
+            None
+        };
+        if let Some(f) = fault {
+            out.fault = Some((i, f));
+        }
+    }
+    delta_code(*block, particle_block::<K, D>(&xg_new))
 }
 
 type Velocities3<'a> = (&'a [f32; T3], &'a [f32; T3], &'a [f32; T3]);

@@ -1,0 +1,52 @@
+//! One source for scalar and SIMD arithmetic (after rapier's `SimdReal`): [`SimdReal`] holds
+//! [`SIMD_WIDTH`] reals, one per particle of a batch, and [`Lane`] is what a formula written
+//! once for both needs. A formula generic over `Lane` gives, on each lane of a `SimdReal`, the
+//! bits it gives on a `Real`: both run the same IEEE operations in the same order (Rust never
+//! contracts `a * b + c` into a fused multiply-add behind the code's back).
+
+use crate::Real;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Particles per SIMD batch: eight `f32` lanes of an AVX2 register (firn targets x86-64-v3,
+/// see `.cargo/config.toml`; `wide` falls back to two 4-lane halves or scalars elsewhere).
+pub const SIMD_WIDTH: usize = 8;
+
+/// [`SIMD_WIDTH`] reals, one per particle of a batch.
+pub type SimdReal = wide::f32x8;
+
+/// A real or a batch of reals: the operations the kernel formulas use.
+pub trait Lane:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// The value `x` (on every lane).
+    fn splat(x: Real) -> Self;
+    /// Largest integer `<= self` (per lane).
+    fn floor(self) -> Self;
+}
+
+impl Lane for Real {
+    #[inline(always)]
+    fn splat(x: Real) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        Real::floor(self)
+    }
+}
+
+impl Lane for SimdReal {
+    #[inline(always)]
+    fn splat(x: Real) -> Self {
+        SimdReal::splat(x)
+    }
+    #[inline(always)]
+    fn floor(self) -> Self {
+        SimdReal::floor(self)
+    }
+}

@@ -1,0 +1,225 @@
+//! SIMD across particles on the MLS-MPM fast path ([`crate::Lanes::Vector`]): a block's
+//! particles run through P2G and G2P in batches of [`SIMD_WIDTH`], one particle per lane.
+//!
+//! Per batch, the stencils (the kernel weights, `f = x / dx - base`, the first node's tile
+//! index) and G2P's update of `C` and `x` run on [`SimdReal`] lanes; the scatter and the
+//! gather stay per particle on node pairs ([`crate::lanes`]), since particles of a batch share
+//! nodes; the material's `kirchhoff`, `advance` and the divergence guard run per lane.
+//!
+//! Every lane computes what the per-particle vector path computed, in the same operations:
+//! the batch weights are [`firn_math::Kernel::weights`] bit for bit (one formula, generic over
+//! [`firn_math::Lane`]), and `C = (S - v f^T) D^-1` and `x + v dt` are the same products and
+//! sums. A batch's padding lanes (the last particle repeated) are computed and dropped.
+
+use crate::lanes::{self, I2, I3};
+use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, guard};
+use firn_grid::{BLOCK_SIDE, TILE_SIDE};
+use firn_material::Constitutive;
+use firn_math::{Kernel, Matrix, Real, SIMD_WIDTH, SimdReal, Vector};
+
+const W: usize = SIMD_WIDTH;
+
+/// The stencils of a batch: lane `l` is particle `l` of the batch.
+struct Stencils<const D: usize> {
+    /// Weights per axis and node, by lane: `w[a][o][l]`.
+    w: [[[Real; W]; 4]; D],
+    /// Position minus first node, in grid units, per axis.
+    fx: [SimdReal; D],
+    /// Tile index of each lane's first node.
+    tile_base: [usize; W],
+}
+
+impl<const D: usize> Stencils<D> {
+    /// Stencils of grid-unit positions `xg` binned in `block` (as [`crate::stencil::stencil`]
+    /// computes them for one particle).
+    #[inline(always)]
+    fn new<K: Kernel>(xg: &[SimdReal; D], block: &[i32; D]) -> Self {
+        let mut st = Stencils {
+            w: [[[0.0; W]; 4]; D],
+            fx: [SimdReal::ZERO; D],
+            tile_base: [0; W],
+        };
+        let mut scale = 1;
+        for a in 0..D {
+            let lw = K::lane_weights(xg[a]);
+            st.fx[a] = xg[a] - lw.base;
+            for o in 0..4 {
+                st.w[a][o] = lw.w[o].to_array();
+            }
+            let base = lw.base.to_array();
+            let first = block[a] * BLOCK_SIDE as i32;
+            for (t, &b) in st.tile_base.iter_mut().zip(&base) {
+                // In 0 .. BLOCK_SIDE for a binned particle; the clamp only keeps indices inside
+                // the tile should a bin ever be stale (as the one-particle stencil does).
+                let local = (b as i32 - first).clamp(0, BLOCK_SIDE as i32 - 1) as usize;
+                *t += local * scale;
+            }
+            scale *= TILE_SIDE;
+        }
+        st
+    }
+
+    /// Per-axis weights of lane `l`.
+    #[inline(always)]
+    fn weights(&self, l: usize) -> [[Real; 4]; D] {
+        std::array::from_fn(|a| std::array::from_fn(|o| self.w[a][o][l]))
+    }
+}
+
+/// Positions of a batch of `n` particles (`1 <= n <= W`; the last repeated on the other lanes),
+/// in metres and in grid units, per axis.
+#[inline(always)]
+fn positions<const D: usize>(
+    ctx: &StepCtx<D>,
+    n: usize,
+    x: impl Fn(usize) -> Vector<D>,
+) -> ([SimdReal; D], [SimdReal; D]) {
+    let mut lanes = [[0.0; W]; D];
+    for l in 0..W {
+        let p = x(l.min(n - 1));
+        for a in 0..D {
+            lanes[a][l] = p[a];
+        }
+    }
+    let x = lanes.map(SimdReal::new);
+    let xg = std::array::from_fn(|a| {
+        (x[a] - SimdReal::splat(ctx.origin[a])) * SimdReal::splat(ctx.inv_dx)
+    });
+    (x, xg)
+}
+
+/// P2G of one particle block (MLS-MPM, `Lanes::Vector`) into its channel-major tile: mass and
+/// momentum `w (m v - A_bar f + A_bar o_i)`, `A_bar = (m C - dt V D^-1 tau) dx` (Hu 2018,
+/// eq. 29), scattered per particle into a node-major scratch tile.
+pub(crate) fn p2g<K: Kernel, M: Constitutive<D>, const D: usize>(
+    ctx: &StepCtx<D>,
+    material: &M,
+    (mass, volume): (Real, Real),
+    block: &[i32; D],
+    p: &BlockParticles<'_, D, M::State>,
+    tile: &mut [f32],
+) {
+    let mut scratch = [0.0f32; I3];
+    let stress = ctx.dt * volume * K::DINV * ctx.inv_dx * ctx.inv_dx;
+    for first in (0..p.idx.len()).step_by(W) {
+        let idx = &p.idx[first..p.idx.len().min(first + W)];
+        let (_, xg) = positions(ctx, idx.len(), |l| p.x[idx[l] as usize]);
+        let st = Stencils::<D>::new::<K>(&xg, block);
+        // A_bar = (m C - stress tau) dx and b = m v - A_bar f on lanes (padding lanes zero).
+        let mut q = [[[0.0; W]; D]; D];
+        let mut vl = [[0.0; W]; D];
+        for (l, &i) in idx.iter().enumerate() {
+            let i = i as usize;
+            let tau = material.kirchhoff(&p.s[i]);
+            for a in 0..D {
+                vl[a][l] = p.v[i][a];
+                for c in 0..D {
+                    q[a][c][l] = p.c[i][(a, c)] * mass - tau[(a, c)] * stress;
+                }
+            }
+        }
+        let dx = SimdReal::splat(ctx.dx);
+        let abar = q.map(|row| row.map(|e| SimdReal::new(e) * dx));
+        let b: [[Real; W]; D] = std::array::from_fn(|a| {
+            let mut af = abar[a][0] * st.fx[0];
+            for c in 1..D {
+                af += abar[a][c] * st.fx[c];
+            }
+            (SimdReal::new(vl[a]) * SimdReal::splat(mass) - af).to_array()
+        });
+        let abar = abar.map(|row| row.map(|e| e.to_array()));
+        for l in 0..idx.len() {
+            let w = st.weights(l);
+            let tbase = st.tile_base[l];
+            if D == 3 {
+                if let Ok(nm) = <&mut [f32; I3]>::try_from(&mut scratch[..]) {
+                    let col = |c: usize| [abar[0][c][l], abar[1][c][l], abar[2][c][l]];
+                    let cols = [col(0), col(1), col(2)];
+                    let b = [b[0][l], b[1][l], b[2][l]];
+                    lanes::scatter3(K::WIDTH, &w, tbase, mass, b, cols, nm);
+                }
+            } else if let Ok(nm) = <&mut [f32; I2]>::try_from(&mut scratch[..I2]) {
+                let cols = [
+                    [abar[0][0][l], abar[1][0][l]],
+                    [abar[0][1][l], abar[1][1][l]],
+                ];
+                lanes::scatter2(K::WIDTH, &w, tbase, mass, [b[0][l], b[1][l]], cols, nm);
+            }
+        }
+    }
+    let len = if D == 3 { I3 } else { I2 };
+    lanes::to_channels(&scratch[..len], 1 + D, tile);
+}
+
+/// G2P of one particle block (MLS-MPM, `Lanes::Vector`) from its node-major velocity tile:
+/// `v = sum w v_i`, `C = D^-1 dx (S - v f^T)` with `S = sum w v_i o_i^T` (Jiang 2015, eq. 10),
+/// `x += v dt`, then the material's `advance` under `C` (Hu 2018, eq. 17) and the guard.
+pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
+    ctx: &StepCtx<D>,
+    material: &M,
+    block: &[i32; D],
+    p: &mut BlockParticlesMut<'_, D, M::State>,
+    tile: &[f32],
+) -> G2pOutcome {
+    let mut out = G2pOutcome::default();
+    let tile3 = tile.get(..I3).and_then(|t| <&[f32; I3]>::try_from(t).ok());
+    let tile2 = tile.get(..I2).and_then(|t| <&[f32; I2]>::try_from(t).ok());
+    let scale = SimdReal::splat(K::DINV * ctx.inv_dx);
+    let dt = SimdReal::splat(ctx.dt);
+    let n = p.slots.len();
+    for first in (0..n).step_by(W) {
+        let m = (n - first).min(W);
+        let mut x_old = [Vector::<D>::zeros(); W];
+        for (l, x) in x_old.iter_mut().take(m).enumerate() {
+            *x = *p.slots.get(first + l).x;
+        }
+        let (x, xg) = positions(ctx, m, |l| x_old[l]);
+        let st = Stencils::<D>::new::<K>(&xg, block);
+        // The gathered v and S, by lane: `v[a][l]`, `s[a][b][l]`.
+        let mut v = [[0.0; W]; D];
+        let mut s = [[[0.0; W]; D]; D];
+        for l in 0..m {
+            let (w, tbase) = (st.weights(l), st.tile_base[l]);
+            if let (true, Some(t)) = (D == 3, tile3) {
+                let (vl, cols) = lanes::gather3(K::WIDTH, &w, tbase, t);
+                for a in 0..D {
+                    v[a][l] = vl[a];
+                    for b in 0..D {
+                        s[a][b][l] = cols[b][a];
+                    }
+                }
+            } else if let (true, Some(t)) = (D == 2, tile2) {
+                let (vl, cols) = lanes::gather2(K::WIDTH, &w, tbase, t);
+                for a in 0..D {
+                    v[a][l] = vl[a];
+                    for b in 0..D {
+                        s[a][b][l] = cols[b][a];
+                    }
+                }
+            }
+        }
+        let v = v.map(SimdReal::new);
+        let c: [[[Real; W]; D]; D] = std::array::from_fn(|a| {
+            std::array::from_fn(|b| ((SimdReal::new(s[a][b]) - v[a] * st.fx[b]) * scale).to_array())
+        });
+        let x_new: [[Real; W]; D] = std::array::from_fn(|a| (x[a] + v[a] * dt).to_array());
+        let v = v.map(|v| v.to_array());
+        for l in 0..m {
+            let i = first + l;
+            let q = p.slots.get(i);
+            let c_new = Matrix::<D>::from_fn(|a, b| c[a][b][l]);
+            let v_new = Vector::<D>::from_fn(|a, _| v[a][l]);
+            let xl = Vector::<D>::from_fn(|a, _| x_new[a][l]);
+            *q.x = xl;
+            *q.v = v_new;
+            *q.c = c_new;
+            material.advance(q.s, &c_new, ctx.dt);
+            p.code[i] = guard::<K, M, D>(ctx, material, block, (&*q.s, &v_new, &xl), i, &mut out);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+#[path = "batch_tests.rs"]
+mod tests;
