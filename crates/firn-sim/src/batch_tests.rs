@@ -103,20 +103,10 @@ where
         for k in 0..n {
             let (st, b, abar, _) =
                 prepare::<K, Fluid, D, false>(&c, &material, (2.0, 0.5, 1.0), &block, &p, k);
-            if let Ok(t) = <&mut [f32; I3]>::try_from(&mut nm[..]) {
-                if D == 3 {
-                    let col = |j: usize| [abar[(0, j)], abar[(1, j)], abar[(2, j)]];
-                    let cols = [col(0), col(1), col(2)];
-                    lanes::scatter3(
-                        K::WIDTH,
-                        &st.w,
-                        st.tile_base,
-                        2.0,
-                        [b[0], b[1], b[2]],
-                        cols,
-                        t,
-                    );
-                }
+            if let (3, Ok(t)) = (D, <&mut [f32; I3]>::try_from(&mut nm[..])) {
+                let col = |j: usize| [abar[(0, j)], abar[(1, j)], abar[(2, j)]];
+                let (b, cols) = ([b[0], b[1], b[2]], [col(0), col(1), col(2)]);
+                lanes::scatter3(K::WIDTH, &st.w, st.tile_base, 2.0, b, cols, t);
             }
             if let (2, Ok(t)) = (D, <&mut [f32; I2]>::try_from(&mut nm[..I2])) {
                 let cols = [[abar[(0, 0)], abar[(1, 0)]], [abar[(0, 1)], abar[(1, 1)]]];
