@@ -175,32 +175,28 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         }
         let (x, xg) = positions(ctx, m, |l| x_old[l]);
         let st = Stencils::<D>::new::<K>(&xg, block);
-        // The gathered v and S, by lane: `v[a][l]`, `s[a][b][l]`.
-        let mut v = [[0.0; W]; D];
-        let mut s = [[[0.0; W]; D]; D];
+        // The gathers' pair sums by lane, transposed: `t[j][c]` lane `l` is float `c` of
+        // particle `l`'s sum `j` (`[v, S e_0, S e_1 ..]`), the node halves at `c` and `4 + c`.
+        let mut raw = [[SimdReal::ZERO; W]; 4];
         for l in 0..m {
             let (w, tbase) = (st.weights(l), st.tile_base[l]);
-            if let (true, Some(t)) = (D == 3, tile3) {
-                let (vl, cols) = lanes::gather3(K::WIDTH, &w, tbase, t);
-                for a in 0..D {
-                    v[a][l] = vl[a];
-                    for b in 0..D {
-                        s[a][b][l] = cols[b][a];
-                    }
+            if let (3, Some(t)) = (D, tile3) {
+                let sums = lanes::gather3(K::WIDTH, &w, tbase, t);
+                for (r, s) in raw.iter_mut().zip(sums) {
+                    r[l] = s;
                 }
-            } else if let (true, Some(t)) = (D == 2, tile2) {
-                let (vl, cols) = lanes::gather2(K::WIDTH, &w, tbase, t);
-                for a in 0..D {
-                    v[a][l] = vl[a];
-                    for b in 0..D {
-                        s[a][b][l] = cols[b][a];
-                    }
+            } else if let (2, Some(t)) = (D, tile2) {
+                let sums = lanes::gather2(K::WIDTH, &w, tbase, t);
+                for (r, s) in raw.iter_mut().zip(sums) {
+                    r[l] = s;
                 }
             }
         }
-        let v = v.map(SimdReal::new);
+        let t = raw.map(SimdReal::transpose);
+        let sum = |j: usize, c: usize| t[j][c] + t[j][lanes::NODE + c];
+        let v: [SimdReal; D] = std::array::from_fn(|a| sum(0, a));
         let c: [[[Real; W]; D]; D] = std::array::from_fn(|a| {
-            std::array::from_fn(|b| ((SimdReal::new(s[a][b]) - v[a] * st.fx[b]) * scale).to_array())
+            std::array::from_fn(|b| ((sum(1 + b, a) - v[a] * st.fx[b]) * scale).to_array())
         });
         let x_new: [[Real; W]; D] = std::array::from_fn(|a| (x[a] + v[a] * dt).to_array());
         let v = v.map(|v| v.to_array());

@@ -131,22 +131,12 @@ pub(crate) fn scatter2(
     }
 }
 
-/// The four floats of a node from the two halves of a pair sum.
+/// Gather one particle in 3D from a node-major velocity tile: returns the **pair sums** of
+/// `v = sum w v_i` and of the columns of `S = sum w v_i o_i^T` (`[v, S e_x, S e_y, S e_z]`):
+/// each is a node's four floats twice, and float `c` of the sum is lane `c` plus lane `4 + c`
+/// (the batch adds the halves after transposing eight particles, `batch.rs`).
 #[inline(always)]
-fn halves(v: f32x8) -> [Real; 4] {
-    let a = v.to_array();
-    [a[0] + a[4], a[1] + a[5], a[2] + a[6], a[3] + a[7]]
-}
-
-/// Gather one particle in 3D from a node-major velocity tile: returns `v = sum w v_i` and the
-/// columns of `S = sum w v_i o_i^T`.
-#[inline(always)]
-pub(crate) fn gather3(
-    width: usize,
-    w: &[[Real; 4]],
-    tbase: usize,
-    tile: &[f32; I3],
-) -> ([Real; 3], [[Real; 3]; 3]) {
+pub(crate) fn gather3(width: usize, w: &[[Real; 4]], tbase: usize, tile: &[f32; I3]) -> [f32x8; 4] {
     let wx = pair_weights(&w[0]);
     // Per pair: sums over rows of w_y w_z v, of w_y w_z j v and of w_y w_z k v, built per
     // z-slab (sums over j), then over k.
@@ -181,25 +171,13 @@ pub(crate) fn gather3(
         sy = wx[p].mul_add(aj[p], sy);
         sz = wx[p].mul_add(ak[p], sz);
     }
-    let (v, sx, sy, sz) = (halves(v), halves(sx), halves(sy), halves(sz));
-    (
-        [v[0], v[1], v[2]],
-        [
-            [sx[0], sx[1], sx[2]],
-            [sy[0], sy[1], sy[2]],
-            [sz[0], sz[1], sz[2]],
-        ],
-    )
+    [v, sx, sy, sz]
 }
 
-/// Gather one particle in 2D from a node-major velocity tile (`[vx, vy, 0, 0]` per node).
+/// Gather one particle in 2D from a node-major velocity tile (`[vx, vy, 0, 0]` per node): the
+/// pair sums `[v, S e_x, S e_y]`, as [`gather3`].
 #[inline(always)]
-pub(crate) fn gather2(
-    width: usize,
-    w: &[[Real; 4]],
-    tbase: usize,
-    tile: &[f32; I2],
-) -> ([Real; 2], [[Real; 2]; 2]) {
+pub(crate) fn gather2(width: usize, w: &[[Real; 4]], tbase: usize, tile: &[f32; I2]) -> [f32x8; 3] {
     let wx = pair_weights(&w[0]);
     let mut a = [f32x8::ZERO; PAIRS];
     let mut aj = [f32x8::ZERO; PAIRS];
@@ -219,8 +197,7 @@ pub(crate) fn gather2(
         sx = (wx[p] * OFFSETS[p]).mul_add(a[p], sx);
         sy = wx[p].mul_add(aj[p], sy);
     }
-    let (v, sx, sy) = (halves(v), halves(sx), halves(sy));
-    ([v[0], v[1]], [[sx[0], sx[1]], [sy[0], sy[1]]])
+    [v, sx, sy]
 }
 
 /// Channel-major tile (`channels` channels of `nodes` floats) from a node-major one.

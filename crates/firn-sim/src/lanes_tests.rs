@@ -23,6 +23,12 @@ fn to_nodes(channel_major: &[f32], channels: usize, out: &mut [f32]) {
     }
 }
 
+/// The four floats of a node from a pair sum: lane `c` plus lane `4 + c`.
+fn halves(v: f32x8) -> [Real; 4] {
+    let a = v.to_array();
+    [a[0] + a[4], a[1] + a[5], a[2] + a[6], a[3] + a[7]]
+}
+
 /// Deterministic pseudo-random numbers in [0, 1).
 struct Lcg(u64);
 
@@ -141,10 +147,11 @@ fn gather_matches<K: Kernel>() {
     );
     for _ in 0..200 {
         let (w, tbase) = stencil::<K, 3>(position::<K, 3>(&mut rng));
-        let (v, s) = gather3(K::WIDTH, &w, tbase, &nm);
+        let [v, s @ ..] = gather3(K::WIDTH, &w, tbase, &nm).map(halves);
+        let (v, s) = (&v[..3], s.map(|c| [c[0], c[1], c[2]]));
         let (rv, rs) = fast::gather3(K::WIDTH, &w, tbase, vx, vy, vz);
         let what = format!("gather3, width {}", K::WIDTH);
-        assert_close(&what, &v, &rv);
+        assert_close(&what, v, &rv);
         assert_close(&what, &s.concat(), &rs.concat());
     }
 }
@@ -158,10 +165,11 @@ fn gather2_matches<K: Kernel>() {
     let (vx, vy) = (vx.try_into().unwrap(), vy.try_into().unwrap());
     for _ in 0..100 {
         let (w, tbase) = stencil::<K, 2>(position::<K, 2>(&mut rng));
-        let (v, s) = gather2(K::WIDTH, &w, tbase, &nm);
+        let [v, s @ ..] = gather2(K::WIDTH, &w, tbase, &nm).map(halves);
+        let (v, s) = (&v[..2], s.map(|c| [c[0], c[1]]));
         let (rv, rs) = fast::gather2(K::WIDTH, &w, tbase, vx, vy);
         let what = format!("gather2, width {}", K::WIDTH);
-        assert_close(&what, &v, &rv);
+        assert_close(&what, v, &rv);
         assert_close(&what, &s.concat(), &rs.concat());
     }
 }
