@@ -39,23 +39,24 @@ impl<const D: usize> Stencils<D> {
             fx: [SimdReal::ZERO; D],
             tile_base: [0; W],
         };
-        let mut scale = 1;
+        // The first node's tile index, in reals (whole numbers below 2^9, so exact).
+        let (mut tile_base, mut scale) = (SimdReal::ZERO, 1.0);
+        let last = SimdReal::splat((BLOCK_SIDE - 1) as Real);
         for a in 0..D {
             let lw = K::lane_weights(xg[a]);
             st.fx[a] = xg[a] - lw.base;
             for o in 0..4 {
                 st.w[a][o] = lw.w[o].to_array();
             }
-            let base = lw.base.to_array();
-            let first = block[a] * BLOCK_SIDE as i32;
-            for (t, &b) in st.tile_base.iter_mut().zip(&base) {
-                // In 0 .. BLOCK_SIDE for a binned particle; the clamp only keeps indices inside
-                // the tile should a bin ever be stale (as the one-particle stencil does).
-                let local = (b as i32 - first).clamp(0, BLOCK_SIDE as i32 - 1) as usize;
-                *t += local * scale;
-            }
-            scale *= TILE_SIDE;
+            // In 0 .. BLOCK_SIDE for a binned particle; the clamp only keeps indices inside the
+            // tile should a bin ever be stale (as the one-particle stencil does; a NaN
+            // position gives 0 here).
+            let first = SimdReal::splat((block[a] * BLOCK_SIDE as i32) as Real);
+            let local = (lw.base - first).max(SimdReal::ZERO).min(last);
+            tile_base += local * SimdReal::splat(scale);
+            scale *= TILE_SIDE as Real;
         }
+        st.tile_base = tile_base.trunc_int().to_array().map(|t| t as usize);
         st
     }
 
