@@ -4,8 +4,8 @@ use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
-    Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, Svd, det, polar, polar3_warm,
-    quat_to_matrix,
+    LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd,
+    det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
@@ -170,6 +170,35 @@ impl Constitutive<3> for FixedCorotated {
         polar3_warm(&s.f, &mut s.q);
     }
 
+    /// `F` updated per lane, then the warm-started polar rotation on lanes
+    /// ([`polar3_warm_lanes`]); the lanes it leaves to the scalar path take [`polar3_warm`]
+    /// from their own start, so every lane gets the bits of [`Constitutive::advance`].
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [Corotated3; SIMD_WIDTH],
+        grad_v: &LaneMatrix<3>,
+        dt: Real,
+        n: usize,
+    ) {
+        for (l, s) in s.iter_mut().enumerate().take(n) {
+            s.f = advance_f(&s.f, &lane_matrix(grad_v, l), dt);
+        }
+        let f: LaneMatrix<3> = std::array::from_fn(|a| {
+            std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| s[l].f[(a, b)])))
+        });
+        let mut q = [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| s[l].q[c])));
+        let scalar = polar3_warm_lanes(&f, &mut q);
+        let q = q.map(|c| c.to_array());
+        for (l, s) in s.iter_mut().enumerate().take(n) {
+            if scalar & (1 << l) == 0 {
+                s.q = std::array::from_fn(|c| q[c][l]);
+            } else {
+                polar3_warm(&s.f, &mut s.q);
+            }
+        }
+    }
+
     fn volume_ratio(&self, s: &Corotated3) -> Real {
         det(&s.f)
     }
@@ -242,5 +271,37 @@ mod tests {
         // (tau_xx itself is positive because F_xx < 0 flips the sign of P F^T).
         let p = tau * f.try_inverse().unwrap().transpose();
         assert!(p[(0, 0)] < 0.0, "{p}");
+    }
+
+    /// The batch update against `advance` lane by lane, bit for bit, on a partial batch: the
+    /// gradients turn and stretch each particle by a different amount, up to one that needs
+    /// several iterations, and one state is broken (NaN), which the scalar path handles.
+    #[test]
+    fn the_batch_advance_gives_each_lane_the_bits_of_advance() {
+        let m = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+        for n in [1, 5, 8] {
+            let mut start = [<FixedCorotated as Constitutive<3>>::rest_state(&m); SIMD_WIDTH];
+            let mut grads = [Matrix3::zeros(); SIMD_WIDTH];
+            for (l, (s, g)) in start.iter_mut().zip(grads.iter_mut()).enumerate() {
+                let t = l as Real;
+                s.f =
+                    rot3(0.2 * t) * Matrix3::new(1.1, 0.02, 0.0, 0.0, 0.95, 0.01, 0.03, 0.0, 1.02);
+                polar3_warm(&s.f.clone(), &mut s.q);
+                *g = Matrix3::new(0.0, -30.0 * t, 1.0, 30.0 * t, 2.0, 0.0, -1.0, 0.5, -1.0);
+            }
+            start[2].f[(0, 1)] = Real::NAN;
+            let lanes: LaneMatrix<3> = std::array::from_fn(|a| {
+                std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| grads[l][(a, b)])))
+            });
+            let mut batch = start;
+            m.advance_lanes(&mut batch, &lanes, 1e-3, n);
+            for l in 0..n {
+                let mut one = start[l];
+                m.advance(&mut one, &grads[l], 1e-3);
+                let bits = |s: &Corotated3| (s.f.map(Real::to_bits), s.q.map(Real::to_bits));
+                assert_eq!(bits(&batch[l]), bits(&one), "lane {l} of {n}");
+            }
+            assert_ne!(batch[0].q, start[0].q, "the rotation moved");
+        }
     }
 }

@@ -1,6 +1,8 @@
 //! The constitutive model abstraction shared by every material.
 
-use firn_math::{Matrix, Quat, Real, Vector, det, frame_of, svd_warm};
+use firn_math::{
+    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Vector, det, frame_of, lane_matrix, svd_warm,
+};
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,6 +83,23 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
     /// Advance the state by one step under the velocity gradient `grad_v` (1/s) over `dt`
     /// (seconds): `F <- (I + dt grad_v) F` followed by any plastic return mapping.
     fn advance(&self, s: &mut Self::State, grad_v: &Matrix<D>, dt: Real);
+
+    /// [`Constitutive::advance`] for a batch: `s[l]` under lane `l` of `grad_v` for `l < n`
+    /// (the other lanes are padding, dropped by the caller). The default runs `advance` lane by
+    /// lane; a model whose update pays on lanes overrides it, and gives each lane the bits
+    /// `advance` gives it, so a model is still written once.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [Self::State; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        for (l, s) in s.iter_mut().enumerate().take(n) {
+            self.advance(s, &lane_matrix(grad_v, l), dt);
+        }
+    }
 
     /// Volume ratio `J = det F` of the state.
     fn volume_ratio(&self, s: &Self::State) -> Real;

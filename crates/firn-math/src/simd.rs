@@ -27,6 +27,10 @@ pub trait Lane:
     fn splat(x: Real) -> Self;
     /// Largest integer `<= self` (per lane).
     fn floor(self) -> Self;
+    /// Square root (per lane).
+    fn sqrt(self) -> Self;
+    /// Magnitude (per lane).
+    fn abs(self) -> Self;
 }
 
 impl Lane for Real {
@@ -37,6 +41,14 @@ impl Lane for Real {
     #[inline(always)]
     fn floor(self) -> Self {
         Real::floor(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Real::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Real::abs(self)
     }
 }
 
@@ -49,4 +61,21 @@ impl Lane for SimdReal {
     fn floor(self) -> Self {
         SimdReal::floor(self)
     }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        SimdReal::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        SimdReal::abs(self)
+    }
+}
+
+/// A `D x D` matrix of batches, row-major: `m[a][b]` holds entry `(a, b)` of every lane.
+pub type LaneMatrix<const D: usize> = [[SimdReal; D]; D];
+
+/// Lane `l` of a batch of matrices.
+#[inline(always)]
+pub fn lane_matrix<const D: usize>(m: &LaneMatrix<D>, l: usize) -> crate::Matrix<D> {
+    crate::Matrix::<D>::from_fn(|a, b| m[a][b].as_array()[l])
 }

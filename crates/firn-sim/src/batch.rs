@@ -15,7 +15,7 @@ use crate::lanes::{self, I2, I3};
 use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, guard};
 use firn_grid::{BLOCK_SIDE, TILE_SIDE};
 use firn_material::Constitutive;
-use firn_math::{Kernel, Matrix, Real, SIMD_WIDTH, SimdReal, Vector};
+use firn_math::{Kernel, LaneMatrix, Real, SIMD_WIDTH, SimdReal, Vector, lane_matrix};
 
 const W: usize = SIMD_WIDTH;
 
@@ -196,22 +196,24 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         let t = raw.map(SimdReal::transpose);
         let sum = |j: usize, c: usize| t[j][c] + t[j][lanes::NODE + c];
         let v: [SimdReal; D] = std::array::from_fn(|a| sum(0, a));
-        let c: [[[Real; W]; D]; D] = std::array::from_fn(|a| {
-            std::array::from_fn(|b| ((sum(1 + b, a) - v[a] * st.fx[b]) * scale).to_array())
+        let c: LaneMatrix<D> = std::array::from_fn(|a| {
+            std::array::from_fn(|b| (sum(1 + b, a) - v[a] * st.fx[b]) * scale)
         });
         let x_new: [[Real; W]; D] = std::array::from_fn(|a| (x[a] + v[a] * dt).to_array());
         let v = v.map(|v| v.to_array());
-        for l in 0..m {
+        let mut states: [M::State; W] =
+            std::array::from_fn(|l| *p.slots.get(first + l.min(m - 1)).s);
+        material.advance_lanes(&mut states, &c, ctx.dt, m);
+        for (l, state) in states.iter().enumerate().take(m) {
             let i = first + l;
             let q = p.slots.get(i);
-            let c_new = Matrix::<D>::from_fn(|a, b| c[a][b][l]);
             let v_new = Vector::<D>::from_fn(|a, _| v[a][l]);
             let xl = Vector::<D>::from_fn(|a, _| x_new[a][l]);
             *q.x = xl;
             *q.v = v_new;
-            *q.c = c_new;
-            material.advance(q.s, &c_new, ctx.dt);
-            p.code[i] = guard::<K, M, D>(ctx, material, block, (&*q.s, &v_new, &xl), i, &mut out);
+            *q.c = lane_matrix(&c, l);
+            *q.s = *state;
+            p.code[i] = guard::<K, M, D>(ctx, material, block, (state, &v_new, &xl), i, &mut out);
         }
     }
     out

@@ -9,7 +9,7 @@ use crate::slots::Slots;
 use crate::stencil::stencil;
 use crate::transfer::prepare;
 use firn_material::Fluid;
-use firn_math::{Cubic, Quadratic};
+use firn_math::{Cubic, Matrix, Quadratic};
 
 /// Deterministic pseudo-random numbers in [0, 1).
 struct Lcg(u64);
