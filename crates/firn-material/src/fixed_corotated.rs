@@ -5,7 +5,7 @@ use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
     LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd,
-    det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_to_matrix,
+    det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
@@ -145,6 +145,31 @@ impl Constitutive<3> for FixedCorotated {
             tau[(a, a)] += diag;
         }
         tau
+    }
+
+    /// The same stress on lanes, in the same operations (`R` from the quaternion, `J` by
+    /// cofactors along the first row, `(F - R) F^T` summed in column order).
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[Corotated3; SIMD_WIDTH], n: usize) -> LaneMatrix<3> {
+        let at = |l: usize| &s[l.min(n - 1)];
+        let f: LaneMatrix<3> = std::array::from_fn(|a| {
+            std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| at(l).f[(a, b)])))
+        });
+        let q = [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| at(l).q[c])));
+        let r = quat_rows(&q);
+        let j = f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1])
+            - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
+            + f[0][2] * (f[1][0] * f[2][1] - f[1][1] * f[2][0]);
+        let two_mu = SimdReal::splat(2.0 * self.lame.mu);
+        let one = SimdReal::splat(1.0);
+        let diag = SimdReal::splat(self.lame.lambda) * (j - one) * j;
+        std::array::from_fn(|a| {
+            std::array::from_fn(|b| {
+                let d = |k: usize| f[a][k] - r[a][k];
+                let t = (d(0) * f[b][0] + d(1) * f[b][1] + d(2) * f[b][2]) * two_mu;
+                if a == b { t + diag } else { t }
+            })
+        })
     }
 
     /// `psi = mu |F - R|^2 + lambda/2 (J - 1)^2` with `R` the state's stored rotation `q`,
@@ -302,6 +327,26 @@ mod tests {
                 assert_eq!(bits(&batch[l]), bits(&one), "lane {l} of {n}");
             }
             assert_ne!(batch[0].q, start[0].q, "the rotation moved");
+        }
+    }
+
+    /// The batch stress against `kirchhoff` lane by lane, bit for bit, on a partial batch.
+    #[test]
+    fn the_batch_stress_gives_each_lane_the_bits_of_kirchhoff() {
+        let m = FixedCorotated::new(1e4, 0.3, 1000.0).unwrap();
+        let mut s = [<FixedCorotated as Constitutive<3>>::rest_state(&m); SIMD_WIDTH];
+        for (l, s) in s.iter_mut().enumerate() {
+            let t = l as Real;
+            s.f = rot3(0.3 * t) * Matrix3::new(1.2, 0.1 * t, 0.0, 0.05, 0.9, 0.02, 0.0, -0.1, 1.05);
+            polar3_warm(&s.f.clone(), &mut s.q);
+        }
+        for n in [3, 8] {
+            let lanes: LaneMatrix<3> = m.kirchhoff_lanes(&s, n);
+            for (l, s) in s.iter().enumerate().take(n) {
+                let want = <FixedCorotated as Constitutive<3>>::kirchhoff(&m, s).map(Real::to_bits);
+                let got = lane_matrix(&lanes, l).map(Real::to_bits);
+                assert_eq!(got, want, "lane {l} of {n}");
+            }
         }
     }
 }

@@ -1,7 +1,8 @@
 //! The constitutive model abstraction shared by every material.
 
 use firn_math::{
-    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Vector, det, frame_of, lane_matrix, svd_warm,
+    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Vector, det, frame_of, lane_matrix,
+    svd_warm,
 };
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
@@ -68,6 +69,24 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
 
     /// Kirchhoff stress `tau = J sigma = P F^T` (Pa).
     fn kirchhoff(&self, s: &Self::State) -> Matrix<D>;
+
+    /// [`Constitutive::kirchhoff`] for a batch: lane `l` of the result is the stress of `s[l]`
+    /// for `l < n` (the other lanes are padding, dropped by the caller). The default runs
+    /// `kirchhoff` lane by lane; a model whose stress pays on lanes overrides it, and gives each
+    /// lane the bits `kirchhoff` gives it.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[Self::State; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
+        for (l, s) in s.iter().enumerate().take(n) {
+            let t = self.kirchhoff(s);
+            for (a, row) in tau.iter_mut().enumerate() {
+                for (b, e) in row.iter_mut().enumerate() {
+                    e[l] = t[(a, b)];
+                }
+            }
+        }
+        tau.map(|row| row.map(SimdReal::new))
+    }
 
     /// Stored (elastic) energy per unit *reference* volume `psi` (J/m^3, J/m^2 per metre of
     /// thickness in 2D plane strain) of the state: the potential of [`Constitutive::kirchhoff`].

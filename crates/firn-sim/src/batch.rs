@@ -106,27 +106,35 @@ pub(crate) fn p2g<K: Kernel, M: Constitutive<D>, const D: usize>(
         let idx = &p.idx[first..p.idx.len().min(first + W)];
         let (_, xg) = positions(ctx, idx.len(), |l| p.x[idx[l] as usize]);
         let st = Stencils::<D>::new::<K>(&xg, block);
-        // A_bar = (m C - stress tau) dx and b = m v - A_bar f on lanes (padding lanes zero).
-        let mut q = [[[0.0; W]; D]; D];
+        // A_bar = (m C - stress tau) dx and b = m v - A_bar f on lanes.
+        let at = |l: usize| idx[l.min(idx.len() - 1)] as usize;
+        let states: [M::State; W] = std::array::from_fn(|l| p.s[at(l)]);
+        let tau = material.kirchhoff_lanes(&states, idx.len());
+        let mut cl = [[[0.0; W]; D]; D];
         let mut vl = [[0.0; W]; D];
-        for (l, &i) in idx.iter().enumerate() {
-            let i = i as usize;
-            let tau = material.kirchhoff(&p.s[i]);
+        for l in 0..W {
+            let i = at(l);
             for a in 0..D {
                 vl[a][l] = p.v[i][a];
                 for c in 0..D {
-                    q[a][c][l] = p.c[i][(a, c)] * mass - tau[(a, c)] * stress;
+                    cl[a][c][l] = p.c[i][(a, c)];
                 }
             }
         }
-        let dx = SimdReal::splat(ctx.dx);
-        let abar = q.map(|row| row.map(|e| SimdReal::new(e) * dx));
+        let (m, stress, dx) = (
+            SimdReal::splat(mass),
+            SimdReal::splat(stress),
+            SimdReal::splat(ctx.dx),
+        );
+        let abar: LaneMatrix<D> = std::array::from_fn(|a| {
+            std::array::from_fn(|c| (SimdReal::new(cl[a][c]) * m - tau[a][c] * stress) * dx)
+        });
         let b: [[Real; W]; D] = std::array::from_fn(|a| {
             let mut af = abar[a][0] * st.fx[0];
             for c in 1..D {
                 af += abar[a][c] * st.fx[c];
             }
-            (SimdReal::new(vl[a]) * SimdReal::splat(mass) - af).to_array()
+            (SimdReal::new(vl[a]) * m - af).to_array()
         });
         let abar = abar.map(|row| row.map(|e| e.to_array()));
         for l in 0..idx.len() {
