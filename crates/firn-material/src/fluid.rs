@@ -2,7 +2,7 @@
 
 use crate::error::{MaterialError, positive};
 use crate::model::{Constitutive, Failure, admissible};
-use firn_math::{Matrix, Real, det};
+use firn_math::{LaneMatrix, Matrix, Real, SIMD_WIDTH, SimdReal, det, lane_det};
 
 /// Weakly compressible inviscid fluid. Stores only the volume ratio `J` per particle.
 ///
@@ -101,6 +101,28 @@ impl<const D: usize> Constitutive<D> for Fluid {
         *j *= det(&step);
     }
 
+    /// `J <- det(I + dt grad_v) J` on lanes, each lane bit for bit [`Constitutive::advance`].
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        j: &mut [Real; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        let dt = SimdReal::splat(dt);
+        let step: LaneMatrix<D> = std::array::from_fn(|a| {
+            std::array::from_fn(|b| {
+                let identity = SimdReal::splat(if a == b { 1.0 } else { 0.0 });
+                identity + grad_v[a][b] * dt
+            })
+        });
+        let ratio = lane_det(&step).to_array();
+        for (j, r) in j.iter_mut().zip(ratio).take(n) {
+            *j *= r;
+        }
+    }
+
     fn volume_ratio(&self, j: &Real) -> Real {
         *j
     }
@@ -156,5 +178,35 @@ mod tests {
                 "J = {j}: {p} against powf {q}"
             );
         }
+    }
+
+    /// The batch update against `advance` lane by lane, bit for bit, in 2D and 3D.
+    #[test]
+    fn the_batch_advance_gives_each_lane_the_bits_of_advance() {
+        fn check<const D: usize>()
+        where
+            Fluid: Constitutive<D, State = Real>,
+        {
+            let w = Fluid::new(1e5, 7.0, 1000.0).unwrap();
+            let grad = |l: usize| {
+                Matrix::<D>::from_fn(|a, b| (l as Real + 1.0) * (a as Real - 2.0 * b as Real + 0.3))
+            };
+            let lanes: LaneMatrix<D> = std::array::from_fn(|a| {
+                std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| grad(l)[(a, b)])))
+            });
+            let start: [Real; SIMD_WIDTH] = std::array::from_fn(|l| 0.9 + 0.03 * l as Real);
+            let mut batch = start;
+            w.advance_lanes(&mut batch, &lanes, 1e-3, 6);
+            for l in 0..SIMD_WIDTH {
+                let mut one = start[l];
+                if l < 6 {
+                    w.advance(&mut one, &grad(l), 1e-3);
+                }
+                assert_eq!(batch[l].to_bits(), one.to_bits(), "{D}D lane {l}");
+            }
+            assert_ne!(batch[0], start[0]);
+        }
+        check::<2>();
+        check::<3>();
     }
 }

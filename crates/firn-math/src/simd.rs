@@ -79,3 +79,20 @@ pub type LaneMatrix<const D: usize> = [[SimdReal; D]; D];
 pub fn lane_matrix<const D: usize>(m: &LaneMatrix<D>, l: usize) -> crate::Matrix<D> {
     crate::Matrix::<D>::from_fn(|a, b| m[a][b].as_array()[l])
 }
+
+/// [`crate::det`] of each lane of a batch of matrices, in the same operations.
+///
+/// # Panics
+/// For `D` other than 2 and 3.
+#[inline(always)]
+pub fn lane_det<const D: usize>(m: &LaneMatrix<D>) -> SimdReal {
+    match D {
+        2 => m[0][0] * m[1][1] - m[0][1] * m[1][0],
+        3 => {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        }
+        _ => panic!("firn supports only D = 2 and D = 3, got D = {D}"),
+    }
+}

@@ -12,8 +12,8 @@
 //! sums. A batch's padding lanes (the last particle repeated) are computed and dropped.
 
 use crate::lanes::{self, I2, I3};
-use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, guard};
-use firn_grid::{BLOCK_SIDE, TILE_SIDE};
+use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, record};
+use firn_grid::{BLOCK_SIDE, TILE_SIDE, delta_code};
 use firn_material::Constitutive;
 use firn_math::{Kernel, LaneMatrix, Real, SIMD_WIDTH, SimdReal, Vector, lane_matrix};
 
@@ -175,6 +175,7 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
     let tile2 = tile.get(..I2).and_then(|t| <&[f32; I2]>::try_from(t).ok());
     let scale = SimdReal::splat(K::DINV * ctx.inv_dx);
     let dt = SimdReal::splat(ctx.dt);
+    let inv_dx = SimdReal::splat(ctx.inv_dx);
     let n = p.slots.len();
     for first in (0..n).step_by(W) {
         let m = (n - first).min(W);
@@ -207,7 +208,17 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         let c: LaneMatrix<D> = std::array::from_fn(|a| {
             std::array::from_fn(|b| (sum(1 + b, a) - v[a] * st.fx[b]) * scale)
         });
-        let x_new: [[Real; W]; D] = std::array::from_fn(|a| (x[a] + v[a] * dt).to_array());
+        let x_new: [SimdReal; D] = std::array::from_fn(|a| x[a] + v[a] * dt);
+        // The guard's squared speeds, grid-unit positions and new particle blocks on lanes.
+        let mut speed2 = v[0] * v[0];
+        for va in &v[1..] {
+            speed2 += *va * *va;
+        }
+        let speed2 = speed2.to_array();
+        let xg_new: [SimdReal; D] =
+            std::array::from_fn(|a| (x_new[a] - SimdReal::splat(ctx.origin[a])) * inv_dx);
+        let bases = xg_new.map(|xg| K::lane_weights(xg).base.to_array());
+        let (x_new, xg_new) = (x_new.map(|x| x.to_array()), xg_new.map(|x| x.to_array()));
         let v = v.map(|v| v.to_array());
         let mut states: [M::State; W] =
             std::array::from_fn(|l| *p.slots.get(first + l.min(m - 1)).s);
@@ -215,13 +226,14 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         for (l, state) in states.iter().enumerate().take(m) {
             let i = first + l;
             let q = p.slots.get(i);
-            let v_new = Vector::<D>::from_fn(|a, _| v[a][l]);
-            let xl = Vector::<D>::from_fn(|a, _| x_new[a][l]);
-            *q.x = xl;
-            *q.v = v_new;
+            *q.x = Vector::<D>::from_fn(|a, _| x_new[a][l]);
+            *q.v = Vector::<D>::from_fn(|a, _| v[a][l]);
             *q.c = lane_matrix(&c, l);
             *q.s = *state;
-            p.code[i] = guard::<K, M, D>(ctx, material, block, (state, &v_new, &xl), i, &mut out);
+            let xg = Vector::<D>::from_fn(|a, _| xg_new[a][l]);
+            record(ctx, material, (state, speed2[l], &xg), i, &mut out);
+            let moved = std::array::from_fn(|a| bases[a][l] as i32 >> firn_grid::BLOCK_BITS);
+            p.code[i] = delta_code(*block, moved);
         }
     }
     out

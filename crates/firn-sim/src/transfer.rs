@@ -411,8 +411,8 @@ pub(crate) fn g2p_block<K: Kernel, M: Constitutive<D>, const D: usize, const GRA
 }
 
 /// The divergence guard of binned particle `i` of `block` after its update (its state,
-/// velocity and position), recorded in `out` (the fastest speed and wave, the first fault),
-/// and its block move code for re-binning.
+/// velocity and position), recorded in `out` ([`record`]), and its block move code for
+/// re-binning.
 #[inline(always)]
 pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
     ctx: &StepCtx<D>,
@@ -423,7 +423,27 @@ pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
     out: &mut G2pOutcome,
 ) -> u8 {
     let xg_new = (x_new - ctx.origin) * ctx.inv_dx;
-    let speed2 = v_new.norm_squared();
+    record(
+        ctx,
+        material,
+        (state, v_new.norm_squared(), &xg_new),
+        i,
+        out,
+    );
+    delta_code(*block, particle_block::<K, D>(&xg_new))
+}
+
+/// What the divergence guard keeps of binned particle `i` after its update (its state, squared
+/// speed and grid-unit position): the fastest speed and wave in `out`, and the particle's
+/// fault if it is the first.
+#[inline(always)]
+pub(crate) fn record<M: Constitutive<D>, const D: usize>(
+    ctx: &StepCtx<D>,
+    material: &M,
+    (state, speed2, xg_new): (&M::State, Real, &Vector<D>),
+    i: usize,
+    out: &mut G2pOutcome,
+) {
     let speed = speed2.sqrt();
     out.max_speed = out.max_speed.max(speed);
     out.max_wave = out.max_wave.max(material.wave_speed_at(state));
@@ -451,7 +471,6 @@ pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
             out.fault = Some((i, f));
         }
     }
-    delta_code(*block, particle_block::<K, D>(&xg_new))
 }
 
 type Velocities3<'a> = (&'a [f32; T3], &'a [f32; T3], &'a [f32; T3]);
