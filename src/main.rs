@@ -163,8 +163,9 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// The MLS-MPM scatter and gather kernels: `vector` (8 lanes) or `scalar` (the 4-lane
-        /// reference), to time one against the other.
+        /// The MLS-MPM path: `vector` (particles in batches of 8 lanes, scattered and gathered
+        /// on 8-lane vectors) or `scalar` (one particle at a time, the 4-lane reference), to
+        /// time one against the other.
         #[arg(long, default_value = "vector", value_parser = ["vector", "scalar"])]
         lanes: String,
         /// Under mpirun: `on` overlaps each halo exchange with the work that needs nothing

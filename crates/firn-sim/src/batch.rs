@@ -2,14 +2,18 @@
 //! particles run through P2G and G2P in batches of [`SIMD_WIDTH`], one particle per lane.
 //!
 //! Per batch, the stencils (the kernel weights, `f = x / dx - base`, the first node's tile
-//! index) and G2P's update of `C` and `x` run on [`SimdReal`] lanes; the scatter and the
-//! gather stay per particle on node pairs ([`crate::lanes`]), since particles of a batch share
-//! nodes; the material's `kirchhoff`, `advance` and the divergence guard run per lane.
+//! index), P2G's `A_bar` and `b`, and G2P's `C`, `x` and the guard's squared speeds, grid-unit
+//! positions and new blocks run on [`SimdReal`] lanes, and so do the material's stress and
+//! update ([`Constitutive::kirchhoff_lanes`], [`Constitutive::advance_lanes`]: per lane unless
+//! the model overrides them). The scatter and the gather stay per particle on node pairs
+//! ([`crate::lanes`]), since the particles of a batch share nodes; the gathers' pair sums
+//! become lanes through one 8x8 transpose each. The guard's fault chain runs per lane.
 //!
 //! Every lane computes what the per-particle vector path computed, in the same operations:
 //! the batch weights are [`firn_math::Kernel::weights`] bit for bit (one formula, generic over
-//! [`firn_math::Lane`]), and `C = (S - v f^T) D^-1` and `x + v dt` are the same products and
-//! sums. A batch's padding lanes (the last particle repeated) are computed and dropped.
+//! [`firn_math::Lane`]), `A_bar`, `b`, `C` and `x + v dt` are the same products and sums, and a
+//! material's lane hooks give each lane the bits of its scalar methods. A batch's padding
+//! lanes (the last particle repeated) are computed and dropped.
 
 use crate::lanes::{self, I2, I3};
 use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, record};

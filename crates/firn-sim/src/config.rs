@@ -51,11 +51,12 @@ impl Transfer {
 /// the generic node loop either way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Lanes {
+    /// Particles in batches of 8 on `f32x8` lanes (`batch.rs`), scattered and gathered on
     /// 8-lane vectors over pairs of nodes with all their channels (`lanes.rs`).
     #[default]
     Vector,
-    /// 4-lane rows, one channel at a time (`fast.rs`): the reference the tests compare the
-    /// vector kernels against.
+    /// One particle at a time, 4-lane rows, one channel at a time (`fast.rs`): the reference
+    /// the tests compare the vector path against.
     Scalar,
 }
 
