@@ -7,25 +7,10 @@ use super::*;
 use crate::config::{Lanes, Transfer};
 use crate::slots::Slots;
 use crate::stencil::stencil;
+use crate::test_rng::Lcg;
 use crate::transfer::prepare;
 use firn_material::Fluid;
 use firn_math::{Cubic, Matrix, Quadratic};
-
-/// Deterministic pseudo-random numbers in [0, 1).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> Real {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as Real) / (1u64 << 24) as Real
-    }
-    fn signed(&mut self) -> Real {
-        2.0 * self.next() - 1.0
-    }
-}
 
 fn ctx<const D: usize>() -> StepCtx<D> {
     StepCtx {

@@ -7,6 +7,7 @@
 
 use super::*;
 use crate::fast;
+use crate::test_rng::Lcg;
 use firn_math::{Cubic, Kernel, Quadratic};
 
 /// Node-major tile from `channels` channel-major channels (the other floats of a node zero).
@@ -27,22 +28,6 @@ fn to_nodes(channel_major: &[f32], channels: usize, out: &mut [f32]) {
 fn halves(v: f32x8) -> [Real; 4] {
     let a = v.to_array();
     [a[0] + a[4], a[1] + a[5], a[2] + a[6], a[3] + a[7]]
-}
-
-/// Deterministic pseudo-random numbers in [0, 1).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> Real {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as Real) / (1u64 << 24) as Real
-    }
-    fn signed(&mut self) -> Real {
-        2.0 * self.next() - 1.0
-    }
 }
 
 /// Per-axis weights and the tile node of the first stencil node of a particle at `xg` (grid

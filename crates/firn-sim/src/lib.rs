@@ -34,6 +34,8 @@ pub mod snapshot;
 mod state;
 mod stencil;
 mod step;
+#[cfg(test)]
+mod test_rng;
 pub mod transfer;
 pub mod waves;
 
