@@ -104,7 +104,9 @@ impl<const D: usize> Binning<D> {
     pub fn full_sort(&mut self, block_of: &[[i32; D]]) -> &[u32] {
         let n = block_of.len();
         let chunk = n.div_ceil(4 * rayon::current_num_threads()).max(1);
-        // The distinct keys in Morton order, from the first key of every run.
+        // The distinct keys in Morton order, from the first key of every run, made distinct
+        // per chunk already: particles in no order (a freshly sampled body) have runs of one,
+        // and a key per particle would be 8 bytes each at the high-water mark of the run.
         let mut keys = std::mem::take(&mut self.new_keys);
         keys.clear();
         keys.par_extend(block_of.par_chunks(chunk).flat_map_iter(|part| {
@@ -117,6 +119,8 @@ impl<const D: usize> Binning<D> {
                     last = Some(k);
                 }
             }
+            firsts.sort_unstable();
+            firsts.dedup();
             firsts
         }));
         keys.par_sort_unstable();
