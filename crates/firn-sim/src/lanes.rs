@@ -14,8 +14,9 @@
 //!
 //! The arithmetic is that of [`crate::fast`] (the 4-lane scalar-per-lane reference the tests
 //! compare against) regrouped: P2G adds `w_i (b + A_bar o_i)` for every node of a pair in one
-//! fused multiply-add, G2P accumulates per-pair partial sums over rows and reduces the two
-//! halves at the end. The two paths agree to rounding, not bit for bit.
+//! fused multiply-add, G2P accumulates per-pair partial sums over rows and returns them; the
+//! caller adds the two halves (`batch.rs`, after transposing a batch of eight particles). The
+//! two paths agree to rounding, not bit for bit.
 
 use crate::fast::{T2, T3};
 use firn_math::Real;
