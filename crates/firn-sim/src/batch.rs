@@ -183,9 +183,12 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
     let n = p.slots.len();
     for first in (0..n).step_by(W) {
         let m = (n - first).min(W);
+        // Each particle's position and state, read once (padding lanes repeat the last).
         let mut x_old = [Vector::<D>::zeros(); W];
-        for (l, x) in x_old.iter_mut().take(m).enumerate() {
-            *x = *p.slots.get(first + l).x;
+        let mut states: [M::State; W] = [*p.slots.get(first + m - 1).s; W];
+        for l in 0..m {
+            let q = p.slots.get(first + l);
+            (x_old[l], states[l]) = (*q.x, *q.s);
         }
         let (x, xg) = positions(ctx, m, |l| x_old[l]);
         let st = Stencils::<D>::new::<K>(&xg, block);
@@ -194,16 +197,16 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         let mut raw = [[SimdReal::ZERO; W]; 4];
         for l in 0..m {
             let (w, tbase) = (st.weights(l), st.tile_base[l]);
-            if let (3, Some(t)) = (D, tile3) {
-                let sums = lanes::gather3(K::WIDTH, &w, tbase, t);
-                for (r, s) in raw.iter_mut().zip(sums) {
-                    r[l] = s;
+            let sums = match (D, tile3, tile2) {
+                (3, Some(t), _) => lanes::gather3(K::WIDTH, &w, tbase, t),
+                (2, _, Some(t)) => {
+                    let [v, sx, sy] = lanes::gather2(K::WIDTH, &w, tbase, t);
+                    [v, sx, sy, SimdReal::ZERO]
                 }
-            } else if let (2, Some(t)) = (D, tile2) {
-                let sums = lanes::gather2(K::WIDTH, &w, tbase, t);
-                for (r, s) in raw.iter_mut().zip(sums) {
-                    r[l] = s;
-                }
+                _ => [SimdReal::ZERO; 4],
+            };
+            for (r, s) in raw.iter_mut().zip(sums) {
+                r[l] = s;
             }
         }
         let t = raw.map(SimdReal::transpose);
@@ -224,8 +227,6 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         let bases = xg_new.map(|xg| K::lane_weights(xg).base.to_array());
         let (x_new, xg_new) = (x_new.map(|x| x.to_array()), xg_new.map(|x| x.to_array()));
         let v = v.map(|v| v.to_array());
-        let mut states: [M::State; W] =
-            std::array::from_fn(|l| *p.slots.get(first + l.min(m - 1)).s);
         material.advance_lanes(&mut states, &c, ctx.dt, m);
         for (l, state) in states.iter().enumerate().take(m) {
             let i = first + l;
