@@ -5,7 +5,7 @@ use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
     LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd,
-    det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
+    Vector, det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
@@ -49,10 +49,20 @@ impl FixedCorotated {
     /// that keep `F_E`'s principal frame evaluate it without a new decomposition.
     #[inline(always)]
     pub fn kirchhoff_principal<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
-        let j: Real = d.sigma.iter().product();
+        d.left_tensor(&Self::principal_stress(mu, lambda, &d.sigma))
+    }
+
+    /// The principal Kirchhoff stresses of [`FixedCorotated::kirchhoff_principal`] at singular
+    /// values `sigma`: `2 mu (sigma_i - 1) sigma_i + lambda (J - 1) J`.
+    #[inline(always)]
+    pub fn principal_stress<const D: usize>(
+        mu: Real,
+        lambda: Real,
+        sigma: &Vector<D>,
+    ) -> Vector<D> {
+        let j: Real = sigma.iter().product();
         let diag = lambda * (j - 1.0) * j;
-        let t = d.sigma.map(|s| (2.0 * mu) * (s - 1.0) * s + diag);
-        d.left_tensor(&t)
+        sigma.map(|s| (2.0 * mu) * (s - 1.0) * s + diag)
     }
 }
 

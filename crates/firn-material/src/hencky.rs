@@ -17,13 +17,23 @@ pub(crate) fn kirchhoff<const D: usize>(
     d: &Svd<D>,
     principal: impl Fn(&Vector<D>) -> Vector<D>,
 ) -> Matrix<D> {
-    let s = d.sigma.map(|x| x.max(SIGMA_MIN));
+    d.left_tensor(&principal_values(&d.sigma, principal))
+}
+
+/// The values `t_i sigma_i / s_i` of [`kirchhoff`] along the singular vectors, at singular
+/// values `sigma`.
+#[inline(always)]
+fn principal_values<const D: usize>(
+    sigma: &Vector<D>,
+    principal: impl Fn(&Vector<D>) -> Vector<D>,
+) -> Vector<D> {
+    let s = sigma.map(|x| x.max(SIGMA_MIN));
     let t = principal(&s.map(|x| x.ln()));
     let mut scaled = Vector::<D>::zeros();
     for i in 0..D {
-        scaled[i] = t[i] * d.sigma[i] / s[i];
+        scaled[i] = t[i] * sigma[i] / s[i];
     }
-    d.left_tensor(&scaled)
+    scaled
 }
 
 /// The isotropic Hencky stress (St. Venant-Kirchhoff in log strain) of Lamé parameters `mu`,
@@ -31,7 +41,17 @@ pub(crate) fn kirchhoff<const D: usize>(
 /// part (Klar 2016, eq. 26 with `tau = P F^T`).
 #[inline(always)]
 pub(crate) fn lame<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
-    kirchhoff(d, |eps| {
+    d.left_tensor(&lame_principal(mu, lambda, &d.sigma))
+}
+
+/// The values along the singular vectors of [`lame`]'s stress at singular values `sigma`.
+#[inline(always)]
+pub(crate) fn lame_principal<const D: usize>(
+    mu: Real,
+    lambda: Real,
+    sigma: &Vector<D>,
+) -> Vector<D> {
+    principal_values(sigma, |eps| {
         *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
     })
 }

@@ -17,6 +17,7 @@ mod hencky;
 mod lame;
 mod model;
 mod neo_hookean;
+mod plastic_lanes;
 mod sand;
 mod snapshot;
 mod snow;

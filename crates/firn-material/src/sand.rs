@@ -9,11 +9,15 @@
 //! rheology of Jop, Forterre and Pouliquen 2006.
 
 use crate::error::{MaterialError, positive};
+use crate::hencky::lame_principal;
 use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, svd, svd_kept};
+use crate::plastic_lanes::{advance_f_lanes, keep_inverted, principal_stresses, project_trials};
+use firn_math::{
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+};
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
 /// eq. 29) of the friction angle with the accumulated plastic strain `q`.
@@ -328,6 +332,15 @@ impl<const D: usize> Constitutive<D> for Sand {
         self.energy_of(&s.fe) as Real
     }
 
+    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        principal_stresses(&fe, &frame, n, |_, sigma| {
+            lame_principal(self.lame.mu, self.lame.lambda, sigma)
+        })
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut SandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
@@ -339,6 +352,29 @@ impl<const D: usize> Constitutive<D> for Sand {
         s.q += project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
             self.project(sigma, alpha, 0.0, dt)
         });
+    }
+
+    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the projection per lane.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [SandState<D>; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        let trial = advance_f_lanes(&fe, grad_v, dt);
+        let lanes = keep_inverted(&trial, n, &mut fe);
+        let dq = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
+            self.project(sigma, self.alpha::<D>(s[l].q), 0.0, dt)
+        });
+        for (l, s) in s.iter_mut().enumerate().take(n) {
+            (s.fe, s.frame) = (fe[l], frame[l]);
+            if lanes & (1 << l) != 0 {
+                s.q += dq[l];
+            }
+        }
     }
 
     fn volume_ratio(&self, s: &SandState<D>) -> Real {
@@ -377,6 +413,25 @@ pub struct CorrectedSandState<const D: usize> {
     pub frame: Quat,
 }
 
+impl CorrectedSand {
+    /// The return mapping of trial singular values `trial_sigma` of a particle with hardening
+    /// state `q` and volume correction `vc`: the projected values, the plastic strain
+    /// increment, and the log volumes of the trial and the projected `F_E`.
+    #[inline(always)]
+    fn project<const D: usize>(
+        &self,
+        trial_sigma: &Vector<D>,
+        q: Real,
+        vc: Real,
+        dt: Real,
+    ) -> (Vector<D>, (Real, (Real, Real))) {
+        let (sigma, dq) = self.0.project(trial_sigma, self.0.alpha::<D>(q), vc, dt);
+        // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
+        let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
+        (sigma, (dq, (ln_det(trial_sigma), ln_det(&sigma))))
+    }
+}
+
 impl<const D: usize> Constitutive<D> for CorrectedSand {
     type State = CorrectedSandState<D>;
     const NAME: &'static str = "sand";
@@ -409,6 +464,15 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         self.0.energy_of(&s.fe) as Real
     }
 
+    /// On lanes in 3D, as [`Sand`]'s.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[CorrectedSandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        principal_stresses(&fe, &frame, n, |_, sigma| {
+            lame_principal(self.0.lame.mu, self.0.lame.lambda, sigma)
+        })
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut CorrectedSandState<D>, grad_v: &Matrix<D>, dt: Real) {
         let trial = advance_f(&s.fe, grad_v, dt);
@@ -416,15 +480,36 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
             s.fe = trial;
             return;
         }
-        let (alpha, vc) = (self.0.alpha::<D>(s.q), s.vc);
+        let (q, vc) = (s.q, s.vc);
         let (dq, removed) = project_trial(&trial, &mut s.fe, &mut s.frame, |trial_sigma| {
-            let (sigma, dq) = self.0.project(trial_sigma, alpha, vc, dt);
-            // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
-            let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
-            (sigma, (dq, (ln_det(trial_sigma), ln_det(&sigma))))
+            self.project(trial_sigma, q, vc, dt)
         });
         s.vc = (s.vc + removed.0 - removed.1).max(0.0);
         s.q += dq;
+    }
+
+    /// On lanes in 3D, as [`Sand`]'s.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [CorrectedSandState<D>; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        let trial = advance_f_lanes(&fe, grad_v, dt);
+        let lanes = keep_inverted(&trial, n, &mut fe);
+        let kept = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
+            self.project(sigma, s[l].q, s[l].vc, dt)
+        });
+        for (l, (s, (dq, removed))) in s.iter_mut().zip(kept).enumerate().take(n) {
+            (s.fe, s.frame) = (fe[l], frame[l]);
+            if lanes & (1 << l) != 0 {
+                s.vc = (s.vc + removed.0 - removed.1).max(0.0);
+                s.q += dq;
+            }
+        }
     }
 
     fn volume_ratio(&self, s: &CorrectedSandState<D>) -> Real {

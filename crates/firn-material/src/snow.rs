@@ -9,7 +9,10 @@ use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
-use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Vector, det, svd_kept};
+use crate::plastic_lanes::{advance_f_lanes, first, principal_stresses, project_trials};
+use firn_math::{
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Vector, det, svd_kept,
+};
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
 /// with singular values of `F_E` clamped to `[1 - theta_c, 1 + theta_s]` after each elastic
@@ -146,18 +149,46 @@ impl Snow {
         dt: Real,
     ) {
         let trial = advance_f(fe, grad_v, dt);
-        let ratio = project_trial(&trial, fe, frame, |sigma| {
-            let mut clamped = Vector::<D>::zeros();
-            let (mut j_trial, mut j_clamped) = (1.0, 1.0);
-            for a in 0..D {
-                clamped[a] = sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
-                j_trial *= sigma[a];
-                j_clamped *= clamped[a];
-            }
-            (clamped, j_trial / j_clamped)
-        });
         // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
-        *jp *= ratio;
+        *jp *= project_trial(&trial, fe, frame, |sigma| self.clamp(sigma));
+    }
+
+    /// The clamp of the trial singular values `sigma` to `[1 - theta_c, 1 + theta_s]`, and the
+    /// volume ratio it removed (`J` of the trial over `J` of the clamped).
+    #[inline(always)]
+    fn clamp<const D: usize>(&self, sigma: &Vector<D>) -> (Vector<D>, Real) {
+        let mut clamped = Vector::<D>::zeros();
+        let (mut j_trial, mut j_clamped) = (1.0, 1.0);
+        for a in 0..D {
+            clamped[a] = sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
+            j_trial *= sigma[a];
+            j_clamped *= clamped[a];
+        }
+        (clamped, j_trial / j_clamped)
+    }
+
+    /// [`Snow::return_map`] for lanes `0..n` of a batch, each lane bit for bit the scalar one
+    /// (`crate::plastic_lanes`); `parts` gives a state's `F_E`, `J_P` and frame.
+    #[inline(always)]
+    fn return_map_lanes<const D: usize, S>(
+        &self,
+        s: &mut [S; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+        parts: impl Fn(&mut S) -> (&mut Matrix<D>, &mut Real, &mut Quat),
+    ) {
+        let mut fe = std::array::from_fn(|l| *parts(&mut s[l]).0);
+        let mut frame = std::array::from_fn(|l| *parts(&mut s[l]).2);
+        let trial = advance_f_lanes(&fe, grad_v, dt);
+        let ratio = project_trials(&trial, first(n), &mut fe, &mut frame, |_, sigma| {
+            self.clamp(sigma)
+        });
+        for l in 0..n {
+            let (f, jp, q) = parts(&mut s[l]);
+            (*f, *q) = (fe[l], frame[l]);
+            *jp *= ratio[l];
+        }
     }
 }
 
@@ -211,9 +242,31 @@ impl<const D: usize> Constitutive<D> for Snow {
         crate::energy::corotated(mu, lambda, &s.fe) as Real
     }
 
+    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        principal_stresses(&fe, &frame, n, |l, sigma| {
+            let (mu, lambda) = self.hardened(s[l].jp);
+            FixedCorotated::principal_stress(mu, lambda, sigma)
+        })
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut SnowState<D>, grad_v: &Matrix<D>, dt: Real) {
         self.return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
+    }
+
+    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the clamp per lane.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [SnowState<D>; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        self.return_map_lanes(s, grad_v, dt, n, |s| (&mut s.fe, &mut s.jp, &mut s.frame));
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -320,10 +373,33 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         crate::energy::corotated(mu * s.hardness, lambda * s.hardness, &s.fe) as Real
     }
 
+    /// On lanes in 3D, as [`Snow`]'s.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[VariedSnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        principal_stresses(&fe, &frame, n, |l, sigma| {
+            let (mu, lambda) = self.snow.hardened(s[l].jp);
+            FixedCorotated::principal_stress(mu * s[l].hardness, lambda * s[l].hardness, sigma)
+        })
+    }
+
     #[inline(always)]
     fn advance(&self, s: &mut VariedSnowState<D>, grad_v: &Matrix<D>, dt: Real) {
         self.snow
             .return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
+    }
+
+    /// On lanes in 3D, as [`Snow`]'s.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [VariedSnowState<D>; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        self.snow
+            .return_map_lanes(s, grad_v, dt, n, |s| (&mut s.fe, &mut s.jp, &mut s.frame));
     }
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {

@@ -3,11 +3,15 @@
 //! logarithmic-strain principal-space formulation of Klar et al. 2016, sec. 6).
 
 use crate::error::{MaterialError, positive};
+use crate::hencky::lame_principal;
 use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use firn_math::{FRAME_IDENTITY, Matrix, Quat, Real, Svd, Vector, det, svd, svd_kept};
+use crate::plastic_lanes::{advance_f_lanes, keep_inverted, principal_stresses, project_trials};
+use firn_math::{
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+};
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
 /// `|dev tau| > sqrt(2/3) (sigma_y + H alpha)`, `alpha` the equivalent plastic strain.
@@ -124,6 +128,39 @@ impl<const D: usize> Constitutive<D> for VonMises {
     /// `H alpha^2 / 2` is not counted either: it gives no stress back to the motion.
     fn energy_density(&self, s: &VonMisesState<D>) -> Real {
         crate::energy::hencky_lame(self.lame.mu, self.lame.lambda, &s.fe) as Real
+    }
+
+    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    #[inline(always)]
+    fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
+        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        principal_stresses(&fe, &frame, n, |_, sigma| {
+            lame_principal(self.lame.mu, self.lame.lambda, sigma)
+        })
+    }
+
+    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the radial return per
+    /// lane.
+    #[inline(always)]
+    fn advance_lanes(
+        &self,
+        s: &mut [VonMisesState<D>; SIMD_WIDTH],
+        grad_v: &LaneMatrix<D>,
+        dt: Real,
+        n: usize,
+    ) {
+        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
+        let trial = advance_f_lanes(&fe, grad_v, dt);
+        let lanes = keep_inverted(&trial, n, &mut fe);
+        let alpha = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
+            self.project(sigma, s[l].alpha)
+        });
+        for (l, s) in s.iter_mut().enumerate().take(n) {
+            (s.fe, s.frame) = (fe[l], frame[l]);
+            if lanes & (1 << l) != 0 {
+                s.alpha = alpha[l];
+            }
+        }
     }
 
     #[inline(always)]

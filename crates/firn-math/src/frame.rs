@@ -26,7 +26,7 @@ pub const FIT_TOLERANCE: Real = 1e-6;
 
 /// Where [`svd_warm`]'s Jacobi rotations stop: the same measure as [`FIT_TOLERANCE`], at four
 /// `f32` epsilons (a rotation leaves a residual of about one).
-const JACOBI_TOLERANCE: Real = 4.0 * Real::EPSILON;
+pub(crate) const JACOBI_TOLERANCE: Real = 4.0 * Real::EPSILON;
 
 /// The frame of the identity (an undeformed state).
 pub const FRAME_IDENTITY: Quat = QUAT_IDENTITY;
@@ -143,7 +143,7 @@ pub fn svd_kept<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {
 }
 
 /// Largest `tan theta` of a Jacobi rotation that [`svd_warm`] takes to first order.
-const SMALL_ANGLE: Real = 1e-3;
+pub(crate) const SMALL_ANGLE: Real = 1e-3;
 
 /// Largest number of Jacobi sweeps [`svd_warm`] takes before it gives up on the warm start.
 pub const MAX_SWEEPS: usize = 4;
@@ -169,7 +169,7 @@ pub fn svd_warm<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {
 
 /// The 3D warm-started one-sided Jacobi SVD of [`svd_warm`], `None` where it falls back.
 #[inline(always)]
-fn jacobi3(f: &Matrix3, q: &Quat) -> Option<Svd<3>> {
+pub(crate) fn jacobi3(f: &Matrix3, q: &Quat) -> Option<Svd<3>> {
     let mut v = quat_to_matrix(q);
     let mut a = f * v;
     let scale = a.norm_squared();

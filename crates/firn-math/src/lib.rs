@@ -6,6 +6,7 @@
 //! strain validation runs and production 3D scenes.
 
 pub mod frame;
+pub mod frame_lanes;
 pub mod kernel;
 pub mod num;
 pub mod rotation;
@@ -13,6 +14,9 @@ pub mod simd;
 pub mod svd;
 
 pub use frame::{FRAME_IDENTITY, frame_matrix, frame_of, svd_in_frame, svd_kept, svd_warm};
+pub use frame_lanes::{
+    LaneSvd, frame_of_lanes, lanes_of, quat_lanes, svd_in_frame_lanes, svd_warm_lanes,
+};
 pub use kernel::{Cubic, Kernel, KernelKind, LaneWeights, Quadratic, Weights};
 pub use num::{Approx, Num};
 pub use rotation::{
