@@ -10,10 +10,20 @@
 
 use crate::model::project_trial;
 use firn_math::{
-    LaneMatrix, LaneSvd, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Vector,
-    frame_of_lanes, lane_matrix, lanes_of, quat_lanes, svd_in_frame_lanes, svd_kept, svd_warm,
-    svd_warm_lanes,
+    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Vector,
+    frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept, svd_warm, svd_warm_lanes,
 };
+
+/// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
+/// and its kept principal frame.
+pub(crate) trait ElasticPart<const D: usize> {
+    /// The elastic part of the deformation gradient.
+    fn fe(&self) -> &Matrix<D>;
+    /// The kept right singular vectors of [`ElasticPart::fe`].
+    fn frame(&self) -> &Quat;
+    /// Store a new elastic part and frame.
+    fn set(&mut self, fe: Matrix<D>, frame: Quat);
+}
 
 /// The lanes `0..n` of a batch, as a bit mask.
 #[inline(always)]
@@ -21,143 +31,259 @@ pub(crate) fn first(n: usize) -> u32 {
     (1u32 << n) - 1
 }
 
-/// [`crate::model::advance_f`] on lanes: `F + (grad_v F) dt`, in its operations.
+/// A lane mask set on the lanes of `bits`.
 #[inline(always)]
-pub(crate) fn advance_f_lanes<const D: usize>(
-    f: &[Matrix<D>; SIMD_WIDTH],
+fn mask_of(bits: u32) -> SimdReal {
+    let mut m = [0.0; SIMD_WIDTH];
+    for (l, m) in m.iter_mut().enumerate() {
+        if bits & (1 << l) != 0 {
+            *m = Real::from_bits(u32::MAX);
+        }
+    }
+    SimdReal::new(m)
+}
+
+/// Each state's `F_E` as a batch of matrices; on the lanes outside `keep`, the identity.
+#[inline(always)]
+fn gather_fe<S: ElasticPart<D>, const D: usize>(s: &[S; SIMD_WIDTH], keep: u32) -> LaneMatrix<D> {
+    let mut e = [[[0.0; SIMD_WIDTH]; D]; D];
+    for (l, s) in s.iter().enumerate() {
+        let (f, kept) = (s.fe(), keep & (1 << l) != 0);
+        for (a, row) in e.iter_mut().enumerate() {
+            for (b, x) in row.iter_mut().enumerate() {
+                x[l] = if kept {
+                    f[(a, b)]
+                } else if a == b {
+                    1.0
+                } else {
+                    0.0
+                };
+            }
+        }
+    }
+    let mut out = [[SimdReal::ZERO; D]; D];
+    for (o, e) in out.iter_mut().zip(&e) {
+        for (o, e) in o.iter_mut().zip(e) {
+            *o = SimdReal::new(*e);
+        }
+    }
+    out
+}
+
+/// Each state's frame as a batch of quaternions; on the lanes outside `keep`, the identity.
+#[inline(always)]
+fn gather_frame<S: ElasticPart<D>, const D: usize>(
+    s: &[S; SIMD_WIDTH],
+    keep: u32,
+) -> [SimdReal; 4] {
+    let mut e = [[0.0; SIMD_WIDTH]; 4];
+    for (l, s) in s.iter().enumerate() {
+        let q = if keep & (1 << l) != 0 {
+            s.frame()
+        } else {
+            &QUAT_IDENTITY
+        };
+        for (c, x) in e.iter_mut().enumerate() {
+            x[l] = q[c];
+        }
+    }
+    let mut out = [SimdReal::ZERO; 4];
+    for (o, e) in out.iter_mut().zip(&e) {
+        *o = SimdReal::new(*e);
+    }
+    out
+}
+
+/// Lane by lane, the entries of a batch of 3x3 matrices: `out[a][b][l]`.
+#[inline(always)]
+fn scatter3(m: &LaneMatrix<3>) -> [[[Real; SIMD_WIDTH]; 3]; 3] {
+    let mut out = [[[0.0; SIMD_WIDTH]; 3]; 3];
+    for (o, m) in out.iter_mut().zip(m) {
+        for (o, m) in o.iter_mut().zip(m) {
+            *o = m.to_array();
+        }
+    }
+    out
+}
+
+/// [`crate::model::advance_f`] of each state's `F_E` on lanes: `F + (grad_v F) dt`, in its
+/// operations.
+#[inline(always)]
+pub(crate) fn advance_f_lanes<S: ElasticPart<D>, const D: usize>(
+    s: &[S; SIMD_WIDTH],
     grad_v: &LaneMatrix<D>,
     dt: Real,
 ) -> LaneMatrix<D> {
-    let f: LaneMatrix<D> = std::array::from_fn(|a| {
-        std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| f[l][(a, b)])))
-    });
+    let f = gather_fe(s, u32::MAX);
     let dt = SimdReal::splat(dt);
-    std::array::from_fn(|r| {
-        std::array::from_fn(|c| {
+    let mut out = f;
+    for (r, row) in out.iter_mut().enumerate() {
+        for (c, x) in row.iter_mut().enumerate() {
             let mut gf = grad_v[r][0] * f[0][c];
             for k in 1..D {
                 gf += grad_v[r][k] * f[k][c];
             }
-            f[r][c] + gf * dt
-        })
-    })
+            *x = f[r][c] + gf * dt;
+        }
+    }
+    out
 }
 
-/// [`project_trial`] for the lanes of `lanes` (a bit mask): `fe[l]` and `frame[l]` become the
-/// projected trial `l` and its new frame, and lane `l` of the result is what `project(l, sigma)`
-/// kept of the step. Lanes outside the mask are left as they are (their result is `R`'s
-/// default).
+/// [`project_trial`] of `trial` for the states of `lanes` (a bit mask): `s[l]`'s `F_E` and
+/// frame become the projected trial `l` and its new frame, and lane `l` of the result is what
+/// `project(s[l], sigma)` kept of the step. States outside the mask are left as they are (their
+/// result is `R`'s default).
 #[inline(always)]
-pub(crate) fn project_trials<const D: usize, R: Copy + Default>(
+pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Default>(
+    s: &mut [S; SIMD_WIDTH],
     trial: &LaneMatrix<D>,
     lanes: u32,
-    fe: &mut [Matrix<D>; SIMD_WIDTH],
-    frame: &mut [Quat; SIMD_WIDTH],
-    mut project: impl FnMut(usize, &Vector<D>) -> (Vector<D>, R),
+    mut project: impl FnMut(&S, &Vector<D>) -> (Vector<D>, R),
 ) -> [R; SIMD_WIDTH] {
     let mut kept = [R::default(); SIMD_WIDTH];
     let chosen = |l: usize| lanes & (1 << l) != 0;
     if D != 3 {
-        for l in (0..SIMD_WIDTH).filter(|&l| chosen(l)) {
-            let t = lane_matrix(trial, l);
-            kept[l] = project_trial(&t, &mut fe[l], &mut frame[l], |s| project(l, s));
+        for (l, s) in s.iter_mut().enumerate().filter(|(l, _)| chosen(*l)) {
+            let (t, mut fe, mut frame) = (lane_matrix(trial, l), *s.fe(), *s.frame());
+            kept[l] = project_trial(&t, &mut fe, &mut frame, |sigma| project(s, sigma));
+            s.set(fe, frame);
         }
         return kept;
     }
     // Lanes outside the mask decompose the identity in the identity frame (no rotation, no
     // fallback).
-    let trials: [Matrix3; SIMD_WIDTH] = std::array::from_fn(|l| {
-        if chosen(l) {
-            Matrix3::from_fn(|a, b| trial[a][b].as_array()[l])
-        } else {
-            Matrix3::identity()
+    let keep = mask_of(lanes);
+    let mut t3 = [[SimdReal::ZERO; 3]; 3];
+    for (a, row) in t3.iter_mut().enumerate() {
+        for (b, x) in row.iter_mut().enumerate() {
+            let identity = SimdReal::splat(if a == b { 1.0 } else { 0.0 });
+            *x = keep.select(trial[a][b], identity);
         }
-    });
-    let frames: [Quat; SIMD_WIDTH] =
-        std::array::from_fn(|l| if chosen(l) { frame[l] } else { QUAT_IDENTITY });
-    let (mut d, scalar) = svd_warm_lanes(&lanes_of(&trials), &quat_lanes(&frames));
-    for l in (0..SIMD_WIDTH).filter(|&l| chosen(l) && scalar & (1 << l) != 0) {
-        d.set_lane(l, &svd_warm(&trials[l], &frames[l]));
     }
-    let sigma = d.sigma.map(|s| s.to_array());
+    let q = gather_frame(s, lanes);
+    let (mut d, scalar) = svd_warm_lanes(&t3, &q);
+    for (l, s) in s.iter().enumerate() {
+        if chosen(l) && scalar & (1 << l) != 0 {
+            let t = lane_matrix(&t3, l);
+            d.set_lane(l, &svd_warm(&t, s.frame()));
+        }
+    }
+    let sigma = [
+        d.sigma[0].to_array(),
+        d.sigma[1].to_array(),
+        d.sigma[2].to_array(),
+    ];
     let mut projected = [[1.0; SIMD_WIDTH]; 3];
-    for l in (0..SIMD_WIDTH).filter(|&l| chosen(l)) {
-        let (s, k) = project(l, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
-        for (i, p) in projected.iter_mut().enumerate() {
-            p[l] = s[i];
+    for (l, s) in s.iter().enumerate().filter(|(l, _)| chosen(*l)) {
+        let (p, k) = project(s, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
+        for (i, x) in projected.iter_mut().enumerate() {
+            x[l] = p[i];
         }
         kept[l] = k;
     }
-    let rebuilt = d.rebuild(&projected.map(SimdReal::new));
-    let q = frame_of_lanes(&d.v).map(|c| c.to_array());
-    for l in (0..SIMD_WIDTH).filter(|&l| chosen(l)) {
-        fe[l] = Matrix::<D>::from_fn(|a, b| rebuilt[a][b].as_array()[l]);
-        frame[l] = std::array::from_fn(|c| q[c][l]);
+    let rebuilt = d.rebuild(&[
+        SimdReal::new(projected[0]),
+        SimdReal::new(projected[1]),
+        SimdReal::new(projected[2]),
+    ]);
+    let fe = scatter3(&rebuilt);
+    let q = frame_of_lanes(&d.v);
+    let q = [
+        q[0].to_array(),
+        q[1].to_array(),
+        q[2].to_array(),
+        q[3].to_array(),
+    ];
+    for (l, s) in s.iter_mut().enumerate().filter(|(l, _)| chosen(*l)) {
+        let f = Matrix::<D>::from_fn(|a, b| fe[a][b][l]);
+        s.set(f, [q[0][l], q[1][l], q[2][l], q[3][l]]);
     }
     kept
 }
 
-/// The stress `U diag(t) U^T` of lanes `0..n`, from the SVD of `fe[l]` in its kept frame
-/// ([`svd_kept`]) and `t = principal(l, sigma)`; the other lanes are zero.
+/// The stress `U diag(t) U^T` of the states `0..n`, from the SVD of each `F_E` in its kept
+/// frame ([`svd_kept`]) and `t = principal(s[l], sigma)`; the other lanes are zero.
 #[inline(always)]
-pub(crate) fn principal_stresses<const D: usize>(
-    fe: &[Matrix<D>; SIMD_WIDTH],
-    frame: &[Quat; SIMD_WIDTH],
+pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
+    s: &[S; SIMD_WIDTH],
     n: usize,
-    mut principal: impl FnMut(usize, &Vector<D>) -> Vector<D>,
+    mut principal: impl FnMut(&S, &Vector<D>) -> Vector<D>,
 ) -> LaneMatrix<D> {
     if D != 3 {
         let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
-        for l in 0..n {
-            let d = svd_kept(&fe[l], &frame[l]);
-            let t = d.left_tensor(&principal(l, &d.sigma));
+        for (l, s) in s.iter().enumerate().take(n) {
+            let d = svd_kept(s.fe(), s.frame());
+            let t = d.left_tensor(&principal(s, &d.sigma));
             for (a, row) in tau.iter_mut().enumerate() {
                 for (b, e) in row.iter_mut().enumerate() {
                     e[l] = t[(a, b)];
                 }
             }
         }
-        return tau.map(|row| row.map(SimdReal::new));
-    }
-    let fes: [Matrix3; SIMD_WIDTH] = std::array::from_fn(|l| {
-        if l < n {
-            Matrix3::from_fn(|a, b| fe[l][(a, b)])
-        } else {
-            Matrix3::identity()
+        let mut out = [[SimdReal::ZERO; D]; D];
+        for (o, e) in out.iter_mut().zip(&tau) {
+            for (o, e) in o.iter_mut().zip(e) {
+                *o = SimdReal::new(*e);
+            }
         }
-    });
-    let frames: [Quat; SIMD_WIDTH] =
-        std::array::from_fn(|l| if l < n { frame[l] } else { QUAT_IDENTITY });
-    let (mut d, scalar): (LaneSvd, u32) = svd_in_frame_lanes(&lanes_of(&fes), &quat_lanes(&frames));
-    for l in (0..n).filter(|l| scalar & (1 << l) != 0) {
-        d.set_lane(l, &svd_kept(&fes[l], &frames[l]));
+        return out;
     }
-    let sigma = d.sigma.map(|s| s.to_array());
+    let lanes = first(n);
+    let fe = gather_fe(s, lanes);
+    let mut f3 = [[SimdReal::ZERO; 3]; 3];
+    for (a, row) in f3.iter_mut().enumerate() {
+        for (b, x) in row.iter_mut().enumerate() {
+            *x = fe[a][b];
+        }
+    }
+    let (mut d, scalar) = svd_in_frame_lanes(&f3, &gather_frame(s, lanes));
+    for (l, s) in s.iter().enumerate().take(n) {
+        if scalar & (1 << l) != 0 {
+            let f = Matrix3::from_fn(|a, b| s.fe()[(a, b)]);
+            d.set_lane(l, &svd_kept(&f, s.frame()));
+        }
+    }
+    let sigma = [
+        d.sigma[0].to_array(),
+        d.sigma[1].to_array(),
+        d.sigma[2].to_array(),
+    ];
     let mut t = [[0.0; SIMD_WIDTH]; 3];
-    for l in 0..n {
-        let p = principal(l, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
-        for (i, e) in t.iter_mut().enumerate() {
-            e[l] = p[i];
+    for (l, s) in s.iter().enumerate().take(n) {
+        let p = principal(s, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
+        for (i, x) in t.iter_mut().enumerate() {
+            x[l] = p[i];
         }
     }
-    let tau = d.left_tensor(&t.map(SimdReal::new));
-    std::array::from_fn(|a| std::array::from_fn(|b| tau[a][b]))
+    let tau = d.left_tensor(&[
+        SimdReal::new(t[0]),
+        SimdReal::new(t[1]),
+        SimdReal::new(t[2]),
+    ]);
+    let mut out = [[SimdReal::ZERO; D]; D];
+    for (a, row) in out.iter_mut().enumerate() {
+        for (b, x) in row.iter_mut().enumerate() {
+            *x = tau[a][b];
+        }
+    }
+    out
 }
 
 /// The lanes of `0..n` whose trial can be projected, as a bit mask; each inverted (or NaN)
-/// trial is kept unprojected in `fe`, as [`crate::model::inverted_trial`] has the scalar
-/// models do.
+/// trial is stored unprojected in its state (frame kept), as [`crate::model::inverted_trial`]
+/// has the scalar models do.
 #[inline(always)]
-pub(crate) fn keep_inverted<const D: usize>(
+pub(crate) fn keep_inverted<S: ElasticPart<D>, const D: usize>(
+    s: &mut [S; SIMD_WIDTH],
     trial: &LaneMatrix<D>,
     n: usize,
-    fe: &mut [Matrix<D>; SIMD_WIDTH],
 ) -> u32 {
-    let j = firn_math::lane_det(trial).to_array();
+    let j = lane_det(trial).to_array();
     let mut lanes = 0;
-    for (l, j) in j.iter().enumerate().take(n) {
-        if j.is_nan() || *j <= 0.0 {
-            fe[l] = lane_matrix(trial, l);
+    for (l, s) in s.iter_mut().enumerate().take(n) {
+        if j[l].is_nan() || j[l] <= 0.0 {
+            let frame = *s.frame();
+            s.set(lane_matrix(trial, l), frame);
         } else {
             lanes |= 1 << l;
         }

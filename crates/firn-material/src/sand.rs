@@ -14,7 +14,9 @@ use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{advance_f_lanes, keep_inverted, principal_stresses, project_trials};
+use crate::plastic_lanes::{
+    ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
+};
 use firn_math::{
     FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
 };
@@ -300,6 +302,21 @@ impl Sand {
     }
 }
 
+impl<const D: usize> ElasticPart<D> for SandState<D> {
+    #[inline(always)]
+    fn fe(&self) -> &Matrix<D> {
+        &self.fe
+    }
+    #[inline(always)]
+    fn frame(&self) -> &Quat {
+        &self.frame
+    }
+    #[inline(always)]
+    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+        (self.fe, self.frame) = (fe, frame);
+    }
+}
+
 impl<const D: usize> Constitutive<D> for Sand {
     type State = SandState<D>;
     const NAME: &'static str = "sand";
@@ -335,8 +352,7 @@ impl<const D: usize> Constitutive<D> for Sand {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        principal_stresses(&fe, &frame, n, |_, sigma| {
+        principal_stresses(s, n, |_, sigma| {
             lame_principal(self.lame.mu, self.lame.lambda, sigma)
         })
     }
@@ -363,14 +379,12 @@ impl<const D: usize> Constitutive<D> for Sand {
         dt: Real,
         n: usize,
     ) {
-        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        let trial = advance_f_lanes(&fe, grad_v, dt);
-        let lanes = keep_inverted(&trial, n, &mut fe);
-        let dq = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
-            self.project(sigma, self.alpha::<D>(s[l].q), 0.0, dt)
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let lanes = keep_inverted(s, &trial, n);
+        let dq = project_trials(s, &trial, lanes, |s, sigma| {
+            self.project(sigma, self.alpha::<D>(s.q), 0.0, dt)
         });
         for (l, s) in s.iter_mut().enumerate().take(n) {
-            (s.fe, s.frame) = (fe[l], frame[l]);
             if lanes & (1 << l) != 0 {
                 s.q += dq[l];
             }
@@ -411,6 +425,21 @@ pub struct CorrectedSandState<const D: usize> {
     pub vc: Real,
     /// Right singular vectors of `fe`, as in [`SandState::frame`].
     pub frame: Quat,
+}
+
+impl<const D: usize> ElasticPart<D> for CorrectedSandState<D> {
+    #[inline(always)]
+    fn fe(&self) -> &Matrix<D> {
+        &self.fe
+    }
+    #[inline(always)]
+    fn frame(&self) -> &Quat {
+        &self.frame
+    }
+    #[inline(always)]
+    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+        (self.fe, self.frame) = (fe, frame);
+    }
 }
 
 impl CorrectedSand {
@@ -467,8 +496,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     /// On lanes in 3D, as [`Sand`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[CorrectedSandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        principal_stresses(&fe, &frame, n, |_, sigma| {
+        principal_stresses(s, n, |_, sigma| {
             lame_principal(self.0.lame.mu, self.0.lame.lambda, sigma)
         })
     }
@@ -497,14 +525,12 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         dt: Real,
         n: usize,
     ) {
-        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        let trial = advance_f_lanes(&fe, grad_v, dt);
-        let lanes = keep_inverted(&trial, n, &mut fe);
-        let kept = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
-            self.project(sigma, s[l].q, s[l].vc, dt)
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let lanes = keep_inverted(s, &trial, n);
+        let kept = project_trials(s, &trial, lanes, |s, sigma| {
+            self.project(sigma, s.q, s.vc, dt)
         });
         for (l, (s, (dq, removed))) in s.iter_mut().zip(kept).enumerate().take(n) {
-            (s.fe, s.frame) = (fe[l], frame[l]);
             if lanes & (1 << l) != 0 {
                 s.vc = (s.vc + removed.0 - removed.1).max(0.0);
                 s.q += dq;

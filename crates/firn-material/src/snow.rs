@@ -9,7 +9,9 @@ use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
-use crate::plastic_lanes::{advance_f_lanes, first, principal_stresses, project_trials};
+use crate::plastic_lanes::{
+    ElasticPart, advance_f_lanes, first, principal_stresses, project_trials,
+};
 use firn_math::{
     FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Vector, det, svd_kept,
 };
@@ -49,6 +51,21 @@ pub struct SnowState<const D: usize> {
     pub jp: Real,
     /// Right singular vectors of `fe` (a hint: a frame that does not fit `fe` is ignored).
     pub frame: Quat,
+}
+
+impl<const D: usize> ElasticPart<D> for SnowState<D> {
+    #[inline(always)]
+    fn fe(&self) -> &Matrix<D> {
+        &self.fe
+    }
+    #[inline(always)]
+    fn frame(&self) -> &Quat {
+        &self.frame
+    }
+    #[inline(always)]
+    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+        (self.fe, self.frame) = (fe, frame);
+    }
 }
 
 impl Snow {
@@ -166,30 +183,6 @@ impl Snow {
         }
         (clamped, j_trial / j_clamped)
     }
-
-    /// [`Snow::return_map`] for lanes `0..n` of a batch, each lane bit for bit the scalar one
-    /// (`crate::plastic_lanes`); `parts` gives a state's `F_E`, `J_P` and frame.
-    #[inline(always)]
-    fn return_map_lanes<const D: usize, S>(
-        &self,
-        s: &mut [S; SIMD_WIDTH],
-        grad_v: &LaneMatrix<D>,
-        dt: Real,
-        n: usize,
-        parts: impl Fn(&mut S) -> (&mut Matrix<D>, &mut Real, &mut Quat),
-    ) {
-        let mut fe = std::array::from_fn(|l| *parts(&mut s[l]).0);
-        let mut frame = std::array::from_fn(|l| *parts(&mut s[l]).2);
-        let trial = advance_f_lanes(&fe, grad_v, dt);
-        let ratio = project_trials(&trial, first(n), &mut fe, &mut frame, |_, sigma| {
-            self.clamp(sigma)
-        });
-        for l in 0..n {
-            let (f, jp, q) = parts(&mut s[l]);
-            (*f, *q) = (fe[l], frame[l]);
-            *jp *= ratio[l];
-        }
-    }
 }
 
 /// Check of a snow state: finite and not inverted. The clamp keeps `F_E`'s singular values
@@ -245,9 +238,8 @@ impl<const D: usize> Constitutive<D> for Snow {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        principal_stresses(&fe, &frame, n, |l, sigma| {
-            let (mu, lambda) = self.hardened(s[l].jp);
+        principal_stresses(s, n, |s, sigma| {
+            let (mu, lambda) = self.hardened(s.jp);
             FixedCorotated::principal_stress(mu, lambda, sigma)
         })
     }
@@ -266,7 +258,11 @@ impl<const D: usize> Constitutive<D> for Snow {
         dt: Real,
         n: usize,
     ) {
-        self.return_map_lanes(s, grad_v, dt, n, |s| (&mut s.fe, &mut s.jp, &mut s.frame));
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let ratio = project_trials(s, &trial, first(n), |_, sigma| self.clamp(sigma));
+        for (s, ratio) in s.iter_mut().zip(ratio).take(n) {
+            s.jp *= ratio;
+        }
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -306,6 +302,21 @@ pub struct VariedSnowState<const D: usize> {
     pub hardness: Real,
     /// Right singular vectors of `fe`, as in [`SnowState::frame`].
     pub frame: Quat,
+}
+
+impl<const D: usize> ElasticPart<D> for VariedSnowState<D> {
+    #[inline(always)]
+    fn fe(&self) -> &Matrix<D> {
+        &self.fe
+    }
+    #[inline(always)]
+    fn frame(&self) -> &Quat {
+        &self.frame
+    }
+    #[inline(always)]
+    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+        (self.fe, self.frame) = (fe, frame);
+    }
 }
 
 impl VariedSnow {
@@ -376,10 +387,9 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     /// On lanes in 3D, as [`Snow`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VariedSnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        principal_stresses(&fe, &frame, n, |l, sigma| {
-            let (mu, lambda) = self.snow.hardened(s[l].jp);
-            FixedCorotated::principal_stress(mu * s[l].hardness, lambda * s[l].hardness, sigma)
+        principal_stresses(s, n, |s, sigma| {
+            let (mu, lambda) = self.snow.hardened(s.jp);
+            FixedCorotated::principal_stress(mu * s.hardness, lambda * s.hardness, sigma)
         })
     }
 
@@ -398,8 +408,11 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         dt: Real,
         n: usize,
     ) {
-        self.snow
-            .return_map_lanes(s, grad_v, dt, n, |s| (&mut s.fe, &mut s.jp, &mut s.frame));
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let ratio = project_trials(s, &trial, first(n), |_, sigma| self.snow.clamp(sigma));
+        for (s, ratio) in s.iter_mut().zip(ratio).take(n) {
+            s.jp *= ratio;
+        }
     }
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {

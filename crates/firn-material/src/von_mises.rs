@@ -8,7 +8,9 @@ use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{advance_f_lanes, keep_inverted, principal_stresses, project_trials};
+use crate::plastic_lanes::{
+    ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
+};
 use firn_math::{
     FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
 };
@@ -37,6 +39,21 @@ pub struct VonMisesState<const D: usize> {
     /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
     /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
     pub frame: Quat,
+}
+
+impl<const D: usize> ElasticPart<D> for VonMisesState<D> {
+    #[inline(always)]
+    fn fe(&self) -> &Matrix<D> {
+        &self.fe
+    }
+    #[inline(always)]
+    fn frame(&self) -> &Quat {
+        &self.frame
+    }
+    #[inline(always)]
+    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+        (self.fe, self.frame) = (fe, frame);
+    }
 }
 
 impl VonMises {
@@ -133,8 +150,7 @@ impl<const D: usize> Constitutive<D> for VonMises {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (fe, frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        principal_stresses(&fe, &frame, n, |_, sigma| {
+        principal_stresses(s, n, |_, sigma| {
             lame_principal(self.lame.mu, self.lame.lambda, sigma)
         })
     }
@@ -149,14 +165,10 @@ impl<const D: usize> Constitutive<D> for VonMises {
         dt: Real,
         n: usize,
     ) {
-        let (mut fe, mut frame) = (s.map(|s| s.fe), s.map(|s| s.frame));
-        let trial = advance_f_lanes(&fe, grad_v, dt);
-        let lanes = keep_inverted(&trial, n, &mut fe);
-        let alpha = project_trials(&trial, lanes, &mut fe, &mut frame, |l, sigma| {
-            self.project(sigma, s[l].alpha)
-        });
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let lanes = keep_inverted(s, &trial, n);
+        let alpha = project_trials(s, &trial, lanes, |s, sigma| self.project(sigma, s.alpha));
         for (l, s) in s.iter_mut().enumerate().take(n) {
-            (s.fe, s.frame) = (fe[l], frame[l]);
             if lanes & (1 << l) != 0 {
                 s.alpha = alpha[l];
             }
