@@ -4,8 +4,9 @@ use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
-    LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd,
-    Vector, det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
+    Lane, LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal,
+    Svd, Vector, det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows,
+    quat_to_matrix,
 };
 
 /// Fixed-corotated solid: `psi = mu |F - R|^2 + lambda/2 (J - 1)^2`, with `R` the rotation of
@@ -49,20 +50,29 @@ impl FixedCorotated {
     /// that keep `F_E`'s principal frame evaluate it without a new decomposition.
     #[inline(always)]
     pub fn kirchhoff_principal<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
-        d.left_tensor(&Self::principal_stress(mu, lambda, &d.sigma))
+        let sigma: [Real; D] = d.sigma.into();
+        d.left_tensor(&Vector::<D>::from(Self::principal_stress(
+            mu, lambda, &sigma,
+        )))
     }
 
     /// The principal Kirchhoff stresses of [`FixedCorotated::kirchhoff_principal`] at singular
-    /// values `sigma`: `2 mu (sigma_i - 1) sigma_i + lambda (J - 1) J`.
+    /// values `sigma` (of a particle, or of a batch on lanes):
+    /// `2 mu (sigma_i - 1) sigma_i + lambda (J - 1) J`.
     #[inline(always)]
-    pub fn principal_stress<const D: usize>(
-        mu: Real,
-        lambda: Real,
-        sigma: &Vector<D>,
-    ) -> Vector<D> {
-        let j: Real = sigma.iter().product();
-        let diag = lambda * (j - 1.0) * j;
-        sigma.map(|s| (2.0 * mu) * (s - 1.0) * s + diag)
+    pub fn principal_stress<T: Lane, const D: usize>(mu: T, lambda: T, sigma: &[T; D]) -> [T; D] {
+        let one = T::splat(1.0);
+        let mut j = one;
+        for s in sigma {
+            j = j * *s;
+        }
+        let diag = lambda * (j - one) * j;
+        let two_mu = T::splat(2.0) * mu;
+        let mut t = *sigma;
+        for t in &mut t {
+            *t = two_mu * (*t - one) * *t + diag;
+        }
+        t
     }
 }
 

@@ -1,7 +1,7 @@
 //! Kirchhoff stress of isotropic energies written in principal Hencky (log) strain, made safe
 //! for near-degenerate and inverted elements.
 
-use firn_math::{Matrix, Real, Svd, Vector, svd};
+use firn_math::{Lane, Matrix, Real, Svd, Vector, svd};
 
 /// Smallest principal stretch at which a Hencky energy is evaluated. Below it, and for an
 /// inverted element (negative last singular value), the energy continues with its slope at
@@ -17,19 +17,27 @@ pub(crate) fn kirchhoff<const D: usize>(
     d: &Svd<D>,
     principal: impl Fn(&Vector<D>) -> Vector<D>,
 ) -> Matrix<D> {
-    d.left_tensor(&principal_values(&d.sigma, principal))
+    let sigma: [Real; D] = d.sigma.into();
+    let t = principal_values(&sigma, |eps| principal(&Vector::<D>::from(*eps)).into());
+    d.left_tensor(&Vector::<D>::from(t))
 }
 
 /// The values `t_i sigma_i / s_i` of [`kirchhoff`] along the singular vectors, at singular
-/// values `sigma`.
+/// values `sigma` (of a particle, or of a batch on lanes), `principal` taking the log
+/// stretches `ln s_i` ([`Lane::ln`]).
 #[inline(always)]
-fn principal_values<const D: usize>(
-    sigma: &Vector<D>,
-    principal: impl Fn(&Vector<D>) -> Vector<D>,
-) -> Vector<D> {
-    let s = sigma.map(|x| x.max(SIGMA_MIN));
-    let t = principal(&s.map(|x| x.ln()));
-    let mut scaled = Vector::<D>::zeros();
+pub(crate) fn principal_values<T: Lane, const D: usize>(
+    sigma: &[T; D],
+    principal: impl Fn(&[T; D]) -> [T; D],
+) -> [T; D] {
+    let mut s = *sigma;
+    let mut eps = *sigma;
+    for (s, e) in s.iter_mut().zip(&mut eps) {
+        *s = s.max(T::splat(SIGMA_MIN));
+        *e = s.ln();
+    }
+    let t = principal(&eps);
+    let mut scaled = *sigma;
     for i in 0..D {
         scaled[i] = t[i] * sigma[i] / s[i];
     }
@@ -41,18 +49,25 @@ fn principal_values<const D: usize>(
 /// part (Klar 2016, eq. 26 with `tau = P F^T`).
 #[inline(always)]
 pub(crate) fn lame<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
-    d.left_tensor(&lame_principal(mu, lambda, &d.sigma))
+    let sigma: [Real; D] = d.sigma.into();
+    d.left_tensor(&Vector::<D>::from(lame_principal(mu, lambda, &sigma)))
 }
 
-/// The values along the singular vectors of [`lame`]'s stress at singular values `sigma`.
+/// The values along the singular vectors of [`lame`]'s stress at singular values `sigma` (of
+/// a particle, or of a batch on lanes).
 #[inline(always)]
-pub(crate) fn lame_principal<const D: usize>(
-    mu: Real,
-    lambda: Real,
-    sigma: &Vector<D>,
-) -> Vector<D> {
+pub(crate) fn lame_principal<T: Lane, const D: usize>(mu: T, lambda: T, sigma: &[T; D]) -> [T; D] {
     principal_values(sigma, |eps| {
-        *eps * (2.0 * mu) + Vector::<D>::repeat(lambda * eps.sum())
+        let mut trace = T::splat(0.0);
+        for e in eps {
+            trace = trace + *e;
+        }
+        let (two_mu, volume) = (mu * T::splat(2.0), lambda * trace);
+        let mut t = *eps;
+        for t in &mut t {
+            *t = *t * two_mu + volume;
+        }
+        t
     })
 }
 

@@ -10,7 +10,7 @@
 
 use crate::model::project_trial;
 use firn_math::{
-    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Vector,
+    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector,
     frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept, svd_warm, svd_warm_lanes,
 };
 
@@ -202,25 +202,38 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Defaul
 }
 
 /// The stress `U diag(t) U^T` of the states `0..n`, from the SVD of each `F_E` in its kept
-/// frame ([`svd_kept`]) and `t = principal(s[l], sigma)`; the other lanes are zero.
+/// frame ([`svd_kept`]) and the principal stresses `t = principal(sigma)` of the batch on
+/// lanes; the other lanes are zero.
 #[inline(always)]
 pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
     s: &[S; SIMD_WIDTH],
     n: usize,
-    mut principal: impl FnMut(&S, &Vector<D>) -> Vector<D>,
+    principal: impl FnOnce(&[SimdReal; D]) -> [SimdReal; D],
 ) -> LaneMatrix<D> {
+    let mut out = [[SimdReal::ZERO; D]; D];
     if D != 3 {
-        let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
-        for (l, s) in s.iter().enumerate().take(n) {
-            let d = svd_kept(s.fe(), s.frame());
-            let t = d.left_tensor(&principal(s, &d.sigma));
-            for (a, row) in tau.iter_mut().enumerate() {
-                for (b, e) in row.iter_mut().enumerate() {
-                    e[l] = t[(a, b)];
+        let d: [Option<Svd<D>>; SIMD_WIDTH] =
+            std::array::from_fn(|l| (l < n).then(|| svd_kept(s[l].fe(), s[l].frame())));
+        let mut sigma = [[1.0; SIMD_WIDTH]; D];
+        for (l, d) in d.iter().enumerate() {
+            if let Some(d) = d {
+                for (i, x) in sigma.iter_mut().enumerate() {
+                    x[l] = d.sigma[i];
                 }
             }
         }
-        let mut out = [[SimdReal::ZERO; D]; D];
+        let t = principal(&sigma.map(SimdReal::new)).map(|t| t.to_array());
+        let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
+        for (l, d) in d.iter().enumerate() {
+            if let Some(d) = d {
+                let m = d.left_tensor(&Vector::<D>::from_fn(|i, _| t[i][l]));
+                for (a, row) in tau.iter_mut().enumerate() {
+                    for (b, e) in row.iter_mut().enumerate() {
+                        e[l] = m[(a, b)];
+                    }
+                }
+            }
+        }
         for (o, e) in out.iter_mut().zip(&tau) {
             for (o, e) in o.iter_mut().zip(e) {
                 *o = SimdReal::new(*e);
@@ -243,24 +256,12 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
             d.set_lane(l, &svd_kept(&f, s.frame()));
         }
     }
-    let sigma = [
-        d.sigma[0].to_array(),
-        d.sigma[1].to_array(),
-        d.sigma[2].to_array(),
-    ];
-    let mut t = [[0.0; SIMD_WIDTH]; 3];
-    for (l, s) in s.iter().enumerate().take(n) {
-        let p = principal(s, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
-        for (i, x) in t.iter_mut().enumerate() {
-            x[l] = p[i];
-        }
+    let mut sigma = [SimdReal::ZERO; D];
+    for (i, x) in sigma.iter_mut().enumerate() {
+        *x = d.sigma[i];
     }
-    let tau = d.left_tensor(&[
-        SimdReal::new(t[0]),
-        SimdReal::new(t[1]),
-        SimdReal::new(t[2]),
-    ]);
-    let mut out = [[SimdReal::ZERO; D]; D];
+    let t = principal(&sigma);
+    let tau = d.left_tensor(&[t[0], t[1], t[2]]);
     for (a, row) in out.iter_mut().enumerate() {
         for (b, x) in row.iter_mut().enumerate() {
             *x = tau[a][b];

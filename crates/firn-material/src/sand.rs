@@ -18,7 +18,8 @@ use crate::plastic_lanes::{
     ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
 };
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector, det, svd,
+    svd_kept,
 };
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -352,9 +353,11 @@ impl<const D: usize> Constitutive<D> for Sand {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        principal_stresses(s, n, |_, sigma| {
-            lame_principal(self.lame.mu, self.lame.lambda, sigma)
-        })
+        let (mu, lambda) = (
+            SimdReal::splat(self.lame.mu),
+            SimdReal::splat(self.lame.lambda),
+        );
+        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
     }
 
     #[inline(always)]
@@ -496,9 +499,9 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     /// On lanes in 3D, as [`Sand`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[CorrectedSandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        principal_stresses(s, n, |_, sigma| {
-            lame_principal(self.0.lame.mu, self.0.lame.lambda, sigma)
-        })
+        let lame = self.0.lame;
+        let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
+        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
     }
 
     #[inline(always)]

@@ -13,7 +13,8 @@ use crate::plastic_lanes::{
     ElasticPart, advance_f_lanes, first, principal_stresses, project_trials,
 };
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Vector, det, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Vector, det,
+    svd_kept,
 };
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
@@ -136,9 +137,16 @@ impl Snow {
     /// factor clamped to [`Snow::hardening_range`].
     #[inline(always)]
     pub fn hardened(&self, jp: Real) -> (Real, Real) {
-        let [lo, hi] = self.hardening_range;
-        let h = (self.hardening * (1.0 - jp)).min(20.0).exp().clamp(lo, hi);
-        (self.lame.mu * h, self.lame.lambda * h)
+        self.hardened_lanes(jp)
+    }
+
+    /// [`Snow::hardened`] of a particle or of a batch on lanes (the same bits on each lane).
+    #[inline(always)]
+    fn hardened_lanes<T: Lane>(&self, jp: T) -> (T, T) {
+        let [lo, hi] = self.hardening_range.map(T::splat);
+        let exponent = T::splat(self.hardening) * (T::splat(1.0) - jp);
+        let h = exponent.min(T::splat(20.0)).exp().clamp(lo, hi);
+        (T::splat(self.lame.mu) * h, T::splat(self.lame.lambda) * h)
     }
 
     /// Dilational wave speed (m/s) of a particle with elastic part `fe`, plastic volume ratio
@@ -183,6 +191,16 @@ impl Snow {
         }
         (clamped, j_trial / j_clamped)
     }
+}
+
+/// A per-particle value of the states `0..n` of a batch on lanes (1 on the padding).
+#[inline(always)]
+fn jp_lanes<S>(s: &[S; SIMD_WIDTH], n: usize, value: impl Fn(&S) -> Real) -> SimdReal {
+    let mut v = [1.0; SIMD_WIDTH];
+    for (v, s) in v.iter_mut().zip(s).take(n) {
+        *v = value(s);
+    }
+    SimdReal::new(v)
 }
 
 /// Check of a snow state: finite and not inverted. The clamp keeps `F_E`'s singular values
@@ -238,8 +256,9 @@ impl<const D: usize> Constitutive<D> for Snow {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        principal_stresses(s, n, |s, sigma| {
-            let (mu, lambda) = self.hardened(s.jp);
+        let jp = jp_lanes(s, n, |s| s.jp);
+        principal_stresses(s, n, |sigma| {
+            let (mu, lambda) = self.hardened_lanes(jp);
             FixedCorotated::principal_stress(mu, lambda, sigma)
         })
     }
@@ -387,9 +406,10 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     /// On lanes in 3D, as [`Snow`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VariedSnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        principal_stresses(s, n, |s, sigma| {
-            let (mu, lambda) = self.snow.hardened(s.jp);
-            FixedCorotated::principal_stress(mu * s.hardness, lambda * s.hardness, sigma)
+        let (jp, hardness) = (jp_lanes(s, n, |s| s.jp), jp_lanes(s, n, |s| s.hardness));
+        principal_stresses(s, n, |sigma| {
+            let (mu, lambda) = self.snow.hardened_lanes(jp);
+            FixedCorotated::principal_stress(mu * hardness, lambda * hardness, sigma)
         })
     }
 

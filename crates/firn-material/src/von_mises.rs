@@ -12,7 +12,8 @@ use crate::plastic_lanes::{
     ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
 };
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector, det, svd,
+    svd_kept,
 };
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
@@ -150,9 +151,11 @@ impl<const D: usize> Constitutive<D> for VonMises {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        principal_stresses(s, n, |_, sigma| {
-            lame_principal(self.lame.mu, self.lame.lambda, sigma)
-        })
+        let (mu, lambda) = (
+            SimdReal::splat(self.lame.mu),
+            SimdReal::splat(self.lame.lambda),
+        );
+        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
     }
 
     /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the radial return per

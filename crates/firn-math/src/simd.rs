@@ -31,6 +31,20 @@ pub trait Lane:
     fn sqrt(self) -> Self;
     /// Magnitude (per lane).
     fn abs(self) -> Self;
+    /// The larger of the two (per lane; a NaN gives way to the other, as `f32::max`).
+    fn max(self, other: Self) -> Self;
+    /// The smaller of the two (per lane; a NaN gives way to the other, as `f32::min`).
+    fn min(self, other: Self) -> Self;
+    /// `self` clamped to `[lo, hi]` (per lane; a NaN stays NaN, as `f32::clamp`).
+    fn clamp(self, lo: Self, hi: Self) -> Self;
+    /// `e^self` (per lane): `wide`'s range reduction and polynomial, which a [`Real`] runs on
+    /// lane 0 of a splat, so a formula gives the same bits on a real as on each lane (not
+    /// `f32::exp`'s, the platform's libm). Measured within 1.03 ulp on `[-40, 20]`, and
+    /// [`Lane::ln`] within 1.18 ulp on `[1e-6, 1e3]` (`lane_exp_and_ln_are_within_5_4_ulp`),
+    /// where libm's are within about 0.5.
+    fn exp(self) -> Self;
+    /// `ln self` (per lane), `wide`'s, as [`Lane::exp`].
+    fn ln(self) -> Self;
 }
 
 impl Lane for Real {
@@ -50,6 +64,26 @@ impl Lane for Real {
     fn abs(self) -> Self {
         Real::abs(self)
     }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        Real::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        Real::min(self, other)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: Self, hi: Self) -> Self {
+        Real::clamp(self, lo, hi)
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        SimdReal::splat(self).exp().as_array()[0]
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        SimdReal::splat(self).ln().as_array()[0]
+    }
 }
 
 impl Lane for SimdReal {
@@ -68,6 +102,26 @@ impl Lane for SimdReal {
     #[inline(always)]
     fn abs(self) -> Self {
         SimdReal::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        SimdReal::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        SimdReal::min(self, other)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: Self, hi: Self) -> Self {
+        SimdReal::clamp(self, lo, hi)
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        SimdReal::exp(self)
+    }
+    #[inline(always)]
+    fn ln(self) -> Self {
+        SimdReal::ln(self)
     }
 }
 
@@ -94,5 +148,44 @@ pub fn lane_det<const D: usize>(m: &LaneMatrix<D>) -> SimdReal {
                 + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
         }
         _ => panic!("firn supports only D = 2 and D = 3, got D = {D}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place between `x` and the exact `want`.
+    fn ulps(x: Real, want: f64) -> f64 {
+        let w = want as Real;
+        let ulp = (w.next_up() - w) as f64;
+        (x as f64 - want).abs() / ulp
+    }
+
+    /// The lane `exp` and `ln` against `f64`'s, within 5/4 ulp, over the ranges the models use them on
+    /// (snow's hardening exponent up to 20, log stretches), and the same bits on a real and
+    /// on each lane.
+    #[test]
+    fn lane_exp_and_ln_are_within_5_4_ulp() {
+        let (mut worst_exp, mut worst_ln) = (0.0f64, 0.0f64);
+        for k in 0..50_001 {
+            let x = -40.0 + 60.0 * k as Real / 50_000.0;
+            let e = Lane::exp(x);
+            worst_exp = worst_exp.max(ulps(e, (x as f64).exp()));
+            let y = 1e-6 * (1e9 as Real).powf(k as Real / 50_000.0);
+            worst_ln = worst_ln.max(ulps(Lane::ln(y), (y as f64).ln()));
+            let lanes = SimdReal::new(std::array::from_fn(|l| x + l as Real * 1e-3));
+            for (l, v) in Lane::exp(lanes).to_array().iter().enumerate() {
+                assert_eq!(v.to_bits(), Lane::exp(x + l as Real * 1e-3).to_bits());
+            }
+        }
+        // Measured 1.03 (exp) and 1.18 (ln).
+        assert!(
+            worst_exp <= 1.25 && worst_ln <= 1.25,
+            "exp {worst_exp} ulp, ln {worst_ln} ulp"
+        );
+        assert_eq!(Lane::exp(Real::NEG_INFINITY), 0.0);
+        assert!(Lane::ln(0.0) == Real::NEG_INFINITY && Lane::ln(-1.0).is_nan());
+        assert!(Lane::exp(Real::NAN).is_nan() && Lane::ln(Real::NAN).is_nan());
     }
 }
