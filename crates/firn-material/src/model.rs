@@ -64,6 +64,19 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
         self.wave_speed()
     }
 
+    /// [`Constitutive::wave_speed_at`] for a batch: lane `l` is the wave speed of `s[l]` for
+    /// `l < n`, and zero on the padding. The default runs `wave_speed_at` lane by lane; a model
+    /// whose wave speed pays on lanes overrides it, and gives each lane the bits
+    /// `wave_speed_at` gives it.
+    #[inline(always)]
+    fn wave_speed_lanes(&self, s: &[Self::State; SIMD_WIDTH], n: usize) -> [Real; SIMD_WIDTH] {
+        let mut c = [0.0; SIMD_WIDTH];
+        for (c, s) in c.iter_mut().zip(s).take(n) {
+            *c = self.wave_speed_at(s);
+        }
+        c
+    }
+
     /// State of an undeformed particle.
     fn rest_state(&self) -> Self::State;
 

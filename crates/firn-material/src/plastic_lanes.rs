@@ -45,7 +45,10 @@ fn mask_of(bits: u32) -> SimdReal {
 
 /// Each state's `F_E` as a batch of matrices; on the lanes outside `keep`, the identity.
 #[inline(always)]
-fn gather_fe<S: ElasticPart<D>, const D: usize>(s: &[S; SIMD_WIDTH], keep: u32) -> LaneMatrix<D> {
+pub(crate) fn gather_fe<S: ElasticPart<D>, const D: usize>(
+    s: &[S; SIMD_WIDTH],
+    keep: u32,
+) -> LaneMatrix<D> {
     let mut e = [[[0.0; SIMD_WIDTH]; D]; D];
     for (l, s) in s.iter().enumerate() {
         let (f, kept) = (s.fe(), keep & (1 << l) != 0);

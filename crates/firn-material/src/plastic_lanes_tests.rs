@@ -19,7 +19,7 @@ fn bits<S: std::fmt::Debug>(s: &S) -> String {
 
 /// Runs `steps` steps of a batch of `n` particles through `advance_lanes` and, from the same
 /// states, lane by lane through `advance`, and asserts the same bits after each step, of the
-/// states and of the stresses (`kirchhoff_lanes` against `kirchhoff`). The gradients stretch,
+/// states, of the stresses (`kirchhoff_lanes` against `kirchhoff`) and of the wave speeds. The gradients stretch,
 /// shear and spin each lane differently: most lanes a little per step (the warm start's case),
 /// one by up to a third per step (large steps: the Jacobi sweeps give up now and then), one
 /// crushed through zero volume in a step (an inverted trial) and one with a NaN entry.
@@ -49,7 +49,16 @@ fn same_bits_as_scalar<M: Constitutive<D>, const D: usize>(m: &M, start: M::Stat
             });
             m.advance_lanes(&mut batch, &lanes, dt, n);
             let tau = m.kirchhoff_lanes(&batch, n);
+            let waves = m.wave_speed_lanes(&batch, n);
+            assert!(waves[n..].iter().all(|c| *c == 0.0), "padding");
             for l in 0..n {
+                let c = m.wave_speed_at(&batch[l]);
+                assert_eq!(
+                    waves[l].to_bits(),
+                    c.to_bits(),
+                    "{} wave speed, lane {l}",
+                    M::NAME
+                );
                 m.advance(&mut one[l], &grads[l], dt);
                 assert_eq!(
                     bits(&batch[l]),

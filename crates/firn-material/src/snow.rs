@@ -10,11 +10,11 @@ use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
 use crate::plastic_lanes::{
-    ElasticPart, advance_f_lanes, first, principal_stresses, project_trials,
+    ElasticPart, advance_f_lanes, first, gather_fe, principal_stresses, project_trials,
 };
 use firn_math::{
     FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Vector, det,
-    svd_kept,
+    lane_det, svd_kept,
 };
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
@@ -153,12 +153,34 @@ impl Snow {
     /// `jp` and moduli scaled by `hardness`, never below that of fresh snow of that hardness.
     #[inline(always)]
     fn wave_speed_of<const D: usize>(&self, fe: &Matrix<D>, jp: Real, hardness: Real) -> Real {
+        self.wave_speed_lanes_of(det(fe), jp, hardness)
+    }
+
+    /// [`Snow::wave_speed_of`] from the elastic volume ratio `je`, of a particle or of a batch
+    /// on lanes (the same bits on each lane).
+    #[inline(always)]
+    fn wave_speed_lanes_of<T: Lane>(&self, je: T, jp: T, hardness: T) -> T {
         // Hardening raises the moduli by exp(xi (1 - J_P)) and compaction raises the density
         // by 1 / (J_E J_P): the CFL step follows the stiffest particle.
-        let (mu, lambda) = self.hardened(jp);
-        let m = hardness * (lambda + 2.0 * mu);
-        let rho = self.density / (det(fe) * jp).max(1e-6);
-        (m / rho).sqrt().max((m / self.density).sqrt())
+        let (mu, lambda) = self.hardened_lanes(jp);
+        let m = hardness * (lambda + T::splat(2.0) * mu);
+        let density = T::splat(self.density);
+        let rho = density / (je * jp).max(T::splat(1e-6));
+        (m / rho).sqrt().max((m / density).sqrt())
+    }
+
+    /// [`Snow::wave_speed_of`] for the states `0..n` of a batch, of plastic volume ratios `jp`
+    /// and hardnesses `hardness` (zero on the padding).
+    #[inline(always)]
+    fn wave_speeds_of<S: ElasticPart<D>, const D: usize>(
+        &self,
+        s: &[S; SIMD_WIDTH],
+        n: usize,
+        (jp, hardness): (SimdReal, SimdReal),
+    ) -> [Real; SIMD_WIDTH] {
+        let je = lane_det(&gather_fe(s, first(n)));
+        let c = self.wave_speed_lanes_of(je, jp, hardness).to_array();
+        std::array::from_fn(|l| if l < n { c[l] } else { 0.0 })
     }
 
     /// Elastic trial step of `fe` under `grad_v` over `dt` (s), then the clamp of its singular
@@ -228,6 +250,11 @@ impl<const D: usize> Constitutive<D> for Snow {
     #[inline(always)]
     fn wave_speed_at(&self, s: &SnowState<D>) -> Real {
         self.wave_speed_of(&s.fe, s.jp, 1.0)
+    }
+
+    #[inline(always)]
+    fn wave_speed_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> [Real; SIMD_WIDTH] {
+        self.wave_speeds_of(s, n, (jp_lanes(s, n, |s| s.jp), SimdReal::splat(1.0)))
     }
 
     fn rest_state(&self) -> SnowState<D> {
@@ -377,6 +404,16 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     #[inline(always)]
     fn wave_speed_at(&self, s: &VariedSnowState<D>) -> Real {
         self.snow.wave_speed_of(&s.fe, s.jp, s.hardness)
+    }
+
+    #[inline(always)]
+    fn wave_speed_lanes(
+        &self,
+        s: &[VariedSnowState<D>; SIMD_WIDTH],
+        n: usize,
+    ) -> [Real; SIMD_WIDTH] {
+        let (jp, hardness) = (jp_lanes(s, n, |s| s.jp), jp_lanes(s, n, |s| s.hardness));
+        self.snow.wave_speeds_of(s, n, (jp, hardness))
     }
 
     fn rest_state(&self) -> VariedSnowState<D> {

@@ -228,6 +228,7 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         let (x_new, xg_new) = (x_new.map(|x| x.to_array()), xg_new.map(|x| x.to_array()));
         let v = v.map(|v| v.to_array());
         material.advance_lanes(&mut states, &c, ctx.dt, m);
+        let waves = material.wave_speed_lanes(&states, m);
         for (l, state) in states.iter().enumerate().take(m) {
             let i = first + l;
             let q = p.slots.get(i);
@@ -236,7 +237,13 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
             *q.c = lane_matrix(&c, l);
             *q.s = *state;
             let xg = Vector::<D>::from_fn(|a, _| xg_new[a][l]);
-            record(ctx, material, (state, speed2[l], &xg), i, &mut out);
+            record(
+                ctx,
+                material,
+                (state, speed2[l], &xg, waves[l]),
+                i,
+                &mut out,
+            );
             let moved = std::array::from_fn(|a| bases[a][l] as i32 >> firn_grid::BLOCK_BITS);
             p.code[i] = delta_code(*block, moved);
         }

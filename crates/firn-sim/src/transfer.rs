@@ -423,10 +423,11 @@ pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
     out: &mut G2pOutcome,
 ) -> u8 {
     let xg_new = (x_new - ctx.origin) * ctx.inv_dx;
+    let wave = material.wave_speed_at(state);
     record(
         ctx,
         material,
-        (state, v_new.norm_squared(), &xg_new),
+        (state, v_new.norm_squared(), &xg_new, wave),
         i,
         out,
     );
@@ -434,19 +435,19 @@ pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
 }
 
 /// What the divergence guard keeps of binned particle `i` after its update (its state, squared
-/// speed and grid-unit position): the fastest speed and wave in `out`, and the particle's
+/// speed, grid-unit position and wave speed): the fastest speed and wave in `out`, and the particle's
 /// fault if it is the first.
 #[inline(always)]
 pub(crate) fn record<M: Constitutive<D>, const D: usize>(
     ctx: &StepCtx<D>,
     material: &M,
-    (state, speed2, xg_new): (&M::State, Real, &Vector<D>),
+    (state, speed2, xg_new, wave): (&M::State, Real, &Vector<D>, Real),
     i: usize,
     out: &mut G2pOutcome,
 ) {
     let speed = speed2.sqrt();
     out.max_speed = out.max_speed.max(speed);
-    out.max_wave = out.max_wave.max(material.wave_speed_at(state));
+    out.max_wave = out.max_wave.max(wave);
     if out.fault.is_none() {
         // The floor is checked here, once for every model, after the model's own check
         // (non-finite state, inversion).
