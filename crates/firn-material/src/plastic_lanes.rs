@@ -25,6 +25,34 @@ pub(crate) trait ElasticPart<const D: usize> {
     fn set(&mut self, fe: Matrix<D>, frame: Quat);
 }
 
+/// [`ElasticPart`] of the plastic models' states, whose fields are named `fe` and `frame`.
+macro_rules! elastic_part {
+    ($($state:ident),*) => {$(
+        impl<const D: usize> ElasticPart<D> for crate::$state<D> {
+            #[inline(always)]
+            fn fe(&self) -> &Matrix<D> {
+                &self.fe
+            }
+            #[inline(always)]
+            fn frame(&self) -> &Quat {
+                &self.frame
+            }
+            #[inline(always)]
+            fn set(&mut self, fe: Matrix<D>, frame: Quat) {
+                (self.fe, self.frame) = (fe, frame);
+            }
+        }
+    )*};
+}
+
+elastic_part!(
+    SnowState,
+    VariedSnowState,
+    SandState,
+    CorrectedSandState,
+    VonMisesState
+);
+
 /// The lanes `0..n` of a batch, as a bit mask.
 #[inline(always)]
 pub(crate) fn first(n: usize) -> u32 {
@@ -273,11 +301,42 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
     out
 }
 
+/// The return mapping of the models that keep an inverted trial unprojected (sand, von
+/// Mises) for the states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
+/// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]). Returns the mask of the
+/// projected lanes and what `project` kept of each.
+#[inline(always)]
+pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R: Copy + Default>(
+    s: &mut [S; SIMD_WIDTH],
+    grad_v: &LaneMatrix<D>,
+    dt: Real,
+    n: usize,
+    project: impl FnMut(&S, &Vector<D>) -> (Vector<D>, R),
+) -> (u32, [R; SIMD_WIDTH]) {
+    let trial = advance_f_lanes(s, grad_v, dt);
+    let lanes = keep_inverted(s, &trial, n);
+    (lanes, project_trials(s, &trial, lanes, project))
+}
+
+/// The Hencky stress of [`crate::hencky::lame`] (Lamé parameters `lame`) of the states `0..n`
+/// on lanes.
+#[inline(always)]
+pub(crate) fn hencky_stresses<S: ElasticPart<D>, const D: usize>(
+    s: &[S; SIMD_WIDTH],
+    n: usize,
+    lame: &crate::Lame,
+) -> LaneMatrix<D> {
+    let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
+    principal_stresses(s, n, |sigma| {
+        crate::hencky::lame_principal(mu, lambda, sigma)
+    })
+}
+
 /// The lanes of `0..n` whose trial can be projected, as a bit mask; each inverted (or NaN)
 /// trial is stored unprojected in its state (frame kept), as [`crate::model::inverted_trial`]
 /// has the scalar models do.
 #[inline(always)]
-pub(crate) fn keep_inverted<S: ElasticPart<D>, const D: usize>(
+fn keep_inverted<S: ElasticPart<D>, const D: usize>(
     s: &mut [S; SIMD_WIDTH],
     trial: &LaneMatrix<D>,
     n: usize,

@@ -9,17 +9,13 @@
 //! rheology of Jop, Forterre and Pouliquen 2006.
 
 use crate::error::{MaterialError, positive};
-use crate::hencky::lame_principal;
 use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{
-    ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
-};
+use crate::plastic_lanes::{hencky_stresses, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector, det, svd,
-    svd_kept,
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
 };
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -303,21 +299,6 @@ impl Sand {
     }
 }
 
-impl<const D: usize> ElasticPart<D> for SandState<D> {
-    #[inline(always)]
-    fn fe(&self) -> &Matrix<D> {
-        &self.fe
-    }
-    #[inline(always)]
-    fn frame(&self) -> &Quat {
-        &self.frame
-    }
-    #[inline(always)]
-    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
-        (self.fe, self.frame) = (fe, frame);
-    }
-}
-
 impl<const D: usize> Constitutive<D> for Sand {
     type State = SandState<D>;
     const NAME: &'static str = "sand";
@@ -353,11 +334,7 @@ impl<const D: usize> Constitutive<D> for Sand {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (mu, lambda) = (
-            SimdReal::splat(self.lame.mu),
-            SimdReal::splat(self.lame.lambda),
-        );
-        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
+        hencky_stresses(s, n, &self.lame)
     }
 
     #[inline(always)]
@@ -382,9 +359,7 @@ impl<const D: usize> Constitutive<D> for Sand {
         dt: Real,
         n: usize,
     ) {
-        let trial = advance_f_lanes(s, grad_v, dt);
-        let lanes = keep_inverted(s, &trial, n);
-        let dq = project_trials(s, &trial, lanes, |s, sigma| {
+        let (lanes, dq) = return_map_lanes(s, grad_v, dt, n, |s, sigma| {
             self.project(sigma, self.alpha::<D>(s.q), 0.0, dt)
         });
         for (l, s) in s.iter_mut().enumerate().take(n) {
@@ -428,21 +403,6 @@ pub struct CorrectedSandState<const D: usize> {
     pub vc: Real,
     /// Right singular vectors of `fe`, as in [`SandState::frame`].
     pub frame: Quat,
-}
-
-impl<const D: usize> ElasticPart<D> for CorrectedSandState<D> {
-    #[inline(always)]
-    fn fe(&self) -> &Matrix<D> {
-        &self.fe
-    }
-    #[inline(always)]
-    fn frame(&self) -> &Quat {
-        &self.frame
-    }
-    #[inline(always)]
-    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
-        (self.fe, self.frame) = (fe, frame);
-    }
 }
 
 impl CorrectedSand {
@@ -499,9 +459,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     /// On lanes in 3D, as [`Sand`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[CorrectedSandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let lame = self.0.lame;
-        let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
-        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
+        hencky_stresses(s, n, &self.0.lame)
     }
 
     #[inline(always)]
@@ -528,9 +486,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         dt: Real,
         n: usize,
     ) {
-        let trial = advance_f_lanes(s, grad_v, dt);
-        let lanes = keep_inverted(s, &trial, n);
-        let kept = project_trials(s, &trial, lanes, |s, sigma| {
+        let (lanes, kept) = return_map_lanes(s, grad_v, dt, n, |s, sigma| {
             self.project(sigma, s.q, s.vc, dt)
         });
         for (l, (s, (dq, removed))) in s.iter_mut().zip(kept).enumerate().take(n) {

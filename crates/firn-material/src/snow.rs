@@ -54,21 +54,6 @@ pub struct SnowState<const D: usize> {
     pub frame: Quat,
 }
 
-impl<const D: usize> ElasticPart<D> for SnowState<D> {
-    #[inline(always)]
-    fn fe(&self) -> &Matrix<D> {
-        &self.fe
-    }
-    #[inline(always)]
-    fn frame(&self) -> &Quat {
-        &self.frame
-    }
-    #[inline(always)]
-    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
-        (self.fe, self.frame) = (fe, frame);
-    }
-}
-
 impl Snow {
     /// From E0 (Pa), nu, density (kg/m^3), theta_c, theta_s and xi.
     pub fn new(
@@ -348,21 +333,6 @@ pub struct VariedSnowState<const D: usize> {
     pub hardness: Real,
     /// Right singular vectors of `fe`, as in [`SnowState::frame`].
     pub frame: Quat,
-}
-
-impl<const D: usize> ElasticPart<D> for VariedSnowState<D> {
-    #[inline(always)]
-    fn fe(&self) -> &Matrix<D> {
-        &self.fe
-    }
-    #[inline(always)]
-    fn frame(&self) -> &Quat {
-        &self.frame
-    }
-    #[inline(always)]
-    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
-        (self.fe, self.frame) = (fe, frame);
-    }
 }
 
 impl VariedSnow {

@@ -3,17 +3,13 @@
 //! logarithmic-strain principal-space formulation of Klar et al. 2016, sec. 6).
 
 use crate::error::{MaterialError, positive};
-use crate::hencky::lame_principal;
 use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{
-    ElasticPart, advance_f_lanes, keep_inverted, principal_stresses, project_trials,
-};
+use crate::plastic_lanes::{hencky_stresses, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector, det, svd,
-    svd_kept,
+    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
 };
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
@@ -40,21 +36,6 @@ pub struct VonMisesState<const D: usize> {
     /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
     /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
     pub frame: Quat,
-}
-
-impl<const D: usize> ElasticPart<D> for VonMisesState<D> {
-    #[inline(always)]
-    fn fe(&self) -> &Matrix<D> {
-        &self.fe
-    }
-    #[inline(always)]
-    fn frame(&self) -> &Quat {
-        &self.frame
-    }
-    #[inline(always)]
-    fn set(&mut self, fe: Matrix<D>, frame: Quat) {
-        (self.fe, self.frame) = (fe, frame);
-    }
 }
 
 impl VonMises {
@@ -151,11 +132,7 @@ impl<const D: usize> Constitutive<D> for VonMises {
     /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (mu, lambda) = (
-            SimdReal::splat(self.lame.mu),
-            SimdReal::splat(self.lame.lambda),
-        );
-        principal_stresses(s, n, |sigma| lame_principal(mu, lambda, sigma))
+        hencky_stresses(s, n, &self.lame)
     }
 
     /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the radial return per
@@ -168,9 +145,8 @@ impl<const D: usize> Constitutive<D> for VonMises {
         dt: Real,
         n: usize,
     ) {
-        let trial = advance_f_lanes(s, grad_v, dt);
-        let lanes = keep_inverted(s, &trial, n);
-        let alpha = project_trials(s, &trial, lanes, |s, sigma| self.project(sigma, s.alpha));
+        let (lanes, alpha) =
+            return_map_lanes(s, grad_v, dt, n, |s, sigma| self.project(sigma, s.alpha));
         for (l, s) in s.iter_mut().enumerate().take(n) {
             if lanes & (1 << l) != 0 {
                 s.alpha = alpha[l];
