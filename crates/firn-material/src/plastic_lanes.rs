@@ -3,10 +3,11 @@
 //! elastic trial, the warm-started SVD, the rebuild and the new frame of
 //! [`crate::model::project_trial`], and the stress `U diag(t) U^T` in the kept frame, on lanes
 //! in 3D ([`firn_math::svd_warm_lanes`], [`firn_math::svd_in_frame_lanes`]). What a model
-//! adds, the projection of the singular values and the principal stresses, runs per lane in
-//! the model's own scalar code, so a model is still written once; each lane gets the bits the
-//! scalar `advance` and `kirchhoff` give it. In 2D every step runs per lane (the closed-form
-//! 2x2 SVD is already cheap).
+//! adds is its projection of the singular values, which runs per lane in the model's own
+//! scalar code, and its principal stresses, written once over [`firn_math::Lane`] and so run
+//! on lanes; a model is still written once, and each lane gets the bits the scalar `advance`
+//! and `kirchhoff` give it. In 2D the SVDs and rebuilds run per lane (the closed-form 2x2 SVD
+//! is already cheap).
 
 use crate::model::project_trial;
 use firn_math::{

@@ -331,7 +331,7 @@ impl<const D: usize> Constitutive<D> for Sand {
         self.energy_of(&s.fe) as Real
     }
 
-    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
         hencky_stresses(s, n, &self.lame)

@@ -265,7 +265,7 @@ impl<const D: usize> Constitutive<D> for Snow {
         crate::energy::corotated(mu, lambda, &s.fe) as Real
     }
 
-    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
         let jp = jp_lanes(s, n, |s| s.jp);

@@ -129,7 +129,7 @@ impl<const D: usize> Constitutive<D> for VonMises {
         crate::energy::hencky_lame(self.lame.mu, self.lame.lambda, &s.fe) as Real
     }
 
-    /// On lanes in 3D: `U diag(t) U^T` from the SVD in the kept frame, `t` per lane.
+    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
         hencky_stresses(s, n, &self.lame)
