@@ -235,7 +235,7 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Defaul
 
 /// The stress `U diag(t) U^T` of the states `0..n`, from the SVD of each `F_E` in its kept
 /// frame ([`svd_kept`]) and the principal stresses `t = principal(sigma)` of the batch on
-/// lanes; the other lanes are zero.
+/// lanes; the other lanes are padding, for the caller to drop.
 #[inline(always)]
 pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
     s: &[S; SIMD_WIDTH],
