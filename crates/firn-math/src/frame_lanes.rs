@@ -12,7 +12,7 @@
 
 use crate::frame::{FIT_TOLERANCE, JACOBI_TOLERANCE, MAX_SWEEPS, SMALL_ANGLE};
 use crate::simd::{LaneMatrix, SimdReal};
-use crate::{Matrix3, Quat, Real, Svd, Vector3, quat_rows};
+use crate::{Real, Svd, Vector3, quat_rows};
 
 /// Three lanes of a column (or row) of a batch of 3x3 matrices.
 type Column = [SimdReal; 3];
@@ -323,20 +323,6 @@ pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
     });
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     q.map(|c| c / n)
-}
-
-/// A batch of matrices from one matrix per lane.
-#[inline(always)]
-pub fn lanes_of(m: &[Matrix3; crate::SIMD_WIDTH]) -> LaneMatrix<3> {
-    std::array::from_fn(|a| {
-        std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| m[l][(a, b)])))
-    })
-}
-
-/// A batch of quaternions from one per lane.
-#[inline(always)]
-pub fn quat_lanes(q: &[Quat; crate::SIMD_WIDTH]) -> [SimdReal; 4] {
-    [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| q[l][c])))
 }
 
 #[cfg(test)]

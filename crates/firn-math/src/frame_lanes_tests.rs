@@ -1,11 +1,23 @@
 use super::*;
 use crate::frame::jacobi3;
-use crate::{SIMD_WIDTH, frame_of, quat_to_matrix, svd, svd_in_frame, svd_warm};
+use crate::{Matrix3, Quat, SIMD_WIDTH, frame_of, quat_to_matrix, svd, svd_in_frame, svd_warm};
 
 /// A rotation by `angle` about a fixed oblique axis.
 fn rotation(angle: Real) -> Matrix3 {
     let axis = Vector3::new(1.0, -2.0, 0.5).normalize() * (0.5 * angle).sin();
     quat_to_matrix(&[(0.5 * angle).cos(), axis[0], axis[1], axis[2]])
+}
+
+/// A batch of matrices from one matrix per lane.
+fn lanes_of(m: &[Matrix3; SIMD_WIDTH]) -> LaneMatrix<3> {
+    std::array::from_fn(|a| {
+        std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| m[l][(a, b)])))
+    })
+}
+
+/// A batch of quaternions from one per lane.
+fn quat_lanes(q: &[Quat; SIMD_WIDTH]) -> [SimdReal; 4] {
+    [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| q[l][c])))
 }
 
 /// A small deterministic generator in `[-0.5, 0.5)`.
