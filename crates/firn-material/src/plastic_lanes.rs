@@ -93,8 +93,14 @@ pub(crate) fn gather_fe<S: ElasticPart<D>, const D: usize>(
             }
         }
     }
+    pack(&e)
+}
+
+/// A batch of matrices from their entries lane by lane, `e[a][b][l]`.
+#[inline(always)]
+fn pack<const D: usize>(e: &[[[Real; SIMD_WIDTH]; D]; D]) -> LaneMatrix<D> {
     let mut out = [[SimdReal::ZERO; D]; D];
-    for (o, e) in out.iter_mut().zip(&e) {
+    for (o, e) in out.iter_mut().zip(e) {
         for (o, e) in o.iter_mut().zip(e) {
             *o = SimdReal::new(*e);
         }
@@ -266,12 +272,7 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
                 }
             }
         }
-        for (o, e) in out.iter_mut().zip(&tau) {
-            for (o, e) in o.iter_mut().zip(e) {
-                *o = SimdReal::new(*e);
-            }
-        }
-        return out;
+        return pack(&tau);
     }
     let lanes = first(n);
     let fe = gather_fe(s, lanes);

@@ -202,7 +202,7 @@ impl Snow {
 
 /// A per-particle value of the states `0..n` of a batch on lanes (1 on the padding).
 #[inline(always)]
-fn jp_lanes<S>(s: &[S; SIMD_WIDTH], n: usize, value: impl Fn(&S) -> Real) -> SimdReal {
+fn field_lanes<S>(s: &[S; SIMD_WIDTH], n: usize, value: impl Fn(&S) -> Real) -> SimdReal {
     let mut v = [1.0; SIMD_WIDTH];
     for (v, s) in v.iter_mut().zip(s).take(n) {
         *v = value(s);
@@ -239,7 +239,7 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn wave_speed_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> [Real; SIMD_WIDTH] {
-        self.wave_speeds_of(s, n, (jp_lanes(s, n, |s| s.jp), SimdReal::splat(1.0)))
+        self.wave_speeds_of(s, n, (field_lanes(s, n, |s| s.jp), SimdReal::splat(1.0)))
     }
 
     fn rest_state(&self) -> SnowState<D> {
@@ -268,7 +268,7 @@ impl<const D: usize> Constitutive<D> for Snow {
     /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let jp = jp_lanes(s, n, |s| s.jp);
+        let jp = field_lanes(s, n, |s| s.jp);
         principal_stresses(s, n, |sigma| {
             let (mu, lambda) = self.hardened_lanes(jp);
             FixedCorotated::principal_stress(mu, lambda, sigma)
@@ -382,7 +382,10 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         s: &[VariedSnowState<D>; SIMD_WIDTH],
         n: usize,
     ) -> [Real; SIMD_WIDTH] {
-        let (jp, hardness) = (jp_lanes(s, n, |s| s.jp), jp_lanes(s, n, |s| s.hardness));
+        let (jp, hardness) = (
+            field_lanes(s, n, |s| s.jp),
+            field_lanes(s, n, |s| s.hardness),
+        );
         self.snow.wave_speeds_of(s, n, (jp, hardness))
     }
 
@@ -413,7 +416,10 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
     /// On lanes in 3D, as [`Snow`]'s.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VariedSnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (jp, hardness) = (jp_lanes(s, n, |s| s.jp), jp_lanes(s, n, |s| s.hardness));
+        let (jp, hardness) = (
+            field_lanes(s, n, |s| s.jp),
+            field_lanes(s, n, |s| s.hardness),
+        );
         principal_stresses(s, n, |sigma| {
             let (mu, lambda) = self.snow.hardened_lanes(jp);
             FixedCorotated::principal_stress(mu * hardness, lambda * hardness, sigma)
