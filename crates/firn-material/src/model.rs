@@ -1,8 +1,7 @@
 //! The constitutive model abstraction shared by every material.
 
 use firn_math::{
-    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Vector, det, frame_of, lane_matrix,
-    svd_warm,
+    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, det, frame_of, lane_matrix, svd_warm,
 };
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
@@ -169,11 +168,11 @@ pub(crate) fn project_trial<const D: usize, R>(
     trial: &Matrix<D>,
     fe: &mut Matrix<D>,
     frame: &mut Quat,
-    project: impl FnOnce(&Vector<D>) -> (Vector<D>, R),
+    project: impl FnOnce(&[Real; D]) -> ([Real; D], R),
 ) -> R {
     let d = svd_warm(trial, frame);
-    let (sigma, kept) = project(&d.sigma);
-    *fe = d.rebuild(&sigma);
+    let (sigma, kept) = project(&d.sigma.into());
+    *fe = d.rebuild(&sigma.into());
     *frame = frame_of(&d.v);
     kept
 }

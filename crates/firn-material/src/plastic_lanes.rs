@@ -3,16 +3,16 @@
 //! elastic trial, the warm-started SVD, the rebuild and the new frame of
 //! [`crate::model::project_trial`], and the stress `U diag(t) U^T` in the kept frame, on lanes
 //! in 3D ([`firn_math::svd_warm_lanes`], [`firn_math::svd_in_frame_lanes`]). What a model
-//! adds is its projection of the singular values, which runs per lane in the model's own
-//! scalar code, and its principal stresses, written once over [`firn_math::Lane`] and so run
-//! on lanes; a model is still written once, and each lane gets the bits the scalar `advance`
-//! and `kirchhoff` give it. In 2D the SVDs and rebuilds run per lane (the closed-form 2x2 SVD
-//! is already cheap).
+//! adds is its projection of the singular values and its principal stresses, each written
+//! once over [`firn_math::Lane`] (its branches as selects), so that they run on lanes here and
+//! on a real in the scalar `advance` and `kirchhoff`; a model is still written once, and each
+//! lane gets the bits the scalar path gives it. In 2D the SVDs and rebuilds run per lane (the
+//! closed-form 2x2 SVD is already cheap) and the projection on lanes.
 
-use crate::model::project_trial;
 use firn_math::{
     LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector,
-    frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept, svd_warm, svd_warm_lanes,
+    frame_of, frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept, svd_warm,
+    svd_warm_lanes,
 };
 
 /// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
@@ -167,24 +167,40 @@ pub(crate) fn advance_f_lanes<S: ElasticPart<D>, const D: usize>(
     out
 }
 
-/// [`project_trial`] of `trial` for the states of `lanes` (a bit mask): `s[l]`'s `F_E` and
-/// frame become the projected trial `l` and its new frame, and lane `l` of the result is what
-/// `project(s[l], sigma)` kept of the step. States outside the mask are left as they are (their
-/// result is `R`'s default).
+/// [`crate::model::project_trial`] of `trial` for the states of `lanes` (a bit mask), with the model's
+/// projection run once on lanes: `project(sigma)` takes the batch of trial singular values
+/// (1 on the lanes outside the mask) and returns the projected ones and what it keeps of the
+/// step, which is returned. `s[l]`'s `F_E` and frame become the projected trial `l` and its new
+/// frame; states outside the mask are left as they are. A `project` written over
+/// [`firn_math::Lane`] gives each lane the bits its scalar form gives the scalar
+/// [`crate::model::project_trial`].
 #[inline(always)]
-pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Default>(
+pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
     s: &mut [S; SIMD_WIDTH],
     trial: &LaneMatrix<D>,
     lanes: u32,
-    mut project: impl FnMut(&S, &Vector<D>) -> (Vector<D>, R),
-) -> [R; SIMD_WIDTH] {
-    let mut kept = [R::default(); SIMD_WIDTH];
+    project: impl FnOnce(&[SimdReal; D]) -> ([SimdReal; D], R),
+) -> R {
     let chosen = |l: usize| lanes & (1 << l) != 0;
     if D != 3 {
-        for (l, s) in s.iter_mut().enumerate().filter(|(l, _)| chosen(*l)) {
-            let (t, mut fe, mut frame) = (lane_matrix(trial, l), *s.fe(), *s.frame());
-            kept[l] = project_trial(&t, &mut fe, &mut frame, |sigma| project(s, sigma));
-            s.set(fe, frame);
+        let d: [Option<Svd<D>>; SIMD_WIDTH] = std::array::from_fn(|l| {
+            chosen(l).then(|| svd_warm(&lane_matrix(trial, l), s[l].frame()))
+        });
+        let mut sigma = [[1.0; SIMD_WIDTH]; D];
+        for (l, d) in d.iter().enumerate() {
+            if let Some(d) = d {
+                for (i, x) in sigma.iter_mut().enumerate() {
+                    x[l] = d.sigma[i];
+                }
+            }
+        }
+        let (projected, kept) = project(&sigma.map(SimdReal::new));
+        let projected = projected.map(|p| p.to_array());
+        for (s, (l, d)) in s.iter_mut().zip(d.iter().enumerate()) {
+            if let Some(d) = d {
+                let fe = d.rebuild(&Vector::<D>::from_fn(|i, _| projected[i][l]));
+                s.set(fe, frame_of(&d.v));
+            }
         }
         return kept;
     }
@@ -206,24 +222,12 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Defaul
             d.set_lane(l, &svd_warm(&t, s.frame()));
         }
     }
-    let sigma = [
-        d.sigma[0].to_array(),
-        d.sigma[1].to_array(),
-        d.sigma[2].to_array(),
-    ];
-    let mut projected = [[1.0; SIMD_WIDTH]; 3];
-    for (l, s) in s.iter().enumerate().filter(|(l, _)| chosen(*l)) {
-        let (p, k) = project(s, &Vector::<D>::from_fn(|i, _| sigma[i][l]));
-        for (i, x) in projected.iter_mut().enumerate() {
-            x[l] = p[i];
-        }
-        kept[l] = k;
+    let mut sigma = [SimdReal::ZERO; D];
+    for (i, x) in sigma.iter_mut().enumerate() {
+        *x = d.sigma[i];
     }
-    let rebuilt = d.rebuild(&[
-        SimdReal::new(projected[0]),
-        SimdReal::new(projected[1]),
-        SimdReal::new(projected[2]),
-    ]);
+    let (projected, kept) = project(&sigma);
+    let rebuilt = d.rebuild(&[projected[0], projected[1], projected[2]]);
     let fe = scatter3(&rebuilt);
     let q = frame_of_lanes(&d.v);
     let q = [
@@ -237,6 +241,36 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R: Copy + Defaul
         s.set(f, [q[0][l], q[1][l], q[2][l], q[3][l]]);
     }
     kept
+}
+
+/// A per-particle value of the states `0..n` of a batch on lanes (1 on the padding).
+#[inline(always)]
+pub(crate) fn field_lanes<S>(
+    s: &[S; SIMD_WIDTH],
+    n: usize,
+    value: impl Fn(&S) -> Real,
+) -> SimdReal {
+    let mut v = [1.0; SIMD_WIDTH];
+    for (v, s) in v.iter_mut().zip(s).take(n) {
+        *v = value(s);
+    }
+    SimdReal::new(v)
+}
+
+/// A lane-valued result of the states of `lanes` (a bit mask) added to each state's field by
+/// `apply(state, value)`.
+#[inline(always)]
+pub(crate) fn apply_lanes<S>(
+    s: &mut [S; SIMD_WIDTH],
+    lanes: u32,
+    value: SimdReal,
+    mut apply: impl FnMut(&mut S, Real),
+) {
+    for (l, (s, v)) in s.iter_mut().zip(value.to_array()).enumerate() {
+        if lanes & (1 << l) != 0 {
+            apply(s, v);
+        }
+    }
 }
 
 /// The stress `U diag(t) U^T` of the states `0..n`, from the SVD of each `F_E` in its kept
@@ -308,13 +342,13 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
 /// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]). Returns the mask of the
 /// projected lanes and what `project` kept of each.
 #[inline(always)]
-pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R: Copy + Default>(
+pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(
     s: &mut [S; SIMD_WIDTH],
     grad_v: &LaneMatrix<D>,
     dt: Real,
     n: usize,
-    project: impl FnMut(&S, &Vector<D>) -> (Vector<D>, R),
-) -> (u32, [R; SIMD_WIDTH]) {
+    project: impl FnOnce(&[SimdReal; D]) -> ([SimdReal; D], R),
+) -> (u32, R) {
     let trial = advance_f_lanes(s, grad_v, dt);
     let lanes = keep_inverted(s, &trial, n);
     (lanes, project_trials(s, &trial, lanes, project))

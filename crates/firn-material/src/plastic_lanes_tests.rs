@@ -1,4 +1,4 @@
-use crate::{Constitutive, CorrectedSand, Sand, Snow, VariedSnow, VonMises};
+use crate::{Cone, Constitutive, CorrectedSand, Inertial, Sand, Snow, VariedSnow, VonMises};
 use firn_math::{LaneMatrix, Matrix, Real, SIMD_WIDTH, SimdReal, lane_matrix};
 
 /// A small deterministic generator in `[-0.5, 0.5)`.
@@ -93,6 +93,16 @@ fn the_batch_plastic_models_give_each_lane_the_bits_of_the_scalar_ones() {
         let sand = Sand::klar_2016();
         same_bits_as_scalar::<_, D>(&sand, Constitutive::<D>::rest_state(&sand));
         let corrected = CorrectedSand(sand);
+        same_bits_as_scalar::<_, D>(&corrected, Constitutive::<D>::rest_state(&corrected));
+        // Cohesion, mu(I) friction and the plane-strain cone.
+        let soil = Sand {
+            cone: Cone::PlaneStrain,
+            ..Sand::new(3.537e5, 0.3, 1800.0, [30.0, 5.0, 0.5, 2.0], 5e3)
+                .unwrap()
+                .with_inertial(Inertial::jop_2006(1e-3).unwrap())
+        };
+        same_bits_as_scalar::<_, D>(&soil, Constitutive::<D>::rest_state(&soil));
+        let corrected = CorrectedSand(soil);
         same_bits_as_scalar::<_, D>(&corrected, Constitutive::<D>::rest_state(&corrected));
         let steel = VonMises::new(2e5, 0.3, 1000.0, 3e3, 1e3).unwrap();
         same_bits_as_scalar::<_, D>(&steel, Constitutive::<D>::rest_state(&steel));

@@ -13,9 +13,10 @@ use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{hencky_stresses, return_map_lanes};
+use crate::plastic_lanes::{apply_lanes, field_lanes, hencky_stresses, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, det,
+    lane_norm, lane_sum, svd, svd_kept,
 };
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -77,28 +78,29 @@ impl Inertial {
     /// flow friction, [`Sand::flow_friction`]). Implicit in the rate, so it stays stable at any
     /// `dt`; `x` is the positive root of `k x^2 + (i0 + k (c delta_alpha - dgamma0)) x -
     /// i0 dgamma0 = 0`.
-    pub fn plastic_shear<const D: usize>(
+    /// Of a particle, or of a batch on lanes (the same bits on each lane).
+    pub fn plastic_shear<T: Lane, const D: usize>(
         &self,
-        dgamma0: Real,
-        c: Real,
-        p: Real,
+        dgamma0: T,
+        c: T,
+        p: T,
         rho: Real,
         dt: Real,
-    ) -> Real {
-        if !(p > 0.0 && dt > 0.0) {
-            return dgamma0;
-        }
+    ) -> T {
         let sqrt2 = (2.0 as Real).sqrt();
-        let k = sqrt2 * self.grain_diameter / (dt * (p / rho).sqrt());
-        let delta_alpha = sqrt2 * self.delta_mu / D as Real;
-        let b = self.i0 + k * (c * delta_alpha - dgamma0);
-        let disc = (b * b + 4.0 * k * self.i0 * dgamma0).sqrt();
+        let k = T::splat(sqrt2 * self.grain_diameter) / (T::splat(dt) * (p / T::splat(rho)).sqrt());
+        let delta_alpha = T::splat(sqrt2 * self.delta_mu / D as Real);
+        let i0 = T::splat(self.i0);
+        let b = i0 + k * (c * delta_alpha - dgamma0);
+        let disc = (b * b + T::splat(4.0) * k * i0 * dgamma0).sqrt();
         // The two algebraically equal forms, each free of cancellation on its side of b = 0.
-        if b >= 0.0 {
-            2.0 * self.i0 * dgamma0 / (b + disc)
-        } else {
-            (disc - b) / (2.0 * k)
-        }
+        let root = T::select(
+            b.cmp_ge(T::splat(0.0)),
+            T::splat(2.0 * self.i0) * dgamma0 / (b + disc),
+            (disc - b) / (T::splat(2.0) * k),
+        );
+        let zero = T::splat(0.0);
+        T::select(p.cmp_gt(zero) & T::splat(dt).cmp_gt(zero), root, dgamma0)
     }
 
     /// Jop et al. 2006's `delta_mu = 0.26` and `i0 = 0.279` for grains of `grain_diameter` (m).
@@ -199,20 +201,30 @@ impl Sand {
         d * self.cohesion / (d * self.lame.lambda + 2.0 * self.lame.mu)
     }
 
-    /// Friction angle (radians) at hardening state `q` (Klar 2016, eq. 29).
-    pub fn friction_angle(&self, q: Real) -> Real {
-        let [h0, h1, h2, h3] = self.hardening;
-        (h0 + (h1 * q - h3) * (-h2 * q).exp()).to_radians()
+    /// Friction angle (radians) at hardening state `q` (Klar 2016, eq. 29), of a particle or
+    /// of a batch on lanes (the same bits on each lane; [`Lane::exp`]).
+    pub fn friction_angle<T: Lane>(&self, q: T) -> T {
+        let [h0, h1, h2, h3] = self.hardening.map(T::splat);
+        (h0 + (h1 * q - h3) * (-h2 * q).exp()) * T::splat((1.0 as Real).to_radians())
     }
 
     /// Friction coefficient `alpha` of the cone in `D` dimensions at hardening state `q`:
     /// `sqrt(2/3) 2 sin(phi) / (3 - sin(phi))` (Klar 2016, eq. 28) or, for
     /// [`Cone::PlaneStrain`], `sqrt(2) sin(phi) / D`.
     pub fn alpha<const D: usize>(&self, q: Real) -> Real {
+        self.alpha_lanes::<Real, D>(q)
+    }
+
+    /// [`Sand::alpha`] of a particle or of a batch on lanes (the same bits on each lane;
+    /// [`Lane::sin`]).
+    #[inline(always)]
+    pub fn alpha_lanes<T: Lane, const D: usize>(&self, q: T) -> T {
         let s = self.friction_angle(q).sin();
         match self.cone {
-            Cone::Compression => (2.0 / 3.0 as Real).sqrt() * 2.0 * s / (3.0 - s),
-            Cone::PlaneStrain => (2.0 as Real).sqrt() * s / D as Real,
+            Cone::Compression => {
+                T::splat((2.0 / 3.0 as Real).sqrt() * 2.0) * s / (T::splat(3.0) - s)
+            }
+            Cone::PlaneStrain => T::splat((2.0 as Real).sqrt()) * s / T::splat(D as Real),
         }
     }
 
@@ -233,49 +245,65 @@ impl Sand {
     /// apex shifted to `tr(eps) = tip_trace`) of the log strain `ln sigma + vc / D` (the volume
     /// correction of Tampubolon 2017; `vc = 0` without it), over a step of `dt` seconds (used
     /// only by [`Inertial`] friction): the projected stretches and the plastic strain increment
-    /// `delta q`.
-    pub fn project<const D: usize>(
+    /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
+    /// one that applies is selected, so each lane gets the bits of a real.
+    #[inline(always)]
+    pub fn project<T: Lane, const D: usize>(
         &self,
-        sigma: &Vector<D>,
-        alpha: Real,
-        vc: Real,
+        sigma: &[T; D],
+        alpha: T,
+        vc: T,
         dt: Real,
-    ) -> (Vector<D>, Real) {
+    ) -> ([T; D], T) {
         let (mu, lambda) = (self.lame.mu, self.lame.lambda);
         let d = D as Real;
-        let shift = vc / d;
-        let eps = sigma.map(|s| s.abs().max(1e-6).ln() + shift);
+        let shift = vc / T::splat(d);
+        let mut eps = *sigma;
+        for e in &mut eps {
+            *e = e.abs().max(T::splat(1e-6)).ln() + shift;
+        }
         let tip = self.tip_trace::<D>();
-        let tr = eps.sum();
+        let tr = lane_sum(&eps);
         // Case II: expansion past the apex projects to the apex (pulled sand falls apart; soil
         // keeps the tension `c`).
-        if tr >= tip {
-            let eps_tip = Vector::<D>::repeat(tip / d);
-            return (eps_tip.map(|x| x.exp()), (eps - eps_tip).norm());
+        let expands = tr.cmp_ge(T::splat(tip));
+        let eps_tip = T::splat(tip / d);
+        let (mut off_apex, mut eps_hat) = (eps, eps);
+        let mean = tr / T::splat(d);
+        for ((a, h), e) in off_apex.iter_mut().zip(&mut eps_hat).zip(&eps) {
+            *a = *e - eps_tip;
+            *h = *e - mean;
         }
-        let eps_hat = eps.add_scalar(-tr / d);
-        let hat_norm = eps_hat.norm();
+        let hat_norm = lane_norm(&eps_hat);
         // `c alpha` is the cone's radius in log-strain space at this trace.
-        let c = -(d * lambda + 2.0 * mu) / (2.0 * mu) * (tr - tip);
+        let c = T::splat(-(d * lambda + 2.0 * mu) / (2.0 * mu)) * (tr - T::splat(tip));
         let mut dgamma = hat_norm - c * alpha;
         // Case I: inside the cone (a purely volumetric compression included), elastic.
-        if dgamma <= 0.0 {
-            return (sigma * shift.exp(), 0.0);
-        }
+        let elastic = dgamma.cmp_le(T::splat(0.0));
         if let Some(r) = self.inertial {
-            dgamma = r.plastic_shear::<D>(dgamma, c, self.pressure::<D>(tr), self.density, dt);
+            dgamma =
+                r.plastic_shear::<T, D>(dgamma, c, self.pressure::<T, D>(tr), self.density, dt);
         }
-        // Case III: project onto the cone surface along the deviatoric direction (here
-        // `hat_norm > 0`, since `dgamma > 0` and `tr < tip`).
-        let h = eps - eps_hat * (dgamma / hat_norm);
-        (h.map(|x| x.exp()), dgamma)
+        // Case III: project onto the cone surface along the deviatoric direction (where it
+        // applies `hat_norm > 0`, since `dgamma > 0` and `tr < tip`).
+        let (apex, scale, along) = (eps_tip.exp(), shift.exp(), dgamma / hat_norm);
+        let mut projected = *sigma;
+        for ((p, e), h) in projected.iter_mut().zip(&eps).zip(&eps_hat) {
+            let surface = (*e - *h * along).exp();
+            *p = T::select(expands, apex, T::select(elastic, *p * scale, surface));
+        }
+        let plastic = T::select(elastic, T::splat(0.0), dgamma);
+        (projected, T::select(expands, lane_norm(&off_apex), plastic))
     }
 
     /// Confining pressure (Pa) of a log strain of trace `tr`, measured from the apex:
     /// `-(tr(tau) - D c) / D`.
-    fn pressure<const D: usize>(&self, tr: Real) -> Real {
+    #[inline(always)]
+    fn pressure<T: Lane, const D: usize>(&self, tr: T) -> T {
         let d = D as Real;
-        -(d * self.lame.lambda + 2.0 * self.lame.mu) * (tr - self.tip_trace::<D>()) / d
+        T::splat(-(d * self.lame.lambda + 2.0 * self.lame.mu))
+            * (tr - T::splat(self.tip_trace::<D>()))
+            / T::splat(d)
     }
 
     /// Kirchhoff stress of the Hencky (St. Venant-Kirchhoff in log strain) energy:
@@ -350,7 +378,8 @@ impl<const D: usize> Constitutive<D> for Sand {
         });
     }
 
-    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the projection per lane.
+    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D) and the projection on
+    /// lanes.
     #[inline(always)]
     fn advance_lanes(
         &self,
@@ -359,14 +388,11 @@ impl<const D: usize> Constitutive<D> for Sand {
         dt: Real,
         n: usize,
     ) {
-        let (lanes, dq) = return_map_lanes(s, grad_v, dt, n, |s, sigma| {
-            self.project(sigma, self.alpha::<D>(s.q), 0.0, dt)
+        let alpha = self.alpha_lanes::<_, D>(field_lanes(s, n, |s| s.q));
+        let (lanes, dq) = return_map_lanes(s, grad_v, dt, n, |sigma| {
+            self.project(sigma, alpha, SimdReal::ZERO, dt)
         });
-        for (l, s) in s.iter_mut().enumerate().take(n) {
-            if lanes & (1 << l) != 0 {
-                s.q += dq[l];
-            }
-        }
+        apply_lanes(s, lanes, dq, |s, dq| s.q += dq);
     }
 
     fn volume_ratio(&self, s: &SandState<D>) -> Real {
@@ -406,21 +432,30 @@ pub struct CorrectedSandState<const D: usize> {
 }
 
 impl CorrectedSand {
-    /// The return mapping of trial singular values `trial_sigma` of a particle with hardening
-    /// state `q` and volume correction `vc`: the projected values, the plastic strain
-    /// increment, and the log volumes of the trial and the projected `F_E`.
+    /// The return mapping of trial singular values `trial_sigma` of a particle (or of a batch
+    /// on lanes) with hardening state `q` and volume correction `vc`: the projected values, the
+    /// plastic strain increment, and the new volume correction `v_c + ln det F_E(trial) - ln
+    /// det F_E`, floored at 0 (Tampubolon 2017, volume correction).
     #[inline(always)]
-    fn project<const D: usize>(
+    fn project<T: Lane, const D: usize>(
         &self,
-        trial_sigma: &Vector<D>,
-        q: Real,
-        vc: Real,
+        trial_sigma: &[T; D],
+        q: T,
+        vc: T,
         dt: Real,
-    ) -> (Vector<D>, (Real, (Real, Real))) {
-        let (sigma, dq) = self.0.project(trial_sigma, self.0.alpha::<D>(q), vc, dt);
-        // v_c <- v_c + ln det F_E(trial) - ln det F_E (Tampubolon 2017, volume correction).
-        let ln_det = |x: &Vector<D>| x.iter().map(|v| v.abs().max(1e-6).ln()).sum::<Real>();
-        (sigma, (dq, (ln_det(trial_sigma), ln_det(&sigma))))
+    ) -> ([T; D], (T, T)) {
+        let (sigma, dq) = self
+            .0
+            .project(trial_sigma, self.0.alpha_lanes::<T, D>(q), vc, dt);
+        let ln_det = |x: &[T; D]| {
+            let mut l = *x;
+            for l in &mut l {
+                *l = l.abs().max(T::splat(1e-6)).ln();
+            }
+            lane_sum(&l)
+        };
+        let vc = (vc + ln_det(trial_sigma) - ln_det(&sigma)).max(T::splat(0.0));
+        (sigma, (dq, vc))
     }
 }
 
@@ -470,10 +505,10 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
             return;
         }
         let (q, vc) = (s.q, s.vc);
-        let (dq, removed) = project_trial(&trial, &mut s.fe, &mut s.frame, |trial_sigma| {
+        let (dq, vc) = project_trial(&trial, &mut s.fe, &mut s.frame, |trial_sigma| {
             self.project(trial_sigma, q, vc, dt)
         });
-        s.vc = (s.vc + removed.0 - removed.1).max(0.0);
+        s.vc = vc;
         s.q += dq;
     }
 
@@ -486,15 +521,11 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         dt: Real,
         n: usize,
     ) {
-        let (lanes, kept) = return_map_lanes(s, grad_v, dt, n, |s, sigma| {
-            self.project(sigma, s.q, s.vc, dt)
-        });
-        for (l, (s, (dq, removed))) in s.iter_mut().zip(kept).enumerate().take(n) {
-            if lanes & (1 << l) != 0 {
-                s.vc = (s.vc + removed.0 - removed.1).max(0.0);
-                s.q += dq;
-            }
-        }
+        let (q, vc) = (field_lanes(s, n, |s| s.q), field_lanes(s, n, |s| s.vc));
+        let (lanes, (dq, vc)) =
+            return_map_lanes(s, grad_v, dt, n, |sigma| self.project(sigma, q, vc, dt));
+        apply_lanes(s, lanes, vc, |s, vc| s.vc = vc);
+        apply_lanes(s, lanes, dq, |s, dq| s.q += dq);
     }
 
     fn volume_ratio(&self, s: &CorrectedSandState<D>) -> Real {
@@ -531,6 +562,12 @@ mod tests {
         hat + k * (tr - m.tip_trace::<3>()) * alpha
     }
 
+    /// [`Sand::project`] of a vector of stretches, rate-independent.
+    fn project(m: &Sand, sigma: &Vector3, alpha: Real) -> (Vector3, Real) {
+        let (p, dq) = m.project(&(*sigma).into(), alpha, 0.0, 1e-4);
+        (p.into(), dq)
+    }
+
     /// Klar's sand, or a cohesive soil of cohesion `c` (Pa) and constant 30 degree friction.
     fn material(c: Real) -> Sand {
         if c == 0.0 {
@@ -550,7 +587,7 @@ mod tests {
             let alpha = m.alpha::<3>(q);
             let tip = m.tip_trace::<3>();
             let sigma = Vector3::new(s0, s1, s2);
-            let (p, dq) = m.project(&sigma, alpha, 0.0, 1e-4);
+            let (p, dq) = project(&m, &sigma, alpha);
             prop_assert!(dq >= 0.0);
             prop_assert!(yield_value(&m, &p, alpha) <= 1e-4, "{p}");
             let tr: Real = sigma.map(|s| s.ln()).sum();
@@ -577,6 +614,70 @@ mod tests {
         }
     }
 
+    /// `Sand::project` (and `CorrectedSand`'s) on lanes takes all three cases and selects:
+    /// each lane must get the bits the real gives it, on batches that mix the cases (elastic,
+    /// apex, cone surface, with and without mu(I) friction at positive and zero pressure),
+    /// NaN and zero stretches.
+    #[test]
+    fn the_projection_on_lanes_gives_each_lane_the_bits_of_a_real() {
+        let soil = material(5e3).with_inertial(Inertial::jop_2006(1e-3).unwrap());
+        let plane = Sand {
+            cone: Cone::PlaneStrain,
+            ..Sand::klar_2016().with_inertial(Inertial::jop_2006(2e-4).unwrap())
+        };
+        let mut rng = 7u32;
+        let mut next = || {
+            rng = rng.wrapping_mul(1664525).wrapping_add(1013904223);
+            (rng >> 8) as Real / (1 << 24) as Real
+        };
+        let mut cases = [0usize; 3];
+        for m in [Sand::klar_2016(), material(5e3), soil, plane] {
+            for round in 0..200 {
+                let sigma: [[Real; SIMD_WIDTH]; 3] = std::array::from_fn(|_| {
+                    std::array::from_fn(|_| 1.0 + 0.2 * (next() - 0.5) * (round % 4) as Real)
+                });
+                let mut sigma = sigma;
+                if round == 7 {
+                    sigma[1][3] = Real::NAN;
+                    sigma[0][5] = 0.0;
+                }
+                let q: [Real; SIMD_WIDTH] = std::array::from_fn(|_| 2.0 * next());
+                let vc: [Real; SIMD_WIDTH] =
+                    std::array::from_fn(|l| 0.01 * next() * (l % 2) as Real);
+                let lanes = sigma.map(SimdReal::new);
+                let (q8, vc8) = (SimdReal::new(q), SimdReal::new(vc));
+                let alpha = m.alpha_lanes::<_, 3>(q8);
+                let (p, dq) = m.project(&lanes, alpha, vc8, 1e-4);
+                let (cp, (cdq, cvc)) = CorrectedSand(m).project(&lanes, q8, vc8, 1e-4);
+                for l in 0..SIMD_WIDTH {
+                    let one: [Real; 3] = std::array::from_fn(|i| sigma[i][l]);
+                    let a = m.alpha::<3>(q[l]);
+                    assert_eq!(alpha.to_array()[l].to_bits(), a.to_bits());
+                    let (want, want_dq) = m.project(&one, a, vc[l], 1e-4);
+                    let got: [Real; 3] = std::array::from_fn(|i| p[i].to_array()[l]);
+                    assert_eq!(got.map(Real::to_bits), want.map(Real::to_bits), "lane {l}");
+                    assert_eq!(dq.to_array()[l].to_bits(), want_dq.to_bits());
+                    let (want, (want_dq, want_vc)) =
+                        CorrectedSand(m).project(&one, q[l], vc[l], 1e-4);
+                    let got: [Real; 3] = std::array::from_fn(|i| cp[i].to_array()[l]);
+                    assert_eq!(got.map(Real::to_bits), want.map(Real::to_bits), "lane {l}");
+                    assert_eq!(cdq.to_array()[l].to_bits(), want_dq.to_bits());
+                    assert_eq!(cvc.to_array()[l].to_bits(), want_vc.to_bits());
+                    let tr: Real = one.iter().map(|s| s.ln() + vc[l] / 3.0).sum();
+                    if tr >= m.tip_trace::<3>() {
+                        cases[1] += 1;
+                    } else if want_dq == 0.0 {
+                        cases[0] += 1;
+                    } else {
+                        cases[2] += 1;
+                    }
+                }
+            }
+        }
+        // Each case was taken by many lanes.
+        assert!(cases.iter().all(|c| *c > 100), "{cases:?}");
+    }
+
     proptest! {
         #[test]
         fn inertial_friction_solves_its_rate_equation_and_only_brakes(
@@ -584,7 +685,7 @@ mod tests {
             dt in 1e-6f32..1e-3, d in 1e-4f32..1e-2,
         ) {
             let r = Inertial::jop_2006(d).unwrap();
-            let x = r.plastic_shear::<3>(dgamma0, c, p, 2200.0, dt);
+            let x = r.plastic_shear::<Real, 3>(dgamma0, c, p, 2200.0, dt);
             // 0 < x <= dgamma0: rate dependence only adds friction.
             prop_assert!(x > 0.0 && x <= dgamma0, "{x} vs {dgamma0}");
             // x is the root of x = dgamma0 - c delta_alpha I / (i0 + I), I = k x.
@@ -600,10 +701,10 @@ mod tests {
         let r = Inertial::jop_2006(5e-4).unwrap();
         let (dgamma0, c, p) = (1e-3, 1e-3, 100.0);
         // A very long step means a slow shear rate: Klar's increment.
-        let slow = r.plastic_shear::<2>(dgamma0, c, p, 2200.0, 1e6);
+        let slow = r.plastic_shear::<Real, 2>(dgamma0, c, p, 2200.0, 1e6);
         assert!((slow - dgamma0).abs() < 1e-6 * dgamma0);
         // A very short step: the friction rises by the whole delta_mu.
-        let fast = r.plastic_shear::<2>(dgamma0, c, p, 2200.0, 1e-12);
+        let fast = r.plastic_shear::<Real, 2>(dgamma0, c, p, 2200.0, 1e-12);
         let full = dgamma0 - c * (2.0f32).sqrt() * r.delta_mu / 2.0;
         assert!((fast - full).abs() < 1e-3 * dgamma0, "{fast} vs {full}");
         assert!(Inertial::new(-1e-3, 0.26, 0.279).is_err());
@@ -658,15 +759,15 @@ mod tests {
         let sand = material(0.0);
         // A small isotropic stretch below the apex is elastic for soil: tensile stress.
         let stretch = Vector3::repeat(1.0 + 0.5 * soil.tip_trace::<3>() / 3.0);
-        let (p, dq) = soil.project(&stretch, soil.alpha::<3>(0.0), 0.0, 1e-4);
+        let (p, dq) = project(&soil, &stretch, soil.alpha::<3>(0.0));
         assert_eq!((p, dq), (stretch, 0.0));
         assert!(soil.kirchhoff_of(&Matrix::<3>::from_diagonal(&p))[(0, 0)] > 0.0);
-        let (p, _) = sand.project(&stretch, sand.alpha::<3>(0.0), 0.0, 1e-4);
+        let (p, _) = project(&sand, &stretch, sand.alpha::<3>(0.0));
         assert_eq!(p, Vector3::repeat(1.0));
         // A purely volumetric compression is elastic (case I), not sent to the apex.
         let squeeze = Vector3::repeat(0.99);
         assert_eq!(
-            sand.project(&squeeze, sand.alpha::<3>(0.0), 0.0, 1e-4),
+            project(&sand, &squeeze, sand.alpha::<3>(0.0)),
             (squeeze, 0.0)
         );
     }

@@ -10,11 +10,12 @@ use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
 use crate::plastic_lanes::{
-    ElasticPart, advance_f_lanes, first, gather_fe, principal_stresses, project_trials,
+    ElasticPart, advance_f_lanes, apply_lanes, field_lanes, first, gather_fe, principal_stresses,
+    project_trials,
 };
 use firn_math::{
-    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Vector, det,
-    lane_det, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, det, lane_det,
+    svd_kept,
 };
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
@@ -185,29 +186,21 @@ impl Snow {
         *jp *= project_trial(&trial, fe, frame, |sigma| self.clamp(sigma));
     }
 
-    /// The clamp of the trial singular values `sigma` to `[1 - theta_c, 1 + theta_s]`, and the
-    /// volume ratio it removed (`J` of the trial over `J` of the clamped).
+    /// The clamp of the trial singular values `sigma` (of a particle, or of a batch on lanes)
+    /// to `[1 - theta_c, 1 + theta_s]`, and the volume ratio it removed (`J` of the trial over
+    /// `J` of the clamped).
     #[inline(always)]
-    fn clamp<const D: usize>(&self, sigma: &Vector<D>) -> (Vector<D>, Real) {
-        let mut clamped = Vector::<D>::zeros();
-        let (mut j_trial, mut j_clamped) = (1.0, 1.0);
-        for a in 0..D {
-            clamped[a] = sigma[a].clamp(1.0 - self.theta_c, 1.0 + self.theta_s);
-            j_trial *= sigma[a];
-            j_clamped *= clamped[a];
+    fn clamp<T: Lane, const D: usize>(&self, sigma: &[T; D]) -> ([T; D], T) {
+        let (lo, hi) = (T::splat(1.0 - self.theta_c), T::splat(1.0 + self.theta_s));
+        let mut clamped = *sigma;
+        let (mut j_trial, mut j_clamped) = (T::splat(1.0), T::splat(1.0));
+        for (c, s) in clamped.iter_mut().zip(sigma) {
+            *c = s.clamp(lo, hi);
+            j_trial = j_trial * *s;
+            j_clamped = j_clamped * *c;
         }
         (clamped, j_trial / j_clamped)
     }
-}
-
-/// A per-particle value of the states `0..n` of a batch on lanes (1 on the padding).
-#[inline(always)]
-fn field_lanes<S>(s: &[S; SIMD_WIDTH], n: usize, value: impl Fn(&S) -> Real) -> SimdReal {
-    let mut v = [1.0; SIMD_WIDTH];
-    for (v, s) in v.iter_mut().zip(s).take(n) {
-        *v = value(s);
-    }
-    SimdReal::new(v)
 }
 
 /// Check of a snow state: finite and not inverted. The clamp keeps `F_E`'s singular values
@@ -290,10 +283,8 @@ impl<const D: usize> Constitutive<D> for Snow {
         n: usize,
     ) {
         let trial = advance_f_lanes(s, grad_v, dt);
-        let ratio = project_trials(s, &trial, first(n), |_, sigma| self.clamp(sigma));
-        for (s, ratio) in s.iter_mut().zip(ratio).take(n) {
-            s.jp *= ratio;
-        }
+        let ratio = project_trials(s, &trial, first(n), |sigma| self.clamp(sigma));
+        apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -442,10 +433,8 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         n: usize,
     ) {
         let trial = advance_f_lanes(s, grad_v, dt);
-        let ratio = project_trials(s, &trial, first(n), |_, sigma| self.snow.clamp(sigma));
-        for (s, ratio) in s.iter_mut().zip(ratio).take(n) {
-            s.jp *= ratio;
-        }
+        let ratio = project_trials(s, &trial, first(n), |sigma| self.snow.clamp(sigma));
+        apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
     }
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {

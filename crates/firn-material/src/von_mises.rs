@@ -7,9 +7,10 @@ use crate::lame::Lame;
 use crate::model::{
     Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
 };
-use crate::plastic_lanes::{hencky_stresses, return_map_lanes};
+use crate::plastic_lanes::{apply_lanes, field_lanes, hencky_stresses, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, Vector, det, svd, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, det, lane_norm,
+    lane_sum, svd, svd_kept,
 };
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
@@ -63,24 +64,35 @@ impl VonMises {
     }
 
     /// Radial return of principal stretches `sigma` at plastic strain `alpha` (Simo and Hughes
-    /// 1998, box 3.1): projected stretches and the new `alpha`.
-    pub fn project<const D: usize>(&self, sigma: &Vector<D>, alpha: Real) -> (Vector<D>, Real) {
-        let mu = self.lame.mu;
-        let eps = sigma.map(|s| s.abs().max(1e-6).ln());
-        let tr = eps.sum();
-        let dev = eps.add_scalar(-tr / D as Real);
-        let dev_norm = dev.norm();
-        let radius = (2.0 / 3.0 as Real).sqrt() * (self.yield_stress + self.hardening * alpha);
-        let f = 2.0 * mu * dev_norm - radius;
-        if f <= 0.0 || dev_norm == 0.0 {
-            return (*sigma, alpha);
+    /// 1998, box 3.1): projected stretches and the new `alpha`. Of a particle, or of a batch on
+    /// lanes: the elastic and the plastic results are both evaluated and the one that applies
+    /// is selected, so each lane gets the bits of a real.
+    #[inline(always)]
+    pub fn project<T: Lane, const D: usize>(&self, sigma: &[T; D], alpha: T) -> ([T; D], T) {
+        let mut eps = *sigma;
+        for e in &mut eps {
+            *e = e.abs().max(T::splat(1e-6)).ln();
         }
-        let dgamma = f / (2.0 * mu + 2.0 / 3.0 * self.hardening);
-        let new_dev = dev * (1.0 - dgamma / dev_norm);
-        let h = new_dev.add_scalar(tr / D as Real);
+        let mean = lane_sum(&eps) / T::splat(D as Real);
+        let mut dev = eps;
+        for d in &mut dev {
+            *d = *d - mean;
+        }
+        let dev_norm = lane_norm(&dev);
+        let root = (2.0 / 3.0 as Real).sqrt();
+        let radius =
+            T::splat(root) * (T::splat(self.yield_stress) + T::splat(self.hardening) * alpha);
+        let f = T::splat(2.0 * self.lame.mu) * dev_norm - radius;
+        let elastic = f.cmp_le(T::splat(0.0)) | dev_norm.cmp_eq(T::splat(0.0));
+        let dgamma = f / T::splat(2.0 * self.lame.mu + 2.0 / 3.0 * self.hardening);
+        let shrink = T::splat(1.0) - dgamma / dev_norm;
+        let mut projected = *sigma;
+        for (p, d) in projected.iter_mut().zip(&dev) {
+            *p = T::select(elastic, *p, (*d * shrink + mean).exp());
+        }
         (
-            h.map(|x| x.exp()),
-            alpha + (2.0 / 3.0 as Real).sqrt() * dgamma,
+            projected,
+            T::select(elastic, alpha, alpha + T::splat(root) * dgamma),
         )
     }
 
@@ -135,8 +147,8 @@ impl<const D: usize> Constitutive<D> for VonMises {
         hencky_stresses(s, n, &self.lame)
     }
 
-    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the radial return per
-    /// lane.
+    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D) and the radial return
+    /// on lanes.
     #[inline(always)]
     fn advance_lanes(
         &self,
@@ -145,13 +157,9 @@ impl<const D: usize> Constitutive<D> for VonMises {
         dt: Real,
         n: usize,
     ) {
-        let (lanes, alpha) =
-            return_map_lanes(s, grad_v, dt, n, |s, sigma| self.project(sigma, s.alpha));
-        for (l, s) in s.iter_mut().enumerate().take(n) {
-            if lanes & (1 << l) != 0 {
-                s.alpha = alpha[l];
-            }
-        }
+        let alpha = field_lanes(s, n, |s| s.alpha);
+        let (lanes, alpha) = return_map_lanes(s, grad_v, dt, n, |sigma| self.project(sigma, alpha));
+        apply_lanes(s, lanes, alpha, |s, alpha| s.alpha = alpha);
     }
 
     #[inline(always)]
@@ -204,7 +212,8 @@ mod tests {
         ) {
             let m = metal();
             let sigma = Vector3::new(s0, s1, s2);
-            let (p, a) = m.project(&sigma, alpha);
+            let (p, a) = m.project(&sigma.into(), alpha);
+            let p = Vector3::from(p);
             let radius = (2.0f32 / 3.0).sqrt() * (m.yield_stress + m.hardening * a);
             prop_assert!(dev_norm(&m, &p) <= radius * (1.0 + 1e-3));
             prop_assert!(a >= alpha);

@@ -20,7 +20,9 @@ pub use num::{Approx, Num};
 pub use rotation::{
     QUAT_IDENTITY, Quat, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
 };
-pub use simd::{Lane, LaneMatrix, SIMD_WIDTH, SimdReal, lane_det, lane_matrix};
+pub use simd::{
+    Lane, LaneMatrix, SIMD_WIDTH, SimdReal, lane_det, lane_matrix, lane_norm, lane_sum,
+};
 pub use svd::{Svd, polar, polar2, polar3, svd, svd2, svd3};
 
 /// The floating point type of all simulation state (single precision, as in production MPM).

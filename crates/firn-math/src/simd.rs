@@ -5,7 +5,7 @@
 //! contracts `a * b + c` into a fused multiply-add behind the code's back).
 
 use crate::Real;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Sub};
 
 /// Particles per SIMD batch: eight `f32` lanes of an AVX2 register (firn targets x86-64-v3,
 /// see `.cargo/config.toml`; `wide` falls back to two 4-lane halves or scalars elsewhere).
@@ -23,6 +23,8 @@ pub trait Lane:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
+    /// Which lanes a comparison holds on: a `bool` for a real, a lane mask for a batch.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask>;
     /// The value `x` (on every lane).
     fn splat(x: Real) -> Self;
     /// Largest integer `<= self` (per lane).
@@ -39,15 +41,51 @@ pub trait Lane:
     fn clamp(self, lo: Self, hi: Self) -> Self;
     /// `e^self` (per lane): `wide`'s range reduction and polynomial, which a [`Real`] runs on
     /// lane 0 of a splat, so a formula gives the same bits on a real as on each lane (not
-    /// `f32::exp`'s, the platform's libm). Measured within 1.03 ulp on `[-40, 20]`, and
-    /// [`Lane::ln`] within 1.18 ulp on `[1e-6, 1e3]` (`lane_exp_and_ln_are_within_5_4_ulp`),
+    /// `f32::exp`'s, the platform's libm). Measured within 1.00 ulp on `[-40, 20]`, and
+    /// [`Lane::ln`] within 1.07 ulp on `[1e-6, 1e3]`
+    /// (`lane_exp_and_ln_are_within_5_4_ulp_and_sin_within_3_2`),
     /// where libm's are within about 0.5.
     fn exp(self) -> Self;
     /// `ln self` (per lane), `wide`'s, as [`Lane::exp`].
     fn ln(self) -> Self;
+    /// `sin self` (radians, per lane), `wide`'s, as [`Lane::exp`]; measured within 1.38 ulp on
+    /// `[0, pi/2]`.
+    fn sin(self) -> Self;
+    /// Where `self >= other` (false where either is NaN, as `>=`).
+    fn cmp_ge(self, other: Self) -> Self::Mask;
+    /// Where `self > other` (false where either is NaN).
+    fn cmp_gt(self, other: Self) -> Self::Mask;
+    /// Where `self <= other` (false where either is NaN).
+    fn cmp_le(self, other: Self) -> Self::Mask;
+    /// Where `self == other` (false where either is NaN).
+    fn cmp_eq(self, other: Self) -> Self::Mask;
+    /// `if_true` where `mask` holds, `if_false` elsewhere (per lane): a formula that branches
+    /// on a real evaluates both sides on a batch and selects, with the same bits on each lane.
+    fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
+}
+
+/// The sum `0 + v_0 + v_1 + ...` of a particle's or a batch's entries.
+#[inline(always)]
+pub fn lane_sum<T: Lane, const D: usize>(v: &[T; D]) -> T {
+    let mut sum = T::splat(0.0);
+    for x in v {
+        sum = sum + *x;
+    }
+    sum
+}
+
+/// The Euclidean norm `sqrt(0 + v_0^2 + v_1^2 + ...)` of a particle's or a batch's entries.
+#[inline(always)]
+pub fn lane_norm<T: Lane, const D: usize>(v: &[T; D]) -> T {
+    let mut sum = T::splat(0.0);
+    for x in v {
+        sum = sum + *x * *x;
+    }
+    sum.sqrt()
 }
 
 impl Lane for Real {
+    type Mask = bool;
     #[inline(always)]
     fn splat(x: Real) -> Self {
         x
@@ -84,9 +122,34 @@ impl Lane for Real {
     fn ln(self) -> Self {
         SimdReal::splat(self).ln().as_array()[0]
     }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        SimdReal::splat(self).sin().as_array()[0]
+    }
+    #[inline(always)]
+    fn cmp_ge(self, other: Self) -> bool {
+        self >= other
+    }
+    #[inline(always)]
+    fn cmp_gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn cmp_le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn cmp_eq(self, other: Self) -> bool {
+        self == other
+    }
+    #[inline(always)]
+    fn select(mask: bool, if_true: Self, if_false: Self) -> Self {
+        if mask { if_true } else { if_false }
+    }
 }
 
 impl Lane for SimdReal {
+    type Mask = SimdReal;
     #[inline(always)]
     fn splat(x: Real) -> Self {
         SimdReal::splat(x)
@@ -122,6 +185,30 @@ impl Lane for SimdReal {
     #[inline(always)]
     fn ln(self) -> Self {
         SimdReal::ln(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        SimdReal::sin(self)
+    }
+    #[inline(always)]
+    fn cmp_ge(self, other: Self) -> Self {
+        self.simd_ge(other)
+    }
+    #[inline(always)]
+    fn cmp_gt(self, other: Self) -> Self {
+        self.simd_gt(other)
+    }
+    #[inline(always)]
+    fn cmp_le(self, other: Self) -> Self {
+        self.simd_le(other)
+    }
+    #[inline(always)]
+    fn cmp_eq(self, other: Self) -> Self {
+        self.simd_eq(other)
+    }
+    #[inline(always)]
+    fn select(mask: Self, if_true: Self, if_false: Self) -> Self {
+        mask.select(if_true, if_false)
     }
 }
 
@@ -162,13 +249,15 @@ mod tests {
         (x as f64 - want).abs() / ulp
     }
 
-    /// The lane `exp` and `ln` against `f64`'s, within 5/4 ulp, over the ranges the models use them on
-    /// (snow's hardening exponent up to 20, log stretches), and the same bits on a real and
-    /// on each lane.
+    /// The lane `exp` and `ln` against `f64`'s within 5/4 ulp, and `sin` within 3/2, over the ranges the
+    /// models use them on (snow's hardening exponent up to 20, log stretches, friction angles),
+    /// and the same bits on a real and on each lane.
     #[test]
-    fn lane_exp_and_ln_are_within_5_4_ulp() {
-        let (mut worst_exp, mut worst_ln) = (0.0f64, 0.0f64);
+    fn lane_exp_and_ln_are_within_5_4_ulp_and_sin_within_3_2() {
+        let (mut worst_exp, mut worst_ln, mut worst_sin) = (0.0f64, 0.0f64, 0.0f64);
         for k in 0..50_001 {
+            let a = std::f32::consts::FRAC_PI_2 * k as Real / 50_000.0;
+            worst_sin = worst_sin.max(ulps(Lane::sin(a), (a as f64).sin()));
             let x = -40.0 + 60.0 * k as Real / 50_000.0;
             let e = Lane::exp(x);
             worst_exp = worst_exp.max(ulps(e, (x as f64).exp()));
@@ -179,10 +268,10 @@ mod tests {
                 assert_eq!(v.to_bits(), Lane::exp(x + l as Real * 1e-3).to_bits());
             }
         }
-        // Measured 1.03 (exp) and 1.18 (ln).
+        // Measured 1.00 (exp), 1.07 (ln) and 1.38 (sin).
         assert!(
-            worst_exp <= 1.25 && worst_ln <= 1.25,
-            "exp {worst_exp} ulp, ln {worst_ln} ulp"
+            worst_exp <= 1.25 && worst_ln <= 1.25 && worst_sin <= 1.5,
+            "exp {worst_exp} ulp, ln {worst_ln} ulp, sin {worst_sin} ulp"
         );
         assert_eq!(Lane::exp(Real::NEG_INFINITY), 0.0);
         assert!(Lane::ln(0.0) == Real::NEG_INFINITY && Lane::ln(-1.0).is_nan());
