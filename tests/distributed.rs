@@ -233,6 +233,66 @@ fn water_and_jelly_3d_match_one_process() {
     );
 }
 
+/// Jelly and water pressed into a corner of clamped planes (a floor on a node, a wall half way
+/// between nodes): the mirror nodes behind them read nodes other ranks own, and the images fold
+/// into tiles on either side of the cuts.
+const CLAMPED_2D: &str = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.015625
+walls = "slip"
+[[collider]]
+contact = "clamped"
+[collider.shape]
+type = "plane"
+point = [0.0, 0.25]
+normal = [0.0, 1.0]
+[[collider]]
+contact = "clamped"
+[collider.shape]
+type = "plane"
+point = [0.2109375, 0.0]
+normal = [1.0, 0.0]
+[[body]]
+name = "jelly"
+preset = "jelly"
+velocity = [-1.0, -1.5]
+[body.shape]
+type = "box"
+min = [0.22, 0.26]
+max = [0.8, 0.45]
+[[body]]
+name = "water"
+preset = "water"
+velocity = [-0.5, -1.0]
+[body.shape]
+type = "box"
+min = [0.3, 0.5]
+max = [0.7, 0.7]
+"#;
+
+#[test]
+fn clamped_planes_match_one_process_at_every_rank_count() {
+    // The clamped planes act: the same scene with sticky ones ends elsewhere.
+    let sticky = CLAMPED_2D.replace("\"clamped\"", "\"sticky\"");
+    assert!(one_process::<2>(&sticky, 40).unwrap() != one_process::<2>(CLAMPED_2D, 40).unwrap());
+    assert_same::<2>(
+        CLAMPED_2D,
+        40,
+        &[2, 3, 4, 7],
+        Split::Balanced,
+        Rebalance::Never,
+    );
+    assert_same::<2>(CLAMPED_2D, 40, &[3, 4], Split::Skewed, Rebalance::Never);
+    let flip = CLAMPED_2D.replace(
+        "walls = \"slip\"\n",
+        "walls = \"slip\"\n[sim]\ntransfer = \"flip\"\nkernel = \"cubic\"\n",
+    );
+    assert_same::<2>(&flip, 40, &[2, 4], Split::Balanced, Rebalance::Never);
+}
+
 /// Sand poured by an emitter onto a water pool, across the cut of the partition, past a moving
 /// sphere collider.
 

@@ -356,3 +356,40 @@ fn a_volume_ratio_floor_outside_zero_to_one_is_refused_naming_the_field() {
         .unwrap();
     }
 }
+
+/// A clamped collider that cannot have mirror nodes (tilted, off the nodes, moving, not a
+/// plane) is refused naming the collider and why; one on a node or half way builds.
+#[test]
+fn a_clamped_collider_without_mirror_nodes_is_refused_naming_it() {
+    let with = |shape: &str, extra: &str| {
+        format!("{GOOD}[[collider]]\ncontact = \"clamped\"\n{extra}[collider.shape]\n{shape}\n")
+    };
+    let plane =
+        |point: &str, normal: &str| format!("type = \"plane\"\npoint = {point}\nnormal = {normal}");
+    for (shape, extra, why) in [
+        (plane("[0.0, 0.1]", "[1.0, 1.0]"), "", "grid axis"),
+        (plane("[0.0, 0.1]", "[0.0, 1.0]"), "", "half way"),
+        (
+            plane("[0.0, 0.125]", "[0.0, 1.0]"),
+            "velocity = [1.0, 0.0]\n",
+            "at rest",
+        ),
+        (
+            "type = \"sphere\"\ncentre = [0.5, 0.1]\nradius = 0.05".to_string(),
+            "",
+            "must be a plane",
+        ),
+    ] {
+        let msg = message(&with(&shape, extra));
+        assert!(msg.contains("scenes/test.toml"), "{msg}");
+        assert!(
+            msg.contains("collider 1") || msg.contains("collider 0"),
+            "{msg}"
+        );
+        assert!(msg.contains(why), "{why}: {msg}");
+    }
+    // On a node (0.125 = 4 dx) and half way (0.140625 = 4.5 dx).
+    for y in ["0.125", "0.140625"] {
+        build(&with(&plane(&format!("[0.0, {y}]"), "[0.0, 1.0]"), "")).unwrap();
+    }
+}

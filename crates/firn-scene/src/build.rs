@@ -307,6 +307,7 @@ fn colliders<const D: usize>(scene: &Scene, cx: &Ctx<'_>) -> Result<Vec<Collider
                 ("sticky", ContactKind::Sticky),
                 ("slip", ContactKind::Slip),
                 ("separate", ContactKind::Separate),
+                ("clamped", ContactKind::Clamped),
             ],
             ContactKind::Separate,
         )?;

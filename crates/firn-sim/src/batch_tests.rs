@@ -24,6 +24,7 @@ fn ctx<const D: usize>() -> StepCtx<D> {
         max_speed: 1e3,
         min_volume_ratio: 0.0,
         lanes: Lanes::Vector,
+        mirrors: Default::default(),
     }
 }
 

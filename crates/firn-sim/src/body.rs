@@ -240,6 +240,8 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
                     s,
                 };
                 p2g_block::<K, M, D, GRAD>(ctx, material, mass, volume, &coords[b], p, tile);
+                let channels = tile.len() / nodes_per_tile(D);
+                crate::clamp::fold_tile(tile, &coords[b], &ctx.mirrors, channels);
             });
     }
 

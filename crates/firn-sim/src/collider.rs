@@ -38,6 +38,11 @@ pub enum ContactKind {
     /// Only approaching normal velocity removed; friction while in contact.
     #[default]
     Separate,
+    /// Sticky, with the nodes behind the plane (within two cells) set to the mirror image of
+    /// the velocity in front, so that an elastic body's clamped end converges at second order
+    /// in dx (`clamp.rs`). Only for a plane along a grid axis, on a node or half way between
+    /// two, at rest.
+    Clamped,
 }
 
 /// An analytic collider moving with constant velocity.
@@ -99,7 +104,7 @@ impl<const D: usize> Collider<D> {
         let rel = v - vc;
         let vn = rel.dot(n);
         let out = match self.kind {
-            ContactKind::Sticky => Vector::<D>::zeros(),
+            ContactKind::Sticky | ContactKind::Clamped => Vector::<D>::zeros(),
             ContactKind::Separate if vn >= 0.0 => rel,
             ContactKind::Separate | ContactKind::Slip => {
                 let vt = rel - n * vn;

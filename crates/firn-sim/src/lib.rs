@@ -15,6 +15,7 @@
 
 mod batch;
 mod body;
+mod clamp;
 mod collider;
 mod config;
 mod diagnostics;

@@ -250,7 +250,17 @@ impl<const D: usize> Simulation<D> {
             max_speed: self.runaway,
             min_volume_ratio: self.config.min_volume_ratio,
             lanes: self.config.lanes,
+            mirrors: self.mirrors(),
         }
+    }
+
+    /// The mirrors of the clamped planes ([`crate::clamp`]).
+    pub(crate) fn mirrors(&self) -> crate::clamp::Mirrors {
+        crate::clamp::Mirrors::of(
+            &self.config.colliders,
+            &self.config.domain_min,
+            self.config.dx,
+        )
     }
 }
 
@@ -278,7 +288,8 @@ fn number_bodies<const D: usize>(bodies: &mut [AnyBody<D>]) -> Result<u32, SimEr
 impl<const D: usize> SimConfig<D> {
     /// The checks [`Simulation::new`] makes of the configuration alone (positive dx, a cfl in
     /// (0, 1], a domain with extent, FLIP's alpha in [0, 1], a volume-ratio floor in [0, 1),
-    /// finite emitter rates >= 0, walls at least the stencil wide, at least
+    /// finite emitter rates >= 0, clamped colliders that have a mirror (`clamp.rs`), walls at
+    /// least the stencil wide, at least
     /// `2 * wall thickness + 2` cells per axis).
     pub fn check(&self) -> Result<(), SimError> {
         let config = self;
@@ -334,6 +345,24 @@ impl<const D: usize> SimConfig<D> {
                         .into(),
                 });
             }
+        }
+        let mut clamped = 0;
+        for (k, c) in config.colliders.iter().enumerate() {
+            let mirror = crate::clamp::Mirror::of(c, &config.domain_min, config.dx);
+            clamped += matches!(mirror, Ok(Some(_))) as usize;
+            let reason = match mirror {
+                Err(reason) => reason,
+                Ok(_) if clamped > crate::clamp::MAX_CLAMPED => format!(
+                    "at most {} clamped planes are supported",
+                    crate::clamp::MAX_CLAMPED
+                ),
+                Ok(_) => continue,
+            };
+            return Err(SimError::Config {
+                field: "contact",
+                value: format!("\"clamped\" (collider {k})"),
+                reason,
+            });
         }
         if config.walls.thickness < 3 {
             return Err(SimError::Config {

@@ -114,9 +114,25 @@ impl<const D: usize> Simulation<D> {
         });
     }
 
-    /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks.
+    /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks, then
+    /// the mirror nodes of clamped planes among them.
     pub fn phase_grid_update(&mut self, dt: f64) {
         self.update_blocks(dt, None);
+        self.mirror_clamped(true);
+    }
+
+    /// The nodes behind clamped planes take the mirror image of those in front
+    /// ([`crate::clamp`]): with `owned_only`, where both are owned (the owned blocks are final
+    /// after the grid update); otherwise wherever both are held (the ghosts are final once they
+    /// have their owners' velocities).
+    fn mirror_clamped(&mut self, owned_only: bool) {
+        let mirrors = self.mirrors();
+        let keep_old = matches!(self.config.transfer, Transfer::Flip { .. });
+        let grid = &mut self.grid;
+        let owned = grid.owned().to_vec();
+        self.pool.install(|| {
+            crate::clamp::mirror_clamped(grid, &mirrors, keep_old, |s| !owned_only || owned[s])
+        });
     }
 
     /// The grid update of the owned blocks `select` flags (one flag per slot; `None`: all).
@@ -298,6 +314,7 @@ impl<const D: usize> Simulation<D> {
         // One process owns everything: one pass each, nothing to wait for.
         let split = own != Ownership::All;
         self.grid_with(dt, halo, split.then_some(own), keep);
+        self.mirror_clamped(true);
         let (outcomes, interior) = self.g2p_with(dt, halo, split);
         let stats = self.finish_step(dt, outcomes, halo)?;
         Ok(StepStats {
@@ -349,6 +366,7 @@ impl<const D: usize> Simulation<D> {
         let Some(interior) = interior else {
             return (outcomes, None);
         };
+        self.mirror_clamped(false);
         let first = self.selected_particles(&interior);
         let boundary: Vec<Vec<bool>> = interior
             .iter()

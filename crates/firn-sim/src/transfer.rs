@@ -36,6 +36,8 @@ pub struct StepCtx<const D: usize> {
     pub min_volume_ratio: Real,
     /// Which kernels run the MLS-MPM scatter and gather; see [`crate::SimConfig::lanes`].
     pub lanes: Lanes,
+    /// The clamped planes, whose images each P2G tile folds in ([`crate::clamp::fold_tile`]).
+    pub(crate) mirrors: crate::clamp::Mirrors,
 }
 
 /// What went wrong with one particle in G2P.

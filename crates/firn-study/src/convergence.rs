@@ -22,6 +22,8 @@ pub const NAME: &str = "convergence";
 const FIXED_FREE: &str = "vibrating-bar";
 /// The free-free bar: the same mode without the collider's boundary condition.
 const FREE_FREE: &str = "free-free-bar";
+/// The fixed-free bar held by a clamped plane (mirror nodes behind it).
+const CLAMPED: &str = "clamped-bar";
 /// The dx of the free-free sweep (m): its period error reaches the floor set by the `f32`
 /// positions near 1e-5 at dx = 0.125 m (8.8e-6 at 0.0625 m, measured), so finer points
 /// measure rounding, not the discretisation.
@@ -63,7 +65,8 @@ pub struct ConvergenceSummary {
     /// `convergence`.
     pub study: String,
     /// Fitted orders per problem, kernel and transfer: the period error of the fixed-free bar,
-    /// then of the free-free bar, then the manufactured solution's displacement error (its
+    /// then of the free-free bar, then of the clamped bar, then the manufactured solution's
+    /// displacement error (its
     /// quick sweep runs quadratic MLS alone).
     pub fits: Vec<Fit>,
     /// Fitted orders of the amplitude error of the fixed-free bar, per kernel and transfer.
@@ -98,17 +101,13 @@ fn plan(quick: bool) -> Vec<(&'static str, BarSettings)> {
             }
         }
     }
-    for kernel in KERNELS {
-        for transfer in TRANSFERS {
-            for dx in FREE_DXS {
-                let s = at(dx, PPC, kernel, transfer, CFL);
-                runs.push((
-                    "dx",
-                    BarSettings {
-                        ends: BarEnds::FreeFree,
-                        ..s
-                    },
-                ));
+    for ends in [BarEnds::FreeFree, BarEnds::Clamped] {
+        for kernel in KERNELS {
+            for transfer in TRANSFERS {
+                for dx in FREE_DXS {
+                    let s = at(dx, PPC, kernel, transfer, CFL);
+                    runs.push(("dx", BarSettings { ends, ..s }));
+                }
             }
         }
     }
@@ -131,6 +130,7 @@ fn problem_of(ends: BarEnds) -> &'static str {
     match ends {
         BarEnds::FixedFree => FIXED_FREE,
         BarEnds::FreeFree => FREE_FREE,
+        BarEnds::Clamped => CLAMPED,
     }
 }
 
@@ -231,6 +231,11 @@ fn dx_chart(points: &[Point], problem: &str, measure: &str, legend: SeriesLabelP
             format!("Free-free bar: {measure} error of the first mode against dx"),
             "grid spacing dx (m); bar length 50 m, each half 25 m".into(),
         ),
+        CLAMPED => (
+            format!("convergence_{measure}_clamped"),
+            format!("Clamped bar (mirror nodes and images): {measure} error against dx"),
+            "grid spacing dx (m); bar length 25 m".into(),
+        ),
         _ => (
             format!("convergence_{measure}"),
             format!("Fixed-free bar: {measure} error of the first mode against dx"),
@@ -294,8 +299,8 @@ pub(crate) fn cell(x: Option<f64>) -> String {
 fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> String {
     let mut s = format!(
         "# convergence{}\n\nVibrating bar (E = 100 Pa, rho = 1 kg/m^3, L = 25 m, v0 = 0.1 m/s), \
-         first mode for two periods, fixed-free (a sticky plane collider) and free-free (length 2 L, \
-         its centre held by symmetry); {THICKNESS_CELLS} cells thick, {PPC} particles per cell and CFL {CFL} \
+         first mode for two periods, fixed-free (a sticky plane collider), free-free (length 2 L, \
+         its centre held by symmetry) and clamped (a clamped plane collider: mirror nodes and images); {THICKNESS_CELLS} cells thick, {PPC} particles per cell and CFL {CFL} \
          unless the sweep varies them. Errors are relative to the closed form: period from the zero crossings \
          of the centre-of-mass velocity, amplitude from its extrema, history the RMS of its difference.\n\n\
          ## Fitted orders (least squares of ln error against ln dx)\n\n\
@@ -347,7 +352,8 @@ fn markdown(points: &[Point], summary: &ConvergenceSummary, quick: bool) -> Stri
             p.wall_s
         );
     }
-    s += "\nCharts: `convergence_period`, `convergence_period_free`, `convergence_amplitude`, `convergence_ppc`, \
+    s += "\nCharts: `convergence_period`, `convergence_period_free`, `convergence_period_clamped`, \
+          `convergence_amplitude`, `convergence_ppc`, \
           `convergence_mms`, `convergence_runout`, `convergence_hydrostatic` (`.png`, `.svg`); every point in \
           `points.csv` and `points.json`.\n";
     s
@@ -381,7 +387,7 @@ pub fn run(
     points.extend(hydrostatic);
     let summary = ConvergenceSummary {
         study: NAME.into(),
-        fits: [FIXED_FREE, FREE_FREE]
+        fits: [FIXED_FREE, FREE_FREE, CLAMPED]
             .iter()
             .flat_map(|problem| fits(&points, problem, "period"))
             .chain(fits(&points, crate::mms::PROBLEM, crate::mms::MEASURE))
@@ -397,6 +403,7 @@ pub fn run(
             SeriesLabelPosition::UpperLeft,
         ),
         dx_chart(&points, FREE_FREE, "period", SeriesLabelPosition::UpperLeft),
+        dx_chart(&points, CLAMPED, "period", SeriesLabelPosition::UpperLeft),
         dx_chart(
             &points,
             FIXED_FREE,

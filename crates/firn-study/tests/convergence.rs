@@ -47,9 +47,9 @@ fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
 fn the_bar_period_converges_at_first_order_with_the_quadratic_kernel() {
     let s = summary();
     assert_eq!(s.study, "convergence");
-    // Both bars for every kernel and transfer, and the quick manufactured solution's quadratic
-    // MLS.
-    assert_eq!(s.fits.len(), 13);
+    // The three bars for every kernel and transfer, and the quick manufactured solution's
+    // quadratic MLS.
+    assert_eq!(s.fits.len(), 19);
     for transfer in ["mls", "apic", "pic"] {
         let f = fit(&s.fits, "vibrating-bar", "quadratic", transfer);
         assert_eq!((f.problem.as_str(), f.points), ("vibrating-bar", 4));
@@ -92,6 +92,50 @@ fn without_the_collider_the_bar_converges_at_second_order_with_the_quadratic_ker
             free < 0.25 * fixed,
             "dx {dx}: free-free {free:.3e}, fixed-free {fixed:.3e}"
         );
+    }
+}
+
+/// A clamped plane (mirror nodes behind it, and the images of the particles in front folded
+/// into the nodes in front) holds the fixed end at second order: the clamped bar converges as
+/// the free-free bar does, with its error (the images make it the free-free bar's half).
+/// Measured on the quick sweep, quadratic MLS: 3.9e-4, 1.0e-4, 2.5e-5, 1.1e-5 (order 1.73;
+/// 2.0 down to dx = 0.25 m, then the `f32` floor), against the sticky plane's 7.3e-3 to 8.8e-4.
+#[test]
+fn a_clamped_plane_holds_the_fixed_end_at_second_order() {
+    let s = summary();
+    for transfer in ["mls", "apic", "pic"] {
+        let f = fit(&s.fits, "clamped-bar", "quadratic", transfer);
+        assert_eq!(f.points, 4);
+        let order = f.order.expect("a fitted order");
+        assert!(order >= 1.5, "{transfer}: order {order}");
+    }
+    let period = |problem: &str, dx: f64, kernel: &str| {
+        quick()
+            .0
+            .points
+            .iter()
+            .find(|p| {
+                p.problem == problem
+                    && p.sweep == "dx"
+                    && p.dx == dx
+                    && p.kernel == kernel
+                    && p.transfer == "mls"
+            })
+            .and_then(|p| p.error("period"))
+            .expect("measured")
+    };
+    for kernel in ["quadratic", "cubic"] {
+        for dx in [1.0, 0.5, 0.25] {
+            let clamped = period("clamped-bar", dx, kernel);
+            let (fixed, free) = (
+                period("vibrating-bar", dx, kernel),
+                period("free-free-bar", dx, kernel),
+            );
+            assert!(
+                clamped < 0.1 * fixed && clamped < 2.0 * free,
+                "{kernel} dx {dx}: clamped {clamped:.3e}, sticky {fixed:.3e}, free-free {free:.3e}"
+            );
+        }
     }
 }
 

@@ -31,6 +31,9 @@ pub enum BarEnds {
     /// half instead of a collider. It measures the discretisation of the interior and the
     /// free end without the collider's boundary condition.
     FreeFree,
+    /// The fixed-free bar held by a clamped plane ([`ContactKind::Clamped`]): the nodes behind
+    /// the plane mirror those in front instead of being zeroed.
+    Clamped,
 }
 
 impl std::fmt::Display for BarEnds {
@@ -38,6 +41,7 @@ impl std::fmt::Display for BarEnds {
         f.write_str(match self {
             BarEnds::FixedFree => "fixed-free",
             BarEnds::FreeFree => "free-free",
+            BarEnds::Clamped => "clamped",
         })
     }
 }
@@ -98,7 +102,7 @@ impl BarMeasure {
 }
 
 /// The bar's simulation and the x of its fixed point (a grid node). Fixed-free: the fixed end
-/// is a sticky plane collider at `x0`, the bar lies along x from `x0` to `x0 + L`. Free-free:
+/// is a sticky (or clamped) plane collider at `x0`, the bar lies along x from `x0` to `x0 + L`. Free-free:
 /// the bar lies from `x0 - L` to `x0 + L`. Room for the walls and kernel on every side.
 fn bar_simulation(
     s: &BarSettings,
@@ -109,7 +113,7 @@ fn bar_simulation(
     // Margins of 8 cells clear the 3-node walls and the widest (cubic) stencil.
     let margin = 8.0 * dx;
     let behind = match s.ends {
-        BarEnds::FixedFree => 0.0,
+        BarEnds::FixedFree | BarEnds::Clamped => 0.0,
         BarEnds::FreeFree => BAR_LENGTH as Real,
     };
     let x0 = ((2.0 + behind) / dx).ceil().max(8.0 + behind / dx) * dx;
@@ -124,13 +128,17 @@ fn bar_simulation(
         ..SimConfig::<2>::unit_box(dx)
     };
     s.num.configure(&mut cfg);
-    if s.ends == BarEnds::FixedFree {
+    if s.ends != BarEnds::FreeFree {
         cfg.colliders.push(Collider {
             shape: ColliderShape::Plane {
                 point: [x0, 0.0],
                 normal: [1.0, 0.0],
             },
-            kind: ContactKind::Sticky,
+            kind: if s.ends == BarEnds::Clamped {
+                ContactKind::Clamped
+            } else {
+                ContactKind::Sticky
+            },
             friction: 0.0,
             velocity: [0.0, 0.0],
         });
