@@ -57,8 +57,9 @@ fn quick_json(name: &str, dir_name: &str) -> (serde_json::Value, String, std::pa
 fn quick_convergence_writes_its_files_and_one_json_line() {
     let (line, stderr, dir) = quick_json("convergence", "cli-study-quick");
     let fits = line["fits"].as_array().expect("fits");
-    // Both bars for every kernel and transfer, and the manufactured solution's quadratic MLS.
-    assert_eq!(fits.len(), 13);
+    // The three bars (fixed-free, free-free, clamped) for every kernel and transfer, and the
+    // manufactured solution's quadratic MLS.
+    assert_eq!(fits.len(), 19);
     for f in fits {
         for key in ["problem", "kernel", "transfer"] {
             assert!(f[key].is_string(), "{f}");
@@ -80,6 +81,8 @@ fn quick_convergence_writes_its_files_and_one_json_line() {
         "convergence_period.svg",
         "convergence_period_free.png",
         "convergence_period_free.svg",
+        "convergence_period_clamped.png",
+        "convergence_period_clamped.svg",
         "convergence_amplitude.png",
         "convergence_amplitude.svg",
         "convergence_ppc.png",

@@ -314,7 +314,7 @@ pub enum ShapeSpec {
 pub struct ColliderSpec {
     /// Geometry (`[collider.shape]`).
     pub shape: Spanned<ColliderShapeSpec>,
-    /// "sticky", "slip" or "separate" (default).
+    /// "sticky", "slip", "separate" (default) or "clamped" (sticky at second order in dx).
     pub contact: Option<Spanned<String>>,
     /// Coulomb friction coefficient (default 0).
     pub friction: Option<Spanned<f64>>,

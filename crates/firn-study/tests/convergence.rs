@@ -197,6 +197,7 @@ fn the_charts_decode_as_png_and_svg() {
     for stem in [
         "convergence_period",
         "convergence_period_free",
+        "convergence_period_clamped",
         "convergence_amplitude",
         "convergence_ppc",
         "convergence_mms",
