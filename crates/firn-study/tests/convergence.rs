@@ -41,6 +41,23 @@ fn probe(ppc: u32, kernel: &str, cfl: f64) -> f64 {
         .unwrap_or_else(|| panic!("no measured point at {ppc} ppc, {kernel}, cfl {cfl}"))
 }
 
+/// The period error of `problem`'s dx sweep at `dx` with `kernel` and MLS.
+fn dx_period(problem: &str, dx: f64, kernel: &str) -> f64 {
+    quick()
+        .0
+        .points
+        .iter()
+        .find(|p| {
+            p.problem == problem
+                && p.sweep == "dx"
+                && p.dx == dx
+                && p.kernel == kernel
+                && p.transfer == "mls"
+        })
+        .and_then(|p| p.error("period"))
+        .unwrap_or_else(|| panic!("no measured {problem} point at dx {dx}, {kernel} MLS"))
+}
+
 /// The period error converges at first order, not second, for every transfer with the
 /// quadratic kernel: measured 1.01-1.02 (docs/accuracy.md says why).
 #[test]
@@ -71,21 +88,7 @@ fn without_the_collider_the_bar_converges_at_second_order_with_the_quadratic_ker
         let order = f.order.expect("a fitted order");
         assert!(order >= 1.5, "{transfer}: order {order}");
     }
-    let period = |problem: &str, dx: f64| {
-        quick()
-            .0
-            .points
-            .iter()
-            .find(|p| {
-                p.problem == problem
-                    && p.sweep == "dx"
-                    && p.dx == dx
-                    && p.kernel == "quadratic"
-                    && p.transfer == "mls"
-            })
-            .and_then(|p| p.error("period"))
-            .expect("measured")
-    };
+    let period = |problem: &str, dx: f64| dx_period(problem, dx, "quadratic");
     for dx in [1.0, 0.5, 0.25, 0.125] {
         let (fixed, free) = (period("vibrating-bar", dx), period("free-free-bar", dx));
         assert!(
@@ -109,27 +112,12 @@ fn a_clamped_plane_holds_the_fixed_end_at_second_order() {
         let order = f.order.expect("a fitted order");
         assert!(order >= 1.5, "{transfer}: order {order}");
     }
-    let period = |problem: &str, dx: f64, kernel: &str| {
-        quick()
-            .0
-            .points
-            .iter()
-            .find(|p| {
-                p.problem == problem
-                    && p.sweep == "dx"
-                    && p.dx == dx
-                    && p.kernel == kernel
-                    && p.transfer == "mls"
-            })
-            .and_then(|p| p.error("period"))
-            .expect("measured")
-    };
     for kernel in ["quadratic", "cubic"] {
         for dx in [1.0, 0.5, 0.25] {
-            let clamped = period("clamped-bar", dx, kernel);
+            let clamped = dx_period("clamped-bar", dx, kernel);
             let (fixed, free) = (
-                period("vibrating-bar", dx, kernel),
-                period("free-free-bar", dx, kernel),
+                dx_period("vibrating-bar", dx, kernel),
+                dx_period("free-free-bar", dx, kernel),
             );
             assert!(
                 clamped < 0.1 * fixed && clamped < 2.0 * free,
