@@ -55,8 +55,12 @@ impl Mirror {
         let ColliderShape::Plane { point, normal } = &c.shape else {
             return Err("a clamped collider must be a plane".into());
         };
-        let axis = (0..D).find(|&a| normal[a] != 0.0);
-        let Some(axis) = axis.filter(|&a| normal[a].abs() == 1.0) else {
+        let mut axes = (0..D).filter(|&a| normal[a] != 0.0);
+        let axis = match (axes.next(), axes.next()) {
+            (Some(a), None) if normal[a].abs() == 1.0 => Some(a),
+            _ => None,
+        };
+        let Some(axis) = axis else {
             return Err(format!(
                 "a clamped plane's normal must lie along a grid axis, not {normal:?}"
             ));
@@ -330,12 +334,11 @@ mod tests {
             ),
             Ok(None)
         );
-        let tilted = plane([0.5, 0.0], [0.6, 0.8], ContactKind::Clamped);
-        assert!(
-            Mirror::of(&tilted, &o, 0.25)
-                .unwrap_err()
-                .contains("grid axis")
-        );
+        for normal in [[0.6, 0.8], [1.0, 1e-9], [0.0, 0.0]] {
+            let tilted = plane([0.5, 0.0], normal, ContactKind::Clamped);
+            let why = Mirror::of(&tilted, &o, 0.25).unwrap_err();
+            assert!(why.contains("grid axis"), "{why}");
+        }
         let off = plane([0.55, 0.0], [1.0, 0.0], ContactKind::Clamped);
         assert!(Mirror::of(&off, &o, 0.25).unwrap_err().contains("half way"));
         let moving = Collider {

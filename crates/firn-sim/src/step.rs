@@ -127,6 +127,9 @@ impl<const D: usize> Simulation<D> {
     /// have their owners' velocities).
     fn mirror_clamped(&mut self, owned_only: bool) {
         let mirrors = self.mirrors();
+        if mirrors.as_slice().is_empty() {
+            return;
+        }
         let keep_old = matches!(self.config.transfer, Transfer::Flip { .. });
         let grid = &mut self.grid;
         let owned = grid.owned().to_vec();
