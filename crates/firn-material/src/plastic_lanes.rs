@@ -257,8 +257,8 @@ pub(crate) fn field_lanes<S>(
     SimdReal::new(v)
 }
 
-/// A lane-valued result of the states of `lanes` (a bit mask) added to each state's field by
-/// `apply(state, value)`.
+/// Hands each state of `lanes` (a bit mask) its lane of `value`: `apply(state, value[l])`
+/// (the caller adds it to a field or stores it).
 #[inline(always)]
 pub(crate) fn apply_lanes<S>(
     s: &mut [S; SIMD_WIDTH],
