@@ -291,7 +291,44 @@ fn clamped_planes_match_one_process_at_every_rank_count() {
         "walls = \"slip\"\n[sim]\ntransfer = \"flip\"\nkernel = \"cubic\"\n",
     );
     assert_same::<2>(&flip, 40, &[2, 4], Split::Balanced, Rebalance::Never);
+    // Clamped domain faces: a jelly thrown into the corner of the x_min and y_min faces.
+    let sticky = CLAMPED_FACES_2D.replace("\"clamped\"", "\"sticky\"");
+    assert!(
+        one_process::<2>(&sticky, 40).unwrap() != one_process::<2>(CLAMPED_FACES_2D, 40).unwrap()
+    );
+    assert_same::<2>(
+        CLAMPED_FACES_2D,
+        40,
+        &[2, 3, 4],
+        Split::Balanced,
+        Rebalance::Never,
+    );
 }
+
+const CLAMPED_FACES_2D: &str = r#"
+dim = 2
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+dx = 0.015625
+walls = "clamped"
+[[body]]
+name = "jelly"
+preset = "jelly"
+velocity = [-2.0, -3.0]
+[body.shape]
+type = "box"
+min = [0.04, 0.04]
+max = [0.5, 0.2]
+[[body]]
+name = "water"
+preset = "water"
+velocity = [-0.5, -1.0]
+[body.shape]
+type = "box"
+min = [0.1, 0.3]
+max = [0.5, 0.5]
+"#;
 
 /// Sand poured by an emitter onto a water pool, across the cut of the partition, past a moving
 /// sphere collider.

@@ -393,3 +393,37 @@ fn a_clamped_collider_without_mirror_nodes_is_refused_naming_it() {
         build(&with(&plane(&format!("[0.0, {y}]"), "[0.0, 1.0]"), "")).unwrap();
     }
 }
+
+#[test]
+fn clamped_planes_along_one_axis_within_4_cells_are_refused_naming_both() {
+    let clamp = |y: &str, ny: &str| {
+        format!(
+            "[[collider]]\ncontact = \"clamped\"\n[collider.shape]\ntype = \"plane\"\n\
+             point = [0.0, {y}]\nnormal = [0.0, {ny}]\n"
+        )
+    };
+    // Facing each other 4 cells apart (0.125 = 4 dx and 0.25 = 8 dx), then 4.5 cells apart.
+    let msg = message(&format!(
+        "{GOOD}{}{}",
+        clamp("0.125", "1.0"),
+        clamp("0.25", "-1.0")
+    ));
+    assert!(msg.contains("collider 1 and collider 0"), "{msg}");
+    assert!(msg.contains("more than 4 cells apart"), "{msg}");
+    assert!(msg.contains("these lie 4 cells apart"), "{msg}");
+    build(&format!(
+        "{GOOD}{}{}",
+        clamp("0.125", "1.0"),
+        clamp("0.265625", "-1.0")
+    ))
+    .unwrap();
+    // A clamped domain face is a plane on its wall layer's innermost node (node 2, y = 0.0625).
+    let faces = GOOD.replace("dx = 0.03125\n", "dx = 0.03125\nwalls = \"clamped\"\n");
+    let msg = message(&format!("{faces}{}", clamp("0.125", "1.0")));
+    assert!(
+        msg.contains("collider 0 and the domain face y_min"),
+        "{msg}"
+    );
+    assert!(msg.contains("these lie 2 cells apart"), "{msg}");
+    build(&faces).unwrap();
+}

@@ -95,6 +95,7 @@ pub(crate) fn settings<const D: usize>(
         ("sticky", WallKind::Sticky),
         ("slip", WallKind::Slip),
         ("separate", WallKind::Separate),
+        ("clamped", WallKind::Clamped),
     ];
     let walls_kind = cx.choice(
         &dom.walls,

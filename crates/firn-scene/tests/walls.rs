@@ -15,6 +15,7 @@ walls = "sticky"
 [domain.wall_kinds]
 x_min = "slip"
 z_max = "separate"
+y_max = "clamped"
 [sim]
 frames = 1
 "#;
@@ -54,6 +55,7 @@ fn per_face_kinds_override_the_default_kind() {
     assert_eq!(w.face(0, false), WallKind::Slip);
     assert_eq!(w.face(0, true), WallKind::Sticky);
     assert_eq!(w.face(1, false), WallKind::Sticky);
+    assert_eq!(w.face(1, true), WallKind::Clamped);
     assert_eq!(w.face(2, true), WallKind::Separate);
     assert_eq!(w.face(2, false), WallKind::Sticky);
 }
@@ -61,7 +63,7 @@ fn per_face_kinds_override_the_default_kind() {
 #[test]
 fn a_scene_without_the_table_keeps_one_kind() {
     let src = SCENE.replace(
-        "[domain.wall_kinds]\nx_min = \"slip\"\nz_max = \"separate\"\n",
+        "[domain.wall_kinds]\nx_min = \"slip\"\nz_max = \"separate\"\ny_max = \"clamped\"\n",
         "",
     );
     let w = walls_3d(&src).expect("the scene builds");

@@ -7,7 +7,14 @@
 //! (`docs/accuracy.md`, the vibrating bar).
 //!
 //! The mirror of a node is a node only for a plane along a grid axis, on a node or half way
-//! between two, and at rest; [`Mirror::of`] refuses any other clamped collider.
+//! between two, and at rest; [`Mirror::of`] refuses any other clamped collider. A domain face
+//! with [`WallKind::Clamped`] is such a plane, on its wall layer's innermost node
+//! ([`Mirror::of_wall`]).
+//!
+//! **Corners.** A node behind several planes (along different axes) takes the image across all
+//! of them, its velocity negated once per plane: the odd extension about each plane, so behind
+//! two planes `v(x0 - s, y0 - t) = +v(x0 + s, y0 + t)` ([`Mirrors::image`]). Images across
+//! planes taken in turn compose the same way, which is what image particles of the corner give.
 //!
 //! **Distributed runs.** Any particle whose stencil reads a node behind the plane also reads
 //! its mirror node in front (the mirror node is nearer to it along the normal, at the same
@@ -18,6 +25,8 @@
 //! particle reads then has the value one process gives it, bit for bit.
 
 use crate::collider::{Collider, ColliderShape, ContactKind};
+use crate::config::{Face, SimConfig, WallKind, Walls};
+use crate::error::SimError;
 use firn_grid::{BLOCK_SIDE, BlockKey, Channels, SparseGrid, TILE_SIDE, nodes_per_tile};
 use firn_math::Real;
 use rayon::prelude::*;
@@ -26,8 +35,9 @@ use rayon::prelude::*;
 /// cubic stencil's reach (the quadratic one reaches one and a half).
 const REACH_HALVES: i32 = 4;
 
-/// At most this many clamped planes in a simulation (a box's six faces).
-pub(crate) const MAX_CLAMPED: usize = 6;
+/// At most this many clamped planes in a simulation, colliders and domain faces together (a
+/// box's six faces twice over).
+pub(crate) const MAX_CLAMPED: usize = 12;
 
 /// A clamped plane in grid terms.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -88,6 +98,31 @@ impl Mirror {
         }))
     }
 
+    /// The mirror of the domain face normal to `axis` (the upper one if `upper`) of a grid with
+    /// `cells` cells along that axis, where the face is [`WallKind::Clamped`]: the plane on the
+    /// wall layer's innermost node (node `thickness - 1`, or `cells - thickness + 1` on an upper
+    /// face), which the wall holds at rest as a sticky one does; the layer's nodes behind it take
+    /// the mirror images.
+    pub(crate) fn of_wall(walls: &Walls, axis: usize, upper: bool, cells: i32) -> Option<Mirror> {
+        if walls.face(axis, upper) != WallKind::Clamped {
+            return None;
+        }
+        let b = walls.thickness as i32;
+        Some(if upper {
+            Mirror {
+                axis,
+                side: -1,
+                twice: 2 * (cells - b + 1),
+            }
+        } else {
+            Mirror {
+                axis,
+                side: 1,
+                twice: 2 * (b - 1),
+            }
+        })
+    }
+
     /// The node whose velocity `node` takes the mirror image of, where `node` lies behind the
     /// plane within [`REACH_HALVES`].
     #[inline]
@@ -101,27 +136,83 @@ impl Mirror {
         })
     }
 
-    /// Whether a block at block coordinate `c` may hold a node behind the plane within reach.
+    /// Whether a block at block coordinate `c` may hold a node behind the plane within reach
+    /// (or on it).
     #[inline]
     fn touches<const D: usize>(&self, c: &[i32; D]) -> bool {
         self.reaches(c[self.axis] * BLOCK_SIDE as i32, BLOCK_SIDE as i32)
     }
 
     /// Whether the P2G tile of the particle block at `c` may hold a node behind the plane
-    /// within reach.
+    /// within reach, or on it.
     #[inline]
     fn touches_tile<const D: usize>(&self, c: &[i32; D]) -> bool {
         self.reaches(c[self.axis] * BLOCK_SIDE as i32, TILE_SIDE as i32)
     }
 
-    /// Whether any of the `len` nodes from `first` along the axis lies behind within reach.
+    /// Whether any of the `len` nodes from `first` along the axis lies behind within reach, or
+    /// on the plane (which P2G folds into itself).
     #[inline]
     fn reaches(&self, first: i32, len: i32) -> bool {
         (first..first + len).any(|n| {
             let d = self.side * (2 * n - self.twice);
-            (-REACH_HALVES..0).contains(&d)
+            (-REACH_HALVES..=0).contains(&d)
         })
     }
+}
+
+/// The checks of a configuration's clamped planes: every clamped collider has a mirror
+/// ([`Mirror::of`]), there are at most [`MAX_CLAMPED`] with the clamped domain faces, and two
+/// planes along one axis lie more than twice the images' reach apart (4 cells), so that no
+/// node's image is taken across both (that would need the endless images of two parallel
+/// mirrors).
+pub(crate) fn check<const D: usize>(config: &SimConfig<D>) -> Result<(), SimError> {
+    let cells = config.cells();
+    let mut planes: Vec<(String, Mirror)> = (0..D)
+        .flat_map(|a| [(a, false), (a, true)])
+        .filter_map(|(a, upper)| {
+            let m = Mirror::of_wall(&config.walls, a, upper, cells[a])?;
+            Some((format!("the domain face {}", Face::of(a, upper)), m))
+        })
+        .collect();
+    let refuse = |k: usize, reason: String| SimError::Config {
+        field: "contact",
+        value: format!("\"clamped\" (collider {k})"),
+        reason,
+    };
+    for (k, c) in config.colliders.iter().enumerate() {
+        match Mirror::of(c, &config.domain_min, config.dx) {
+            Err(reason) => return Err(refuse(k, reason)),
+            Ok(None) => continue,
+            Ok(Some(_)) if planes.len() == MAX_CLAMPED => {
+                return Err(refuse(
+                    k,
+                    format!(
+                        "at most {MAX_CLAMPED} clamped planes (colliders and clamped domain \
+                         faces together) are supported"
+                    ),
+                ));
+            }
+            Ok(Some(m)) => planes.push((format!("collider {k}"), m)),
+        }
+    }
+    for (i, (name, m)) in planes.iter().enumerate() {
+        for (other, n) in &planes[..i] {
+            if m.axis == n.axis && (m.twice - n.twice).abs() <= 2 * REACH_HALVES {
+                return Err(SimError::Config {
+                    field: "contact",
+                    value: format!("\"clamped\" ({name} and {other})"),
+                    reason: format!(
+                        "two clamped planes along axis {} must lie more than 4 cells apart; \
+                         these lie {} cells apart",
+                        m.axis,
+                        (m.twice - n.twice).abs() as Real / 2.0
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The mirrors of a simulation's clamped planes (a plain value, so the step's constants stay
@@ -133,40 +224,58 @@ pub(crate) struct Mirrors {
 }
 
 impl Mirrors {
-    /// The mirrors of the clamped colliders among `colliders` (those [`Mirror::of`] accepts,
-    /// the first [`MAX_CLAMPED`]; `SimConfig::check` refuses more).
+    /// The mirrors of the clamped domain faces of `walls` on a grid of `cells` cells, lower
+    /// then upper face per axis, then of the clamped colliders among `colliders` (those
+    /// [`Mirror::of`] accepts), the first [`MAX_CLAMPED`] (`SimConfig::check` refuses more).
     pub(crate) fn of<const D: usize>(
+        walls: &Walls,
+        cells: &[i32; D],
         colliders: &[Collider<D>],
         origin: &[Real; D],
         dx: Real,
     ) -> Mirrors {
+        let faces = (0..D).flat_map(|a| {
+            [false, true]
+                .into_iter()
+                .filter_map(move |upper| Mirror::of_wall(walls, a, upper, cells[a]))
+        });
+        let planes = colliders
+            .iter()
+            .filter_map(|c| Mirror::of(c, origin, dx).ok().flatten());
         let mut m = Mirrors::default();
-        for c in colliders {
-            if let Ok(Some(mirror)) = Mirror::of(c, origin, dx)
-                && m.len < MAX_CLAMPED
-            {
-                m.planes[m.len] = mirror;
-                m.len += 1;
-            }
+        for mirror in faces.chain(planes).take(MAX_CLAMPED) {
+            m.planes[m.len] = mirror;
+            m.len += 1;
         }
         m
     }
 
-    /// The mirrors, in collider order.
+    /// The mirrors, the domain faces' first, then the colliders' in file order.
     pub(crate) fn as_slice(&self) -> &[Mirror] {
         &self.planes[..self.len]
     }
 
-    /// The mirror node of `node` if it lies behind exactly one plane within reach and its
-    /// mirror behind none; a node behind two planes (a corner), or whose mirror is behind
-    /// another, has none and stays sticky.
+    /// The image of `node` where it lies behind one or more planes within reach: the node
+    /// reached by mirroring it across each of them, and `-1` for an odd number of planes, `+1`
+    /// for an even one (the sign its velocity takes). `None` for a node in front of every plane,
+    /// and for one whose image would lie behind a plane too (two planes along the same axis
+    /// within reach of one node, or of a node and its image): such a node keeps the sticky zero.
     #[inline]
-    fn source<const D: usize>(&self, node: [i32; D]) -> Option<[i32; D]> {
-        let mut sources = self.as_slice().iter().filter_map(|m| m.source(&node));
-        let source = sources.next()?;
-        let alone = sources.next().is_none();
-        let front = self.as_slice().iter().all(|m| m.source(&source).is_none());
-        (alone && front).then_some(source)
+    fn image<const D: usize>(&self, node: [i32; D]) -> Option<([i32; D], Real)> {
+        let planes = self.as_slice();
+        let (mut image, mut sign, mut axes) = (node, 1.0, 0u32);
+        for m in planes {
+            if let Some(s) = m.source(&node) {
+                if axes & (1 << m.axis) != 0 {
+                    return None;
+                }
+                axes |= 1 << m.axis;
+                image[m.axis] = s[m.axis];
+                sign = -sign;
+            }
+        }
+        let front = planes.iter().all(|m| m.source(&image).is_none());
+        (axes != 0 && front).then_some((image, sign))
     }
 }
 
@@ -174,47 +283,44 @@ impl Mirrors {
 /// the method of images on the grid: an image particle behind the plane (the mirror image of
 /// a particle in front, with the velocity, the affine velocity's image and the stress of the
 /// odd extension `u(x0 - s) = -u(x0 + s)`) gives its mirror node what the particle gives the
-/// node behind, with the momentum and force negated. `tile` is the P2G tile of the particle
-/// block at block coordinate `block` (`channels` channels of `8^D` nodes; mass first). Every
-/// node a particle reaches behind a plane has its mirror in the particle's stencil, so in the
-/// same tile; a node whose mirror falls outside the tile holds no contribution. Tiles are folded
-/// before they are summed into the grid, so a distributed run sums the same values.
+/// node behind, with the momentum and force negated; a node on the plane is its own mirror
+/// (its mass doubles and its momentum and force cancel, as its images' do). The planes are
+/// folded one after another, each over the whole tile, which composes the images behind a
+/// corner: behind two planes, the image across both, with the momentum kept. `tile` is the
+/// P2G tile of the particle block at block coordinate `block` (`channels` channels of `8^D`
+/// nodes; mass first). Every node a particle reaches behind a plane has its mirror in the
+/// particle's stencil, so in the same tile; a node whose mirror falls outside the tile holds
+/// no contribution. Tiles are folded before they are summed into the grid, so a distributed
+/// run sums the same values.
 pub(crate) fn fold_tile<const D: usize>(
     tile: &mut [f32],
     block: &[i32; D],
     mirrors: &Mirrors,
     channels: usize,
 ) {
-    if mirrors.len == 0 || !mirrors.as_slice().iter().any(|m| m.touches_tile(block)) {
-        return;
-    }
     let nt = nodes_per_tile(D);
     let side = TILE_SIDE as i32;
-    let index = |node: &[i32; D]| {
-        let (mut t, mut stride) = (0usize, 1usize);
-        for a in 0..D {
-            let local = node[a] - block[a] * BLOCK_SIDE as i32;
-            if !(0..side).contains(&local) {
-                return None;
-            }
-            t += local as usize * stride;
-            stride *= TILE_SIDE;
-        }
-        Some(t)
-    };
-    for t in 0..nt {
-        let mut node = [0i32; D];
-        let mut rest = t;
-        for a in 0..D {
-            node[a] = block[a] * BLOCK_SIDE as i32 + (rest % TILE_SIDE) as i32;
-            rest /= TILE_SIDE;
-        }
-        let Some(s) = mirrors.source(node).and_then(|source| index(&source)) else {
+    for m in mirrors.as_slice() {
+        if !m.touches_tile(block) {
             continue;
-        };
-        tile[s] += tile[t];
-        for c in 1..channels {
-            tile[c * nt + s] -= tile[c * nt + t];
+        }
+        let first = block[m.axis] * BLOCK_SIDE as i32;
+        let stride = TILE_SIDE.pow(m.axis as u32);
+        for t in 0..nt {
+            let local = ((t / stride) % TILE_SIDE) as i32;
+            let d = m.side * (2 * (first + local) - m.twice);
+            if !(-REACH_HALVES..=0).contains(&d) {
+                continue;
+            }
+            let mirror = m.twice - (first + local) - first;
+            if !(0..side).contains(&mirror) {
+                continue;
+            }
+            let s = t - local as usize * stride + mirror as usize * stride;
+            tile[s] += tile[t];
+            for c in 1..channels {
+                tile[c * nt + s] -= tile[c * nt + t];
+            }
         }
     }
 }
@@ -236,9 +342,9 @@ fn locate<const D: usize>(grid: &SparseGrid<D>, node: &[i32; D]) -> Option<(usiz
 
 /// Sets each node behind a clamped plane, in the slots `final_at` accepts, to the negated
 /// velocity (and, for FLIP, the negated old velocity) of its mirror node, where the mirror's
-/// slot is accepted too and the mirror is not itself behind a clamped plane (a node behind
-/// two planes, or whose mirror is behind another, keeps the sticky zero). `final_at(slot)`
-/// says whether a slot holds its final grid velocities.
+/// slot is accepted too; behind a corner, to the velocity of its image across every plane it
+/// lies behind, negated once per plane ([`Mirrors::image`]; a node without an image keeps the
+/// sticky zero). `final_at(slot)` says whether a slot holds its final grid velocities.
 pub(crate) fn mirror_clamped<const D: usize>(
     grid: &mut SparseGrid<D>,
     mirrors: &Mirrors,
@@ -274,10 +380,10 @@ pub(crate) fn mirror_clamped<const D: usize>(
                     node[a] = coord[a] * BLOCK_SIDE as i32 + (rest % BLOCK_SIDE) as i32;
                     rest /= BLOCK_SIDE;
                 }
-                let source = mirrors.source(node)?;
-                let (s, ls) = locate(g, &source).filter(|(s, _)| final_at(*s))?;
+                let (image, sign) = mirrors.image(node)?;
+                let (s, ls) = locate(g, &image).filter(|(s, _)| final_at(*s))?;
                 let from = g.block(s);
-                let v = channels.iter().map(|c| -from[c * np + ls]).collect();
+                let v = channels.iter().map(|c| sign * from[c * np + ls]).collect();
                 Some((slot, l, v))
             })
         })
@@ -361,8 +467,8 @@ mod tests {
     }
 
     /// A tile's contributions behind a plane go to their mirror nodes: mass added, momentum
-    /// negated; a node behind two planes and a node whose mirror is outside the tile give
-    /// nothing.
+    /// negated; behind two planes, to the image across both, momentum kept; a node whose mirror
+    /// is outside the tile gives nothing.
     #[test]
     fn a_tile_folds_the_nodes_behind_a_plane_into_their_mirrors() {
         let nt = nodes_per_tile(2);
@@ -373,7 +479,8 @@ mod tests {
         }
         let before = tile.clone();
         // Tile of block (1, 0): nodes x = 4..12. A floor-like plane on node x = 6, material
-        // on +x: nodes 4, 5 fold into 8, 7 (tile columns 0, 1 into 4, 3).
+        // on +x: nodes 4, 5 fold into 8, 7 (tile columns 0, 1 into 4, 3), and node 6 (column
+        // 2) into itself.
         let mirrors = Mirrors {
             planes: [Mirror {
                 axis: 0,
@@ -391,11 +498,22 @@ mod tests {
                     assert_eq!(tile[c * nt + s], before[c * nt + s] - before[c * nt + t]);
                 }
             }
-            for x in [0, 1, 2, 5, 6, 7] {
-                assert_eq!(tile[at(x, y)], before[at(x, y)], "x {x}");
+            let on = at(2, y);
+            assert_eq!(tile[on], 2.0 * before[on]);
+            for c in 1..3 {
+                assert_eq!(tile[c * nt + on], 0.0, "on the plane");
+            }
+            for x in [0, 1, 5, 6, 7] {
+                for c in 0..3 {
+                    let t = c * nt + at(x, y);
+                    assert_eq!(tile[t], before[t], "x {x}");
+                }
             }
         }
-        // A second plane along y through the same tile: the corner nodes give nothing.
+        // A second plane along y through the same tile, on node y = 2, material on +y: node
+        // (8, 3) takes (4, 3)'s image across the first plane, (8, 1)'s across the second and,
+        // with the sign kept, the image across both of (4, 1), which lies behind both (the
+        // planes folded in turn: first x, then y).
         let mut tile = before.clone();
         let mut planes = [Mirror {
             axis: 0,
@@ -408,14 +526,25 @@ mod tests {
             twice: 4,
         };
         fold_tile(&mut tile, &[1, 0], &Mirrors { planes, len: 2 }, 3);
-        // Node (8, 3) mirrors (4, 3) across the first plane and (8, 1) across the second.
         let corner = at(4, 3);
+        let (x_only, y_only, both) = (at(0, 3), at(4, 1), at(0, 1));
         assert_eq!(
             tile[corner],
-            before[corner] + before[at(4, 1)] + before[at(0, 3)]
+            (before[corner] + before[x_only]) + (before[y_only] + before[both])
         );
-        // Node (4, 0) lies behind both: its mirror (8, 0) gets nothing from it.
-        assert_eq!(tile[at(4, 0)], before[at(4, 0)], "behind both planes");
+        for c in 1..3 {
+            let ch = |t: usize| before[c * nt + t];
+            assert_eq!(
+                tile[c * nt + corner],
+                ch(corner) + ch(both) - ch(y_only) - ch(x_only)
+            );
+        }
+        // Behind both at (4, 0): its image is (8, 4), tile column 4, row 4, which also takes
+        // the images of (4, 4) and (8, 0).
+        assert_eq!(
+            tile[at(4, 4)],
+            before[at(4, 4)] + before[at(0, 0)] + before[at(4, 0)] + before[at(0, 4)]
+        );
         // A plane whose mirrors fall outside the tile: nothing moves.
         let mut tile = before.clone();
         let far = Mirrors {
@@ -454,5 +583,74 @@ mod tests {
         assert_eq!(m.source(&[7, 0]), None);
         assert_eq!(m.source(&[4, 0]), None);
         assert!(m.touches(&[1, 0]) && !m.touches(&[0, 0]) && !m.touches(&[2, 0]));
+    }
+
+    #[test]
+    fn a_node_behind_a_corner_takes_the_image_across_every_plane_with_one_sign_per_plane() {
+        let plane = |axis, side, twice| Mirror { axis, side, twice };
+        let mut planes = [Mirror::default(); MAX_CLAMPED];
+        // Three faces of a box's corner: on nodes x = 4, y = 4 (material on +), and half way
+        // at z = 9.5 (material on -z).
+        planes[..3].copy_from_slice(&[plane(0, 1, 8), plane(1, 1, 8), plane(2, -1, 19)]);
+        let m = Mirrors { planes, len: 3 };
+        assert_eq!(m.image([5, 6, 7]), None, "in front of every plane");
+        assert_eq!(m.image([4, 6, 7]), None, "on a plane");
+        assert_eq!(m.image([3, 6, 7]), Some(([5, 6, 7], -1.0)));
+        assert_eq!(m.image([3, 2, 7]), Some(([5, 6, 7], 1.0)));
+        assert_eq!(m.image([2, 3, 10]), Some(([6, 5, 9], -1.0)));
+        assert_eq!(m.image([3, 3, 11]), Some(([5, 5, 8], -1.0)));
+        // Farther behind than the reach: no image.
+        assert_eq!(m.image([1, 6, 7]), None);
+        // Two planes along one axis within reach of a node: it keeps the sticky zero.
+        planes[3] = plane(0, -1, 5);
+        let m = Mirrors { planes, len: 4 };
+        assert_eq!(m.image([3, 6, 7]), None);
+        // ... and so does a node whose image would lie behind another plane.
+        planes[3] = plane(0, -1, 9);
+        let m = Mirrors { planes, len: 4 };
+        assert_eq!(m.image([3, 6, 7]), None);
+    }
+
+    #[test]
+    fn a_clamped_domain_face_is_a_plane_on_its_wall_layers_innermost_node() {
+        let mut walls = Walls {
+            kind: WallKind::Clamped,
+            thickness: 4,
+            ..Walls::default()
+        };
+        walls.faces[1][1] = Some(WallKind::Sticky);
+        assert_eq!(
+            Mirror::of_wall(&walls, 0, false, 40),
+            Some(Mirror {
+                axis: 0,
+                side: 1,
+                twice: 6
+            })
+        );
+        assert_eq!(
+            Mirror::of_wall(&walls, 0, true, 40),
+            Some(Mirror {
+                axis: 0,
+                side: -1,
+                twice: 74
+            })
+        );
+        assert_eq!(Mirror::of_wall(&walls, 1, true, 40), None);
+        // Nodes 0 .. 3 are the layer: 3 is on the plane, 1 and 2 mirror 5 and 4, and 0 lies
+        // beyond the reach (the cubic stencil's two cells).
+        let low = Mirror::of_wall(&walls, 0, false, 40).unwrap();
+        assert_eq!(low.source(&[2, 9]), Some([4, 9]));
+        assert_eq!(low.source(&[1, 9]), Some([5, 9]));
+        assert_eq!(low.source(&[3, 9]), None);
+        assert_eq!(low.source(&[0, 9]), None);
+        let high = Mirror::of_wall(&walls, 0, true, 40).unwrap();
+        assert_eq!(high.source(&[38, 9]), Some([36, 9]));
+        assert_eq!(high.source(&[37, 9]), None);
+        // The faces come before the colliders, lower before upper.
+        let m = Mirrors::of::<2>(&walls, &[40, 40], &[], &[0.0; 2], 0.25);
+        assert_eq!(
+            m.as_slice(),
+            &[low, high, Mirror::of_wall(&walls, 1, false, 40).unwrap()]
+        );
     }
 }

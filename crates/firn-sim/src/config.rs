@@ -70,6 +70,10 @@ pub enum WallKind {
     /// Normal velocity into the wall set to zero; material may leave the wall.
     #[default]
     Separate,
+    /// Sticky at second order in dx: the plane on the layer's innermost node is held at rest,
+    /// and the layer's nodes behind it take the mirror images of those in front (as a clamped
+    /// collider plane, `clamp.rs`).
+    Clamped,
 }
 
 impl std::fmt::Display for WallKind {
@@ -79,6 +83,7 @@ impl std::fmt::Display for WallKind {
             WallKind::Sticky => "sticky",
             WallKind::Slip => "slip",
             WallKind::Separate => "separate",
+            WallKind::Clamped => "clamped",
         })
     }
 }

@@ -102,7 +102,8 @@ fn apply_walls<const D: usize>(v: &mut Vector<D>, node: &[i32; D], ctx: &GridCtx
             continue;
         }
         match ctx.walls.face(a, high) {
-            WallKind::Sticky => *v = Vector::<D>::zeros(),
+            // A clamped face's nodes behind its plane take their images after the update.
+            WallKind::Sticky | WallKind::Clamped => *v = Vector::<D>::zeros(),
             WallKind::Slip => v[a] = 0.0,
             WallKind::Separate => {
                 if (low && v[a] < 0.0) || (high && v[a] > 0.0) {

@@ -257,6 +257,8 @@ impl<const D: usize> Simulation<D> {
     /// The mirrors of the clamped planes ([`crate::clamp`]).
     pub(crate) fn mirrors(&self) -> crate::clamp::Mirrors {
         crate::clamp::Mirrors::of(
+            &self.config.walls,
+            &self.config.cells(),
             &self.config.colliders,
             &self.config.domain_min,
             self.config.dx,
@@ -346,24 +348,7 @@ impl<const D: usize> SimConfig<D> {
                 });
             }
         }
-        let mut clamped = 0;
-        for (k, c) in config.colliders.iter().enumerate() {
-            let mirror = crate::clamp::Mirror::of(c, &config.domain_min, config.dx);
-            clamped += matches!(mirror, Ok(Some(_))) as usize;
-            let reason = match mirror {
-                Err(reason) => reason,
-                Ok(_) if clamped > crate::clamp::MAX_CLAMPED => format!(
-                    "at most {} clamped planes are supported",
-                    crate::clamp::MAX_CLAMPED
-                ),
-                Ok(_) => continue,
-            };
-            return Err(SimError::Config {
-                field: "contact",
-                value: format!("\"clamped\" (collider {k})"),
-                reason,
-            });
-        }
+        crate::clamp::check(config)?;
         if config.walls.thickness < 3 {
             return Err(SimError::Config {
                 field: "wall_thickness",
