@@ -135,7 +135,8 @@ pub enum BenchError {
 /// `per_particle` bytes of body arrays ([`Body::bytes_per_particle`]): the particles, the
 /// binning's scratch (4 bytes each), the sampling buffer (12), the grid of the blocks around
 /// the cube (side 0.4 m, grown by the stencil's reach) and the P2G tiles: one wave's on
-/// `threads` threads, or every block's (`None`, a distributed run's halo reads them all).
+/// `threads` threads, or every block's (`None`: a bound for a rank of a distributed run, which
+/// holds one wave and the tiles next to other ranks' blocks).
 fn cube_bytes(n_grid: u32, per_particle: usize, threads: Option<usize>) -> f64 {
     let particles = (n_grid as f64).powi(3) / 2.0;
     let side = (0.4 * n_grid as f64 / firn_grid::BLOCK_SIDE as f64).ceil() + 3.0;
@@ -269,7 +270,8 @@ fn build_share(
     let fluid = Fluid::new(400.0, 1.0, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
     let corot =
         FixedCorotated::new(400.0, 0.2, 1.0).map_err(|_| BenchError::UnknownCase(name.into()))?;
-    // One process holds one wave of P2G tiles; the ranks of a distributed run all of theirs.
+    // One process holds one wave of P2G tiles; a rank of a distributed run also those next to
+    // other ranks' blocks, bounded here by every tile.
     let threads = (ranks == 1).then(|| pool.current_num_threads());
     let make3 = |n_grid: u32, cells: u32, material: &str| -> Result<_, BenchError> {
         let per_particle = match material {
@@ -518,16 +520,12 @@ mod tests {
 
     #[test]
     fn a_rank_of_a_distributed_bench_builds_and_holds_only_its_share() {
-        // Against one rank of a distributed run, which keeps every P2G tile as the ranks of a
-        // larger one do (`Halo::needs_tiles`); a plain one-process run keeps one wave of them.
-        let one = firn_mpi::local::run(1, |c| {
-            run_case_with("fluid-131k", 1, 1, Knobs::default(), Some(Box::new(c))).unwrap()
-        })
-        .pop()
-        .unwrap()
-        .unwrap();
+        // Against a plain one-process run, which holds one wave of P2G tiles; a rank holds one
+        // wave too, plus the tiles of its particle blocks next to the other rank's blocks,
+        // which its halo reads after the fold (`firn-sim/src/kept.rs`).
+        let one = run_case_with("fluid-1m", 1, 1, Knobs::default(), None).unwrap();
         let reports = firn_mpi::local::run(2, |c| {
-            run_case_with("fluid-131k", 1, 1, Knobs::default(), Some(Box::new(c))).unwrap()
+            run_case_with("fluid-1m", 1, 1, Knobs::default(), Some(Box::new(c))).unwrap()
         });
         let reports: Vec<BenchReport> = reports.into_iter().map(|r| r.unwrap()).collect();
         let per = reports[0].per_rank.as_ref().unwrap();
@@ -536,16 +534,23 @@ mod tests {
             per.iter().map(|r| r.particles).sum::<usize>(),
             one.particles
         );
+        let mut heaps = 0.0;
         for (r, p) in reports.iter().zip(per) {
             // About half the particles each (the cut balances blocks), and about half the
-            // heap (0.51 and 0.47 on 2026-12-23, when one process kept every tile too): the
-            // share was built alone, not cut from a whole build, and migration does not
-            // double the arrays' capacity (0.85 and 0.91 before).
+            // heap (0.48 and 0.55 on 2026-12-24): the share was built alone, not cut from a
+            // whole build, and migration does not double the arrays' capacity.
             let share = p.particles as f64 / one.particles as f64;
             let heap = r.sim_heap_bytes as f64 / one.sim_heap_bytes as f64;
             assert!((0.4..0.6).contains(&share), "{share}");
             assert!(heap < 0.6, "rank heap {heap} of one process's");
+            heaps += heap;
         }
+        // Both ranks together: 1.03 of one process (2026-12-24); 1.20 when each rank kept
+        // every particle block's tile, as before its halo read only the boundary's.
+        assert!(
+            heaps < 1.1,
+            "the ranks' heaps add up to {heaps} of one process's"
+        );
     }
 
     #[test]

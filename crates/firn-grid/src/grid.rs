@@ -2,6 +2,7 @@
 
 use crate::channels::TileOrder;
 use crate::key::{BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};
+use crate::tiles::Tiles;
 use hashbrown::HashMap;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -308,15 +309,13 @@ impl<const D: usize> SparseGrid<D> {
     /// `tile_channels * 4^D` floats, channel-major (what [`SparseGrid::gather_tiles`] adds).
     pub fn source_octant(
         &self,
-        tiles: &[&[f32]],
+        tiles: &[Tiles<'_>],
         tile_channels: usize,
         src: TileSource,
         out: &mut Vec<f32>,
     ) {
         let (np, nt) = (Self::NODES, Self::TILE_NODES);
-        let tile_len = tile_channels * nt;
-        let tile = &tiles[src.set as usize]
-            [src.tile as usize * tile_len..(src.tile as usize + 1) * tile_len];
+        let tile = tiles[src.set as usize].tile(src.tile as usize, tile_channels * nt);
         let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
         for c in 0..tile_channels {
             let t = &tile[c * nt..(c + 1) * nt];
@@ -381,7 +380,12 @@ impl<const D: usize> SparseGrid<D> {
             if *at == this.src_start[s] {
                 block.fill(0.0);
             }
-            this.add_sources(&srcs[..now], tiles, tile_channels, Some(wave), block);
+            let tile_len = tile_channels * Self::TILE_NODES;
+            let tile = |src: &TileSource| {
+                let at = (src.tile - wave[src.set as usize].start) as usize;
+                &tiles[src.set as usize][at * tile_len..(at + 1) * tile_len]
+            };
+            this.add_sources(&srcs[..now], tile, tile_channels, block);
             *at += now as u32;
         });
         self.data = data;
@@ -399,7 +403,7 @@ impl<const D: usize> SparseGrid<D> {
         slots: &[u32],
         prefix: &[Option<&[f32]>],
         raw: &[Vec<&[f32]>],
-        tiles: &[&[f32]],
+        tiles: &[Tiles<'_>],
         tile_channels: usize,
     ) {
         let stride = self.stride();
@@ -427,26 +431,23 @@ impl<const D: usize> SparseGrid<D> {
     }
 
     /// Add the local sources of block `s` to `block`, in fold order, from every tile.
-    fn fold_sources(&self, s: usize, tiles: &[&[f32]], tile_channels: usize, block: &mut [f32]) {
-        self.add_sources(self.sources(s), tiles, tile_channels, None, block);
+    fn fold_sources(&self, s: usize, tiles: &[Tiles<'_>], tile_channels: usize, block: &mut [f32]) {
+        let tile_len = tile_channels * Self::TILE_NODES;
+        let tile = |src: &TileSource| tiles[src.set as usize].tile(src.tile as usize, tile_len);
+        self.add_sources(self.sources(s), tile, tile_channels, block);
     }
 
-    /// Add `srcs` to `block` in order; a source's tile is at `src.tile - wave[src.set].start`
-    /// in its set's tiles (at `src.tile` without a wave).
-    fn add_sources(
+    /// Add `srcs` to `block` in order, each from the tile `tile(src)` finds.
+    fn add_sources<'t>(
         &self,
         srcs: &[TileSource],
-        tiles: &[&[f32]],
+        tile: impl Fn(&TileSource) -> &'t [f32],
         tile_channels: usize,
-        wave: Option<&[Range<u32>]>,
         block: &mut [f32],
     ) {
         let (np, nt) = (Self::NODES, Self::TILE_NODES);
-        let tile_len = tile_channels * nt;
         for src in srcs {
-            let first = wave.map_or(0, |w| w[src.set as usize].start);
-            let at = (src.tile - first) as usize;
-            let tile = &tiles[src.set as usize][at * tile_len..(at + 1) * tile_len];
+            let tile = tile(src);
             let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
             for c in 0..tile_channels {
                 let dst = &mut block[c * np..(c + 1) * np];

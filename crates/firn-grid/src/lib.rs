@@ -15,8 +15,10 @@ mod binning;
 mod channels;
 mod grid;
 mod key;
+mod tiles;
 
 pub use binning::{Binning, FAR, delta_code, stay_code};
 pub use channels::{Channels, TileOrder};
 pub use grid::{Ownership, SparseGrid, TileSource, offset};
 pub use key::{BLOCK_BITS, BLOCK_SIDE, BlockKey, TILE_SIDE, nodes_per_block, nodes_per_tile};
+pub use tiles::{NOT_KEPT, Tiles};

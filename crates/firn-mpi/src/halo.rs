@@ -11,7 +11,7 @@
 use crate::comm::{Comm, CommExt};
 use crate::partition::{Partition, block_weights, cost_per_particle, imbalance, merge_weights};
 use crate::wire::{Reader, Writer};
-use firn_grid::{BlockKey, Channels, Ownership, SparseGrid};
+use firn_grid::{BlockKey, Channels, Ownership, SparseGrid, Tiles};
 use firn_sim::{AnyBody, Candidate, Halo, Part, PartSrc, SimError, Simulation};
 use std::time::{Duration, Instant};
 
@@ -326,7 +326,7 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         self.overlap
     }
 
-    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
+    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[Tiles<'_>], tile_channels: usize) {
         let t0 = Instant::now();
         let me = self.comm.rank();
         let n = tile_channels * SparseGrid::<D>::NODES;
@@ -390,7 +390,7 @@ impl<C: Comm, const D: usize> Halo<D> for DistributedHalo<C> {
         }
     }
 
-    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize) {
+    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[Tiles<'_>], tile_channels: usize) {
         let t0 = Instant::now();
         let me = self.comm.rank();
         let n = tile_channels * SparseGrid::<D>::NODES;

@@ -1,13 +1,14 @@
 //! A body: particles of one material, stored as flat arrays with exactly the state it needs.
 
 use crate::config::Transfer;
+use crate::kept::KeptTiles;
 use crate::slots::Slots;
 use crate::snapshot::{StateReader, StateWriter};
 use crate::stencil::particle_block;
 use crate::transfer::{
     BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, g2p_block, p2g_block, vector_gather,
 };
-use firn_grid::{Binning, SparseGrid, TileOrder, nodes_per_tile};
+use firn_grid::{Binning, Ownership, SparseGrid, TileOrder, Tiles, nodes_per_tile};
 use firn_material::{Column, Constitutive, Snapshot};
 use firn_math::{Cubic, Kernel, KernelKind, Matrix, Quadratic, Real, Vector};
 use rayon::prelude::*;
@@ -32,6 +33,8 @@ pub struct Body<const D: usize, M: Constitutive<D>> {
     /// Binned order: the `k`-th binned particle is array entry `order[k]`.
     pub(crate) order: Vec<u32>,
     tiles: Vec<f32>,
+    /// The tiles a distributed run's halo reads after the fold ([`crate::kept`]).
+    kept: KeptTiles,
 }
 
 /// Mean run length (binned particles stored next to each other) below which a body stores its
@@ -106,6 +109,7 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
             binning: Binning::default(),
             order: (0..n as u32).collect(),
             tiles: Vec::new(),
+            kept: KeptTiles::default(),
         }
     }
 
@@ -387,6 +391,18 @@ pub trait BodyDyn<const D: usize>: Send + Sync {
     fn p2g(&mut self, ctx: &crate::transfer::StepCtx<D>, kernel: KernelKind, blocks: Range<u32>);
     /// This body's tiles after the last P2G, those of the blocks it was given.
     fn tiles(&self) -> &[f32];
+    /// Before a P2G whose tiles a halo reads after the fold: keep, from each wave, the tiles
+    /// of the particle blocks next to blocks that `own` leaves to other ranks
+    /// ([`crate::kept`]); `tile_len` floats each.
+    #[doc(hidden)]
+    fn begin_keeping(&mut self, own: &Ownership, tile_len: usize);
+    /// After the P2G of particle blocks `blocks`: copy the tiles [`BodyDyn::begin_keeping`]
+    /// asked for.
+    #[doc(hidden)]
+    fn keep_tiles(&mut self, blocks: Range<u32>);
+    /// The tiles kept since the last [`BodyDyn::begin_keeping`], by particle block.
+    #[doc(hidden)]
+    fn kept_tiles(&self) -> Tiles<'_>;
     /// Gather from the grid and update particles; the body is tile set `set` of the grid.
     /// `select` (one flag per particle block) limits it to the flagged blocks; the fault
     /// index of the outcome counts every block either way.
@@ -543,6 +559,7 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             + self.s.capacity() * std::mem::size_of::<M::State>()
             + self.code.capacity()
             + self.tiles.capacity() * 4
+            + self.kept.heap_bytes()
             + self.order.capacity() * 4
             + self.id.capacity() * 4
     }
@@ -580,6 +597,17 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     }
     fn tiles(&self) -> &[f32] {
         &self.tiles
+    }
+    fn begin_keeping(&mut self, own: &Ownership, tile_len: usize) {
+        let coords = self.binning.coords();
+        let keep = coords.iter().map(|c| crate::kept::next_to_others(own, c));
+        self.kept.begin(keep, tile_len);
+    }
+    fn keep_tiles(&mut self, blocks: Range<u32>) {
+        self.kept.keep(blocks, &self.tiles);
+    }
+    fn kept_tiles(&self) -> Tiles<'_> {
+        self.kept.view()
     }
     fn g2p(
         &mut self,

@@ -6,7 +6,7 @@
 
 use crate::body::AnyBody;
 use crate::transfer::Fault;
-use firn_grid::{Ownership, SparseGrid};
+use firn_grid::{Ownership, SparseGrid, Tiles};
 use firn_material::Failure;
 
 /// A particle singled out for an error report: the first faulty particle, or the fastest one.
@@ -112,7 +112,7 @@ pub trait Halo<const D: usize> {
 
     /// After the local P2G and gather: prepare the ghost-block contributions for their owners.
     /// `tiles` are the bodies' tiles, `tile_channels` floats per node.
-    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
+    fn post_p2g(&mut self, grid: &SparseGrid<D>, tiles: &[Tiles<'_>], tile_channels: usize);
 
     /// Send what the last `post_*` prepared and receive what the other ranks sent for it.
     /// Runs on the thread that steps, alongside the step's pool.
@@ -121,10 +121,11 @@ pub trait Halo<const D: usize> {
     /// After [`Halo::transfer`] of the P2G messages: fold what arrived into the owned blocks
     /// (adding blocks only others write into), in the one-process order. Only owned blocks
     /// with a source block another rank owns change.
-    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[&[f32]], tile_channels: usize);
+    fn fold_p2g(&mut self, grid: &mut SparseGrid<D>, tiles: &[Tiles<'_>], tile_channels: usize);
 
-    /// Whether the P2G hooks read the tiles: then P2G keeps every particle block's tile until
-    /// they have run, instead of one wave at a time; otherwise they are given none.
+    /// Whether the P2G hooks read the tiles: then P2G keeps, besides one wave at a time, the
+    /// tiles of the particle blocks next to blocks that other ranks own until the hooks have
+    /// run (the only ones they may read, `kept.rs`); otherwise they are given none.
     fn needs_tiles(&self) -> bool;
 
     /// Whether the stepper runs its independent work while [`Halo::transfer`] waits (`false`:
@@ -159,9 +160,9 @@ impl<const D: usize> Halo<D> for Serial {
     fn ownership(&self) -> Ownership {
         Ownership::All
     }
-    fn post_p2g(&mut self, _: &SparseGrid<D>, _: &[&[f32]], _: usize) {}
+    fn post_p2g(&mut self, _: &SparseGrid<D>, _: &[Tiles<'_>], _: usize) {}
     fn transfer(&mut self) {}
-    fn fold_p2g(&mut self, _: &mut SparseGrid<D>, _: &[&[f32]], _: usize) {}
+    fn fold_p2g(&mut self, _: &mut SparseGrid<D>, _: &[Tiles<'_>], _: usize) {}
     fn needs_tiles(&self) -> bool {
         false
     }

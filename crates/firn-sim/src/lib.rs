@@ -24,6 +24,7 @@ mod error;
 mod fast;
 mod grid_update;
 pub mod halo;
+mod kept;
 mod lanes;
 pub mod migrate;
 mod overlap;

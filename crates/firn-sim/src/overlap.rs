@@ -87,11 +87,11 @@ mod tests {
         fn ownership(&self) -> Ownership {
             Ownership::All
         }
-        fn post_p2g(&mut self, _: &SparseGrid<2>, _: &[&[f32]], _: usize) {}
+        fn post_p2g(&mut self, _: &SparseGrid<2>, _: &[firn_grid::Tiles<'_>], _: usize) {}
         fn transfer(&mut self) {
             (self.on_transfer)();
         }
-        fn fold_p2g(&mut self, _: &mut SparseGrid<2>, _: &[&[f32]], _: usize) {}
+        fn fold_p2g(&mut self, _: &mut SparseGrid<2>, _: &[firn_grid::Tiles<'_>], _: usize) {}
         fn needs_tiles(&self) -> bool {
             false
         }

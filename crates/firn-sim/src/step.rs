@@ -12,7 +12,7 @@ use crate::overlap::{self, overlapped};
 use crate::simulation::{Simulation, StepStats};
 use crate::transfer::{Fault, G2pOutcome};
 use crate::waves::{self, WAVE_BLOCKS_PER_THREAD};
-use firn_grid::{BlockKey, Ownership};
+use firn_grid::{BlockKey, Ownership, Tiles, nodes_per_tile};
 use firn_math::{Real, Vector};
 use std::sync::Arc;
 
@@ -87,18 +87,33 @@ impl<const D: usize> Simulation<D> {
     /// tiles and sum them into the grid (mass and momentum), in waves of particle blocks so
     /// that only one wave's tiles exist at a time ([`crate::waves`]).
     pub fn phase_p2g(&mut self, dt: f64) {
-        let per_wave = WAVE_BLOCKS_PER_THREAD * self.pool.current_num_threads();
-        self.p2g_in_waves(dt, Some(per_wave));
+        self.p2g_in_waves(dt, Some(self.per_wave()), None);
     }
 
-    /// P2G in waves of about `per_wave` particle blocks; `None` scatters everything at once and
-    /// leaves every tile in the bodies (a halo sends ghost octants from them). Both give the
-    /// same grid, bit for bit.
-    pub(crate) fn p2g_in_waves(&mut self, dt: f64, per_wave: Option<usize>) {
+    /// Particle blocks per P2G wave on this simulation's pool.
+    fn per_wave(&self) -> usize {
+        WAVE_BLOCKS_PER_THREAD * self.pool.current_num_threads()
+    }
+
+    /// P2G in waves of about `per_wave` particle blocks (`None`: one wave of everything); all
+    /// give the same grid, bit for bit. With `keep`, each body keeps the tiles of its particle
+    /// blocks next to blocks that `keep` leaves to other ranks, for the halo
+    /// ([`BodyDyn::kept_tiles`]).
+    pub(crate) fn p2g_in_waves(
+        &mut self,
+        dt: f64,
+        per_wave: Option<usize>,
+        keep: Option<Ownership>,
+    ) {
         self.bin();
         let ctx = self.step_ctx(dt);
         let kernel = self.config.kernel;
         let channels = ctx.transfer.channels(D).count();
+        if let Some(own) = &keep {
+            for b in &mut self.bodies {
+                b.begin_keeping(own, channels * nodes_per_tile(D));
+            }
+        }
         let keys: Vec<&[BlockKey]> = self.bodies.iter().map(|b| b.block_keys()).collect();
         let plan = waves::plan(&keys, per_wave);
         let pool = Arc::clone(&self.pool);
@@ -110,6 +125,11 @@ impl<const D: usize> Simulation<D> {
                 }
                 let tiles: Vec<&[f32]> = self.bodies.iter().map(|b| b.tiles()).collect();
                 self.grid.fold_wave(&tiles, channels, wave);
+                if keep.is_some() {
+                    for (b, r) in self.bodies.iter_mut().zip(wave) {
+                        b.keep_tiles(r.clone());
+                    }
+                }
             }
         });
     }
@@ -307,13 +327,10 @@ impl<const D: usize> Simulation<D> {
             self.failed = Some(e.clone());
             return Err(e);
         }
-        // A halo that reads tiles gets all of them; one that does not, none.
+        // A halo that reads tiles gets those next to other ranks' blocks; one that does not,
+        // none.
         let keep = halo.needs_tiles();
-        if keep {
-            self.p2g_in_waves(dt, None);
-        } else {
-            self.phase_p2g(dt);
-        }
+        self.p2g_in_waves(dt, Some(self.per_wave()), keep.then_some(own));
         // One process owns everything: one pass each, nothing to wait for.
         let split = own != Ownership::All;
         self.grid_with(dt, halo, split.then_some(own), keep);
@@ -496,10 +513,10 @@ impl<const D: usize> Simulation<D> {
     }
 }
 
-/// The bodies' tiles, for a halo that reads them (`keep`); none otherwise.
-fn tiles_of<const D: usize>(bodies: &[AnyBody<D>], keep: bool) -> Vec<&[f32]> {
+/// The bodies' kept tiles, for a halo that reads them (`keep`); none otherwise.
+fn tiles_of<const D: usize>(bodies: &[AnyBody<D>], keep: bool) -> Vec<Tiles<'_>> {
     if keep {
-        bodies.iter().map(|b| b.tiles()).collect()
+        bodies.iter().map(|b| b.kept_tiles()).collect()
     } else {
         Vec::new()
     }

@@ -15,8 +15,9 @@ use std::ops::Range;
 pub const WAVE_BLOCKS_PER_THREAD: usize = 64;
 
 /// Particle blocks whose tiles a P2G on `threads` threads holds at once, out of
-/// `particle_blocks` (for memory plans). A distributed run holds them all (its halo sends tiles
-/// after the whole P2G).
+/// `particle_blocks` (for memory plans). A rank of a distributed run also holds the tiles of its
+/// particle blocks next to other ranks' blocks, which its halo reads after the fold
+/// (`kept.rs`).
 pub fn tiles_held(particle_blocks: usize, threads: usize) -> usize {
     particle_blocks.min(WAVE_BLOCKS_PER_THREAD * threads.max(1))
 }
@@ -121,7 +122,7 @@ mod tests {
 
     /// The grid after P2G in waves of `per_wave` blocks, as bits.
     fn p2g_bits<const D: usize>(sim: &mut Simulation<D>, per_wave: Option<usize>) -> Vec<u32> {
-        sim.p2g_in_waves(1e-4, per_wave);
+        sim.p2g_in_waves(1e-4, per_wave, None);
         sim.grid().data().iter().map(|x| x.to_bits()).collect()
     }
 
