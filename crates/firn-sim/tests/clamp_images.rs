@@ -51,6 +51,20 @@ fn corner_box<const D: usize>(n: usize) -> (Vec<Vector<D>>, Vec<Vector<D>>) {
     (x, v)
 }
 
+/// A clamped plane across axis `axis` at `at` (m), the material on its `+axis` side.
+fn clamped_plane<const D: usize>(axis: usize, at: Real) -> Collider<D> {
+    let mut point = [0.0; D];
+    let mut normal = [0.0; D];
+    point[axis] = at;
+    normal[axis] = 1.0;
+    Collider {
+        shape: ColliderShape::Plane { point, normal },
+        kind: ContactKind::Clamped,
+        friction: 0.0,
+        velocity: [0.0; D],
+    }
+}
+
 fn jelly() -> FixedCorotated {
     FixedCorotated::new(2e3, 0.3, 1000.0).expect("valid constants")
 }
@@ -97,18 +111,8 @@ where
             bodies.push(Box::new(Body::new(name, jelly(), xi, vi, volume)));
         }
     } else {
-        for a in 0..planes {
-            let mut point = [0.0; D];
-            let mut normal = [0.0; D];
-            point[a] = X0;
-            normal[a] = 1.0;
-            cfg.colliders.push(Collider {
-                shape: ColliderShape::Plane { point, normal },
-                kind: ContactKind::Clamped,
-                friction: 0.0,
-                velocity: [0.0; D],
-            });
-        }
+        cfg.colliders
+            .extend((0..planes).map(|a| clamped_plane::<D>(a, X0)));
     }
     let mut sim = Simulation::new(cfg, bodies, pool()).expect("a valid scene");
     sim.step(2e-4).expect("a stable step");
@@ -203,18 +207,8 @@ fn corner_beam(faces: Option<WallKind>, steps: usize) -> History {
         cfg.walls.faces[0][0] = faces;
         cfg.walls.faces[1][0] = faces;
     } else {
-        for a in 0..2 {
-            let mut point = [0.0; 2];
-            let mut normal = [0.0; 2];
-            point[a] = x0;
-            normal[a] = 1.0;
-            cfg.colliders.push(Collider {
-                shape: ColliderShape::Plane { point, normal },
-                kind: ContactKind::Clamped,
-                friction: 0.0,
-                velocity: [0.0; 2],
-            });
-        }
+        cfg.colliders
+            .extend((0..2).map(|a| clamped_plane::<2>(a, x0)));
     }
     let h = dx / 2.0;
     let mut x = Vec::new();
