@@ -33,14 +33,6 @@ impl<'a> Tiles<'a> {
         }
     }
 
-    /// No tiles (a set that a reader never asks for one).
-    pub fn none() -> Self {
-        Tiles {
-            data: &[],
-            index: Some(&[]),
-        }
-    }
-
     /// The tile of particle block `block`, `tile_len` floats.
     ///
     /// # Panics

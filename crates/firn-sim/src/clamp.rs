@@ -123,12 +123,18 @@ impl Mirror {
         })
     }
 
+    /// Signed distance from the plane of node coordinate `n` along the axis, in half cells,
+    /// positive in front.
+    #[inline]
+    fn ahead(&self, n: i32) -> i32 {
+        self.side * (2 * n - self.twice)
+    }
+
     /// The node whose velocity `node` takes the mirror image of, where `node` lies behind the
     /// plane within [`REACH_HALVES`].
     #[inline]
     fn source<const D: usize>(&self, node: &[i32; D]) -> Option<[i32; D]> {
-        // Signed distance from the plane in half cells, positive in front.
-        let d = self.side * (2 * node[self.axis] - self.twice);
+        let d = self.ahead(node[self.axis]);
         (-REACH_HALVES..0).contains(&d).then(|| {
             let mut s = *node;
             s[self.axis] = self.twice - node[self.axis];
@@ -155,7 +161,7 @@ impl Mirror {
     #[inline]
     fn reaches(&self, first: i32, len: i32) -> bool {
         (first..first + len).any(|n| {
-            let d = self.side * (2 * n - self.twice);
+            let d = self.ahead(n);
             (-REACH_HALVES..=0).contains(&d)
         })
     }
@@ -308,7 +314,7 @@ pub(crate) fn fold_tile<const D: usize>(
         let stride = TILE_SIDE.pow(m.axis as u32);
         for t in 0..nt {
             let local = ((t / stride) % TILE_SIDE) as i32;
-            let d = m.side * (2 * (first + local) - m.twice);
+            let d = m.ahead(first + local);
             if !(-REACH_HALVES..=0).contains(&d) {
                 continue;
             }
