@@ -322,7 +322,7 @@ pub struct VariedSnowState<const D: usize> {
     pub jp: Real,
     /// Factor on the initial Lamé parameters (> 0; 1 is the plain snow).
     pub hardness: Real,
-    /// Right singular vectors of `fe`, as in [`SnowState::frame`].
+    /// Right singular vectors of `fe`, as in `SnowState::frame`.
     pub frame: Quat,
 }
 

@@ -12,7 +12,7 @@
 //! The kept frame is an optimisation, never a source of truth: [`svd_in_frame`] checks that
 //! the columns of `F V` are orthogonal (off-diagonal of `(F V)^T (F V)` within
 //! [`FIT_TOLERANCE`] of `|F|^2`) and that every `sigma_i > 0` (so `det F > 0`), and
-//! [`svd_kept`] falls back to [`crate::svd`] when they are not (a state built by hand, an
+//! [`svd_kept`] falls back to [`crate::svd()`] when they are not (a state built by hand, an
 //! inverted trial kept for the divergence guard).
 
 use crate::rotation::matrix_to_quat;
@@ -55,7 +55,7 @@ pub fn frame_matrix<const D: usize>(q: &Quat) -> Matrix<D> {
 
 /// `F = U diag(sigma) V^T` with `V` the kept frame `q`, if the frame fits `f` (see the module
 /// docs); singular values in the frame's column order (descending for a frame taken from
-/// [`svd`]).
+/// [`svd()`]).
 #[inline(always)]
 pub fn svd_in_frame<const D: usize>(f: &Matrix<D>, q: &Quat) -> Option<Svd<D>> {
     let v = frame_matrix::<D>(q);
@@ -136,7 +136,7 @@ fn from_columns<const D: usize>(a: &Matrix<D>, len: &Vector<D>, v: Matrix<D>) ->
     Some(Svd { u, sigma, v })
 }
 
-/// The SVD of `f` from its kept frame `q` where it fits, otherwise a full [`svd`].
+/// The SVD of `f` from its kept frame `q` where it fits, otherwise a full [`svd()`].
 #[inline(always)]
 pub fn svd_kept<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {
     svd_in_frame(f, q).unwrap_or_else(|| svd(f))
@@ -153,8 +153,8 @@ pub const MAX_SWEEPS: usize = 4;
 /// of `F V` until they are orthogonal to four `f32` epsilons, then `U` and `sigma` as in
 /// [`svd_in_frame`]. Near the kept frame `F V` is already nearly orthogonal, so one or two
 /// sweeps of three rotations do it, several times cheaper than a full SVD. Singular values in
-/// the frame's column order (not sorted); falls back to [`svd`] for a non-finite, degenerate
-/// or inverted `f`, or after [`MAX_SWEEPS`]. In 2D the closed-form [`svd`] is cheaper and is
+/// the frame's column order (not sorted); falls back to [`svd()`] for a non-finite, degenerate
+/// or inverted `f`, or after [`MAX_SWEEPS`]. In 2D the closed-form [`svd()`] is cheaper and is
 /// used directly.
 #[inline(always)]
 pub fn svd_warm<const D: usize>(f: &Matrix<D>, q: &Quat) -> Svd<D> {

@@ -7,7 +7,7 @@
 //! the same order (nalgebra sums a 3-vector's products left to right, and a matrix product
 //! over the inner index in order). Where the scalar function branches per matrix, the lanes
 //! take every branch and select per lane; where it gives up (`None`, or a fallback to the full
-//! [`crate::svd`]) the lane is returned in a bit mask (`1 << l`) for the caller to run the
+//! [`crate::svd()`]) the lane is returned in a bit mask (`1 << l`) for the caller to run the
 //! scalar function on.
 
 use crate::frame::{FIT_TOLERANCE, JACOBI_TOLERANCE, MAX_SWEEPS, SMALL_ANGLE};

@@ -8,7 +8,7 @@
 //! result is the same bits as a one-process run, for any rank count and partition.
 //!
 //! Transports implement [`Comm`]: [`local`] (ranks as threads, always built) and, with the
-//! cargo feature `mpi`, [`mpi_comm`] over rsmpi.
+//! cargo feature `mpi`, `mpi_comm` over rsmpi.
 
 mod comm;
 pub mod gather;

@@ -315,8 +315,9 @@ impl<const D: usize> Simulation<D> {
     /// One step with a [`Halo`]'s communication between the passes: emit, P2G, the ghost
     /// contributions to their owners, grid update, the owners' velocities to the ghosts, G2P,
     /// one max reduction of (max speed, max wave speed, fault flag), report, `migrate`. Each
-    /// exchange overlaps with the work that needs nothing from it ([`crate::overlap`]). With
-    /// [`Serial`] this is [`Simulation::step`].
+    /// exchange overlaps with the work that needs nothing from it (`overlap.rs`: the grid
+    /// blocks and particle blocks that need no message run first). With [`Serial`] this is
+    /// [`Simulation::step`].
     pub fn step_with(&mut self, dt: f64, halo: &mut dyn Halo<D>) -> Result<StepStats, SimError> {
         if let Some(e) = &self.failed {
             return Err(e.clone());

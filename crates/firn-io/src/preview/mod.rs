@@ -7,7 +7,7 @@
 //! specular term, lit by one directional key light that casts soft shadows (an orthographic
 //! shadow map) on the particles, the colliders and a light floor plane at `bounds_min.y` with
 //! a faint metric grid. The key light comes from behind the viewer, raised, and moved to the
-//! side on which the material lies relative to the colliders ([`camera`]'s `key_light`), so
+//! side on which the material lies relative to the colliders (`key_light` in `camera.rs`), so
 //! the faces that material strikes are lit and shadows fall behind what casts them. Every
 //! piece's silhouette against what lies behind it is darkened (3D), so fragments of one body
 //! read as separate pieces. The domain box is outlined faintly and the background is a dark grey
