@@ -64,7 +64,9 @@ pub struct SparseGrid<const D: usize> {
     src_start: Vec<u32>,
     srcs: Vec<TileSource>,
     targets: Vec<Vec<u32>>,
-    octant_map: Vec<u32>,
+    /// Per octant, the tile node of the first node of each of a block's rows along x
+    /// (`BLOCK_SIDE` nodes, consecutive in block and tile alike).
+    octant_rows: Vec<u32>,
     cursor: Vec<u32>,
     touched: Vec<u32>,
 }
@@ -76,12 +78,19 @@ impl<const D: usize> SparseGrid<D> {
     pub const TILE_NODES: usize = nodes_per_tile(D);
     /// Blocks a particle block writes into (`2^D`).
     pub const OCTANTS: usize = 1 << D;
+    /// Rows of [`BLOCK_SIDE`] nodes along x in a block.
+    const ROWS: usize = nodes_per_block(D) / BLOCK_SIDE;
+
+    /// The row starts of octant `o` (see `octant_rows`).
+    fn rows(&self, o: usize) -> &[u32] {
+        &self.octant_rows[o * Self::ROWS..(o + 1) * Self::ROWS]
+    }
 
     /// An empty grid with `channels` float channels per node.
     pub fn new(channels: usize) -> Self {
-        let mut octant_map = Vec::with_capacity(Self::OCTANTS * Self::NODES);
+        let mut octant_rows = Vec::with_capacity(Self::OCTANTS * Self::ROWS);
         for o in 0..Self::OCTANTS {
-            for l in 0..Self::NODES {
+            for l in (0..Self::NODES).step_by(BLOCK_SIDE) {
                 let mut t = 0usize;
                 let mut rest = l;
                 let mut scale = 1usize;
@@ -92,7 +101,7 @@ impl<const D: usize> SparseGrid<D> {
                     t += (oa * BLOCK_SIDE + la) * scale;
                     scale *= TILE_SIDE;
                 }
-                octant_map.push(t as u32);
+                octant_rows.push(t as u32);
             }
         }
         SparseGrid {
@@ -106,7 +115,7 @@ impl<const D: usize> SparseGrid<D> {
             src_start: Vec::new(),
             srcs: Vec::new(),
             targets: Vec::new(),
-            octant_map,
+            octant_rows,
             cursor: Vec::new(),
             touched: Vec::new(),
         }
@@ -314,12 +323,14 @@ impl<const D: usize> SparseGrid<D> {
         src: TileSource,
         out: &mut Vec<f32>,
     ) {
-        let (np, nt) = (Self::NODES, Self::TILE_NODES);
+        let nt = Self::TILE_NODES;
         let tile = tiles[src.set as usize].tile(src.tile as usize, tile_channels * nt);
-        let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
+        let rows = self.rows(src.octant as usize);
         for c in 0..tile_channels {
             let t = &tile[c * nt..(c + 1) * nt];
-            out.extend(map.iter().map(|&m| t[m as usize]));
+            for &r in rows {
+                out.extend_from_slice(&t[r as usize..r as usize + BLOCK_SIDE]);
+            }
         }
     }
 
@@ -448,12 +459,15 @@ impl<const D: usize> SparseGrid<D> {
         let (np, nt) = (Self::NODES, Self::TILE_NODES);
         for src in srcs {
             let tile = tile(src);
-            let map = &self.octant_map[src.octant as usize * np..(src.octant as usize + 1) * np];
+            let rows = self.rows(src.octant as usize);
             for c in 0..tile_channels {
                 let dst = &mut block[c * np..(c + 1) * np];
                 let t = &tile[c * nt..(c + 1) * nt];
-                for (d, &m) in dst.iter_mut().zip(map) {
-                    *d += t[m as usize];
+                for (d, &r) in dst.chunks_exact_mut(BLOCK_SIDE).zip(rows) {
+                    let t = &t[r as usize..r as usize + BLOCK_SIDE];
+                    for (d, t) in d.iter_mut().zip(t) {
+                        *d += *t;
+                    }
                 }
             }
         }
@@ -475,19 +489,21 @@ impl<const D: usize> SparseGrid<D> {
         let stride = self.stride();
         for (o, &s) in self.targets(set, pblock).iter().enumerate() {
             let block = &self.data[s as usize * stride..(s as usize + 1) * stride];
-            let map = &self.octant_map[o * np..(o + 1) * np];
+            let rows = self.rows(o);
             for c in 0..count {
                 let src = &block[(first + c) * np..(first + c + 1) * np];
                 match order {
                     TileOrder::ChannelMajor => {
                         let dst = &mut out[c * nt..(c + 1) * nt];
-                        for (v, &m) in src.iter().zip(map) {
-                            dst[m as usize] = *v;
+                        for (v, &r) in src.chunks_exact(BLOCK_SIDE).zip(rows) {
+                            dst[r as usize..r as usize + BLOCK_SIDE].copy_from_slice(v);
                         }
                     }
                     TileOrder::NodeMajor { stride } => {
-                        for (v, &m) in src.iter().zip(map) {
-                            out[m as usize * stride + c] = *v;
+                        for (v, &r) in src.chunks_exact(BLOCK_SIDE).zip(rows) {
+                            for (i, v) in v.iter().enumerate() {
+                                out[(r as usize + i) * stride + c] = *v;
+                            }
                         }
                     }
                 }

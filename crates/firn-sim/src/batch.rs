@@ -216,15 +216,29 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
             std::array::from_fn(|b| (sum(1 + b, a) - v[a] * st.fx[b]) * scale)
         });
         let x_new: [SimdReal; D] = std::array::from_fn(|a| x[a] + v[a] * dt);
-        // The guard's squared speeds, grid-unit positions and new particle blocks on lanes.
+        // The guard's speeds, grid-unit positions and new particle blocks on lanes, and
+        // whether every lane's speed and position pass its tests (then `record` checks only
+        // the material's state).
         let mut speed2 = v[0] * v[0];
         for va in &v[1..] {
             speed2 += *va * *va;
         }
-        let speed2 = speed2.to_array();
+        let speed = speed2.sqrt();
         let xg_new: [SimdReal; D] =
             std::array::from_fn(|a| (x_new[a] - SimdReal::splat(ctx.origin[a])) * inv_dx);
-        let bases = xg_new.map(|xg| K::lane_weights(xg).base.to_array());
+        let calm = calm(ctx, speed, &xg_new);
+        let speed = speed.to_array();
+        // Each lane's new particle block along each axis: on lanes where every lane is calm
+        // (whole numbers well inside `i32`, which `trunc_int` converts exactly), per lane with
+        // `as`'s saturation otherwise.
+        let bases = xg_new.map(|xg| K::lane_weights(xg).base);
+        let moved: [[i32; W]; D] = bases.map(|b| {
+            if calm {
+                (b.trunc_int() >> firn_grid::BLOCK_BITS).to_array()
+            } else {
+                b.to_array().map(|b| b as i32 >> firn_grid::BLOCK_BITS)
+            }
+        });
         let (x_new, xg_new) = (x_new.map(|x| x.to_array()), xg_new.map(|x| x.to_array()));
         let v = v.map(|v| v.to_array());
         material.advance_lanes(&mut states, &c, ctx.dt, m);
@@ -240,15 +254,25 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
             record(
                 ctx,
                 material,
-                (state, speed2[l], &xg, waves[l]),
-                i,
+                (state, speed[l], &xg, waves[l]),
+                (i, calm),
                 &mut out,
             );
-            let moved = std::array::from_fn(|a| bases[a][l] as i32 >> firn_grid::BLOCK_BITS);
-            p.code[i] = delta_code(*block, moved);
+            p.code[i] = delta_code(*block, std::array::from_fn(|a| moved[a][l]));
         }
     }
     out
+}
+
+/// Whether every lane's speed is finite and at most `ctx.max_speed` and its grid-unit
+/// position inside `[lo, hi]` on every axis (a NaN fails each test).
+#[inline(always)]
+fn calm<const D: usize>(ctx: &StepCtx<D>, speed: SimdReal, xg: &[SimdReal; D]) -> bool {
+    let mut ok = speed.simd_le(SimdReal::splat(ctx.max_speed.min(Real::MAX)));
+    for (a, x) in xg.iter().enumerate() {
+        ok = ok & x.simd_ge(SimdReal::splat(ctx.lo)) & x.simd_le(SimdReal::splat(ctx.hi[a]));
+    }
+    ok.all()
 }
 
 #[cfg(test)]

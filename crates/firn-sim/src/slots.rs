@@ -11,6 +11,7 @@
 #![allow(unsafe_code)]
 
 use firn_math::{Matrix, Vector};
+use rayon::prelude::*;
 use std::marker::PhantomData;
 
 /// `order` is not a permutation of `0..len` (an internal error: it is never built from input).
@@ -98,22 +99,56 @@ impl<'a, const D: usize, S> Slots<'a, D, S> {
     }
 }
 
+/// The most shares [`is_permutation`] splits an order into (each holds a bitset of the slots).
+const MAX_SHARES: usize = 8;
+
 /// Whether `order` holds each of `0..order.len()` exactly once: one bit per slot, set once.
+/// Each of the pool's threads marks the slots of its share of `order` in a bitset of its own
+/// (a slot named twice in one share fails there); the bitsets are then merged, and a slot
+/// marked in two of them fails the merge. At most [`MAX_SHARES`] shares, so the bitsets hold
+/// at most one byte per slot. The check ran serially before, and was the longest serial part
+/// of a step (1.4% of a 2-thread fluid-1m step's samples).
 fn is_permutation(order: &[u32]) -> bool {
     let n = order.len();
-    let mut seen = vec![0u64; n.div_ceil(64)];
-    for &i in order {
-        let i = i as usize;
-        if i >= n {
-            return false;
+    let shares = rayon::current_num_threads().clamp(1, MAX_SHARES);
+    let share = n.div_ceil(shares).max(1 << 16);
+    let marked = |part: &[u32]| -> Option<Vec<u64>> {
+        let mut seen = vec![0u64; n.div_ceil(64)];
+        for &i in part {
+            let i = i as usize;
+            if i >= n {
+                return None;
+            }
+            let (w, bit) = (i / 64, 1u64 << (i % 64));
+            if seen[w] & bit != 0 {
+                return None;
+            }
+            seen[w] |= bit;
         }
-        let (w, bit) = (i / 64, 1u64 << (i % 64));
-        if seen[w] & bit != 0 {
-            return false;
+        Some(seen)
+    };
+    let merged = order.par_chunks(share).map(marked).reduce(
+        || Some(Vec::new()),
+        |a, b| {
+            let (mut a, b) = (a?, b?);
+            if a.len() < b.len() {
+                return merge(b, &a);
+            }
+            merge(std::mem::take(&mut a), &b)
+        },
+    );
+    merged.is_some()
+}
+
+/// `a | b`, or `None` where a bit is set in both (`b` no longer than `a`).
+fn merge(mut a: Vec<u64>, b: &[u64]) -> Option<Vec<u64>> {
+    for (x, y) in a.iter_mut().zip(b) {
+        if *x & *y != 0 {
+            return None;
         }
-        seen[w] |= bit;
+        *x |= *y;
     }
-    true
+    Some(a)
 }
 
 #[cfg(test)]
@@ -138,6 +173,35 @@ mod tests {
         assert!(Slots::new(&outside, &mut x, &mut v, &mut c, &mut s).is_err());
         let short = [0, 1, 2];
         assert!(Slots::new(&short, &mut x, &mut v, &mut c, &mut s).is_err());
+    }
+
+    /// On 4 threads an order of 300 000 slots is checked in 4 shares: a slot named in two
+    /// shares is caught by the merge, one named twice in a share by its own bitset, and a
+    /// shuffled permutation passes.
+    #[test]
+    fn a_slot_named_in_two_shares_of_a_parallel_check_is_refused() {
+        let n = 300_000u32;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap();
+        // A permutation mixing slots across the whole range: k -> 7919 k mod n (7919 is prime
+        // and does not divide n).
+        let good: Vec<u32> = (0..n)
+            .map(|k| (u64::from(k) * 7919 % u64::from(n)) as u32)
+            .collect();
+        let mut across = good.clone();
+        across[n as usize - 1] = good[0];
+        let mut within = good.clone();
+        within[1] = good[0];
+        let mut outside = good.clone();
+        outside[200_000] = n;
+        pool.install(|| {
+            assert!(is_permutation(&good));
+            assert!(!is_permutation(&across));
+            assert!(!is_permutation(&within));
+            assert!(!is_permutation(&outside));
+        });
     }
 
     #[test]

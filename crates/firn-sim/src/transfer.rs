@@ -429,32 +429,33 @@ pub(crate) fn guard<K: Kernel, M: Constitutive<D>, const D: usize>(
     record(
         ctx,
         material,
-        (state, v_new.norm_squared(), &xg_new, wave),
-        i,
+        (state, v_new.norm_squared().sqrt(), &xg_new, wave),
+        (i, false),
         out,
     );
     delta_code(*block, particle_block::<K, D>(&xg_new))
 }
 
-/// What the divergence guard keeps of binned particle `i` after its update (its state, squared
-/// speed, grid-unit position and wave speed): the fastest speed and wave in `out`, and the particle's
-/// fault if it is the first.
+/// What the divergence guard keeps of binned particle `i` after its update (its state, speed,
+/// grid-unit position and wave speed): the fastest speed and wave in `out`, and the particle's
+/// fault if it is the first. `calm` says the caller has already found the speed finite and at
+/// most `ctx.max_speed` and the position inside `[lo, hi]` (the batches test that on lanes),
+/// so only the material's own checks remain.
 #[inline(always)]
 pub(crate) fn record<M: Constitutive<D>, const D: usize>(
     ctx: &StepCtx<D>,
     material: &M,
-    (state, speed2, xg_new, wave): (&M::State, Real, &Vector<D>, Real),
-    i: usize,
+    (state, speed, xg_new, wave): (&M::State, Real, &Vector<D>, Real),
+    (i, calm): (usize, bool),
     out: &mut G2pOutcome,
 ) {
-    let speed = speed2.sqrt();
     out.max_speed = out.max_speed.max(speed);
     out.max_wave = out.max_wave.max(wave);
     if out.fault.is_none() {
         // The floor is checked here, once for every model, after the model's own check
         // (non-finite state, inversion).
         let j = material.volume_ratio(state);
-        let fault = if !speed2.is_finite() {
+        let fault = if !calm && !speed.is_finite() {
             Some(Fault::NonFiniteVelocity)
         } else if let Err(f) = material.check(state) {
             Some(Fault::Material(f))
@@ -463,6 +464,8 @@ pub(crate) fn record<M: Constitutive<D>, const D: usize>(
                 j,
                 floor: ctx.min_volume_ratio,
             }))
+        } else if calm {
+            None
         } else if speed > ctx.max_speed {
             Some(Fault::Runaway(speed))
         } else if (0..D).any(|a| !(xg_new[a] >= ctx.lo && xg_new[a] <= ctx.hi[a])) {
