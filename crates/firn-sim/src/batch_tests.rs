@@ -8,7 +8,7 @@ use crate::config::{Lanes, Transfer};
 use crate::slots::Slots;
 use crate::stencil::stencil;
 use crate::test_rng::Lcg;
-use crate::transfer::prepare;
+use crate::transfer::{Fault, prepare};
 use firn_material::Fluid;
 use firn_math::{Cubic, Matrix, Quadratic};
 
@@ -113,18 +113,20 @@ where
 /// What G2P leaves of a particle: x, v, C, J, move code.
 type After<const D: usize> = (Vector<D>, Vector<D>, Matrix<D>, Real, u8);
 
-/// G2P of the particles `keep` of a block of `n` (in binned order), one batch run over them;
-/// with `reference`, the one-particle scalar path (`Lanes::Scalar`) on the channel-major tile.
+/// G2P of the particles `keep` of a block of `n` (in binned order), one batch run over them,
+/// under the speed cap `max_speed`; with `reference`, the one-particle scalar path
+/// (`Lanes::Scalar`) on the channel-major tile.
 fn run_g2p<K: Kernel, const D: usize>(
     n: usize,
     keep: &[usize],
     tile: &[f32],
-    reference: bool,
-) -> (Vec<After<D>>, Real)
+    (reference, max_speed): (bool, Real),
+) -> (Vec<After<D>>, G2pOutcome)
 where
     Fluid: Constitutive<D, State = Real>,
 {
     let (mut c, material, block) = (ctx::<D>(), water(), [1i32; D]);
+    c.max_speed = max_speed;
     let (order, x, v, cm, s) = particles::<K, D>(n, &block, 99);
     let pick = |k: usize| order[k] as usize;
     let mut x: Vec<_> = keep.iter().map(|&k| x[pick(k)]).collect();
@@ -146,20 +148,17 @@ where
     } else {
         g2p::<K, Fluid, D>(&c, &material, &block, &mut p, tile)
     };
-    assert!(out.fault.is_none(), "{:?}", out.fault);
     let after = (0..keep.len())
         .map(|i| (x[i], v[i], cm[i], s[i], code[i]))
         .collect();
-    (after, out.max_speed)
+    (after, out)
 }
 
-fn g2p_matches<K: Kernel, const D: usize>()
-where
-    Fluid: Constitutive<D, State = Real>,
-{
+/// A tile of random velocities in `[-1, 1]` per component (node-major, zero padding floats).
+fn random_tile<const D: usize>() -> Vec<f32> {
     let mut rng = Lcg(3);
     let len = if D == 3 { I3 } else { I2 };
-    let tile: Vec<f32> = (0..len)
+    (0..len)
         .map(|t| {
             if t % lanes::NODE < D {
                 rng.signed()
@@ -167,11 +166,21 @@ where
                 0.0
             }
         })
-        .collect();
+        .collect()
+}
+
+fn g2p_matches<K: Kernel, const D: usize>()
+where
+    Fluid: Constitutive<D, State = Real>,
+{
+    let tile = random_tile::<D>();
+    let cap = ctx::<D>().max_speed;
     for n in 1..20 {
         let all: Vec<usize> = (0..n).collect();
-        let (batched, fastest) = run_g2p::<K, D>(n, &all, &tile, false);
-        let (reference, _) = run_g2p::<K, D>(n, &all, &tile, true);
+        let (batched, out) = run_g2p::<K, D>(n, &all, &tile, (false, cap));
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+        let fastest = out.max_speed;
+        let (reference, _) = run_g2p::<K, D>(n, &all, &tile, (true, cap));
         for (k, (a, r)) in batched.iter().zip(&reference).enumerate() {
             // The gathers agree to 1e-5 of their largest term (lanes_tests.rs); C scales them
             // by D^-1 / dx, so each entry is held to 1e-5 of its largest entry (at least 1).
@@ -192,8 +201,8 @@ where
         }
         let mut max = 0.0 as Real;
         for k in 0..n {
-            let (one, speed) = run_g2p::<K, D>(n, &[k], &tile, false);
-            max = max.max(speed);
+            let (one, out) = run_g2p::<K, D>(n, &[k], &tile, (false, cap));
+            max = max.max(out.max_speed);
             let (a, b) = (batched[k], one[0]);
             let bits = |m: &[Real]| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(
@@ -249,4 +258,49 @@ fn the_batch_stencil_is_the_particle_stencil() {
             assert_eq!(st.fx[a].to_array()[l].to_bits(), one.fx[a].to_bits());
         }
     }
+}
+
+/// A batch with lanes over the speed cap next to calm ones (the guard's lane test fails, so
+/// each lane runs the whole fault chain) reports the first binned particle over the cap, as
+/// the scalar path does, and moves every particle to the same block; under a cap no lane
+/// reaches, neither path reports a fault.
+fn a_runaway_lane_is_found<K: Kernel, const D: usize>()
+where
+    Fluid: Constitutive<D, State = Real>,
+{
+    let tile = random_tile::<D>();
+    for n in [5usize, 8, 13, 19] {
+        let all: Vec<usize> = (0..n).collect();
+        let (free, out) = run_g2p::<K, D>(n, &all, &tile, (false, 1e3));
+        assert!(out.fault.is_none());
+        // A cap between the slowest and the fastest particle of the block.
+        let mut speeds: Vec<Real> = free.iter().map(|a| a.1.norm()).collect();
+        speeds.sort_by(Real::total_cmp);
+        let cap = 0.5 * (speeds[0] + speeds[n - 1]);
+        let (batched, got) = run_g2p::<K, D>(n, &all, &tile, (false, cap));
+        let (reference, want) = run_g2p::<K, D>(n, &all, &tile, (true, cap));
+        let first = free.iter().position(|a| a.1.norm() > cap);
+        assert_eq!(got.fault.map(|f| f.0), first, "faulty particle of {n}");
+        assert_eq!(
+            got.fault.map(|f| f.0),
+            want.fault.map(|f| f.0),
+            "scalar path, {n}"
+        );
+        assert!(
+            matches!(got.fault, Some((_, Fault::Runaway(_)))),
+            "{:?}",
+            got.fault
+        );
+        for (k, (a, r)) in batched.iter().zip(&reference).enumerate() {
+            assert_eq!(a.4, r.4, "move code of {k} of {n}");
+        }
+    }
+}
+
+#[test]
+fn a_runaway_lane_among_calm_ones_is_the_fault_the_scalar_path_reports() {
+    a_runaway_lane_is_found::<Quadratic, 3>();
+    a_runaway_lane_is_found::<Cubic, 3>();
+    a_runaway_lane_is_found::<Quadratic, 2>();
+    a_runaway_lane_is_found::<Cubic, 2>();
 }
