@@ -69,6 +69,48 @@ pub struct SparseGrid<const D: usize> {
     octant_rows: Vec<u32>,
     cursor: Vec<u32>,
     touched: Vec<u32>,
+    /// What the index above was built from, to skip a rebuild that would change nothing.
+    built: Built<D>,
+}
+
+/// The input of the last [`SparseGrid::rebuild`]: every set's particle blocks back to back,
+/// each set's count, and the ownership; `valid` is cleared by anything that changes the index
+/// outside a rebuild ([`SparseGrid::extend_blocks`]).
+#[derive(Clone, Debug, Default)]
+struct Built<const D: usize> {
+    valid: bool,
+    ownership: Ownership,
+    counts: Vec<usize>,
+    blocks: Vec<[i32; D]>,
+}
+
+impl<const D: usize> Built<D> {
+    /// Whether a rebuild from `particle_blocks` under `ownership` would give this index again.
+    fn same(&self, particle_blocks: &[&[[i32; D]]], ownership: Ownership) -> bool {
+        if !self.valid || self.ownership != ownership || self.counts.len() != particle_blocks.len()
+        {
+            return false;
+        }
+        let mut at = 0;
+        for (&n, b) in self.counts.iter().zip(particle_blocks) {
+            if n != b.len() || self.blocks[at..at + n] != **b {
+                return false;
+            }
+            at += n;
+        }
+        true
+    }
+
+    fn record(&mut self, particle_blocks: &[&[[i32; D]]], ownership: Ownership) {
+        self.valid = true;
+        self.ownership = ownership;
+        self.counts.clear();
+        self.counts.extend(particle_blocks.iter().map(|b| b.len()));
+        self.blocks.clear();
+        for b in particle_blocks {
+            self.blocks.extend_from_slice(b);
+        }
+    }
 }
 
 impl<const D: usize> SparseGrid<D> {
@@ -118,6 +160,7 @@ impl<const D: usize> SparseGrid<D> {
             octant_rows,
             cursor: Vec::new(),
             touched: Vec::new(),
+            built: Built::default(),
         }
     }
 
@@ -193,6 +236,7 @@ impl<const D: usize> SparseGrid<D> {
             + self.map.capacity() * 16
             + self.targets.iter().map(|t| t.capacity() * 4).sum::<usize>()
             + (self.cursor.capacity() + self.touched.capacity()) * 4
+            + self.built.blocks.capacity() * 4 * D
     }
 
     /// Grid slots that particle block `pblock` of set `set` writes into, one per octant.
@@ -201,8 +245,14 @@ impl<const D: usize> SparseGrid<D> {
     }
 
     /// Rebuild the active set from the particle blocks of every body (one slice per tile set):
-    /// the blocks `B + {0,1}^D` of every particle block `B`. Reuses all storage.
+    /// the blocks `B + {0,1}^D` of every particle block `B`. Reuses all storage, and does
+    /// nothing when the particle blocks and the ownership are those of the last rebuild and no
+    /// block was added since (most steps: particles rarely change block).
     pub fn rebuild(&mut self, particle_blocks: &[&[[i32; D]]]) {
+        if self.built.same(particle_blocks, self.ownership) {
+            return;
+        }
+        self.built.record(particle_blocks, self.ownership);
         self.map.clear();
         self.keys.clear();
         for blocks in particle_blocks {
@@ -293,6 +343,7 @@ impl<const D: usize> SparseGrid<D> {
             let s = match self.map.get(&k) {
                 Some(&s) => s,
                 None => {
+                    self.built.valid = false;
                     let s = self.keys.len() as u32;
                     self.map.insert(k, s);
                     self.keys.push(k);
@@ -610,5 +661,56 @@ mod tests {
         let owned: Vec<bool> = g.owned().to_vec();
         // Keys in Morton order: (0,0), (1,0), (0,1), (1,1); the last is outside the range.
         assert_eq!(owned, vec![true, true, true, false]);
+    }
+
+    #[test]
+    fn a_rebuild_from_the_blocks_of_the_last_one_keeps_the_index_and_new_blocks_remake_it() {
+        let mut g = SparseGrid::<3>::new(4);
+        let (a, b) = ([[0, 0, 0], [5, 5, 5]], [[0, 0, 0], [1, 0, 0]]);
+        g.rebuild(&[&a]);
+        let keys = g.keys().to_vec();
+        let targets: Vec<u32> = (0..2).flat_map(|p| g.targets(0, p).to_vec()).collect();
+        g.rebuild(&[&a]);
+        assert_eq!(g.keys(), keys);
+        g.rebuild(&[&b]);
+        assert_eq!(g.num_blocks(), 12);
+        assert!(g.slot(BlockKey::from_coord([5, 5, 5])).is_none());
+        // The same blocks split over two sets are another input: the targets are per set.
+        g.rebuild(&[&a[..1], &a[1..]]);
+        assert_eq!(g.targets(1, 0), &targets[8..]);
+        g.rebuild(&[&a]);
+        assert_eq!(g.keys(), keys);
+        let again: Vec<u32> = (0..2).flat_map(|p| g.targets(0, p).to_vec()).collect();
+        assert_eq!(again, targets);
+    }
+
+    #[test]
+    fn a_rebuild_drops_the_blocks_added_since_even_from_the_same_particle_blocks() {
+        let mut g = SparseGrid::<2>::new(1);
+        let pb = [[0, 0]];
+        g.rebuild(&[&pb]);
+        let far = BlockKey::from_coord([9, 9]);
+        // A key already active adds nothing.
+        g.extend_blocks(&[BlockKey::from_coord([1, 1])]);
+        assert_eq!(g.num_blocks(), 4);
+        g.extend_blocks(&[far]);
+        assert_eq!(g.num_blocks(), 5);
+        g.rebuild(&[&pb]);
+        assert_eq!(g.num_blocks(), 4);
+        assert!(g.slot(far).is_none());
+        assert_eq!(g.data().len(), 4 * g.stride());
+    }
+
+    #[test]
+    fn a_rebuild_under_a_new_ownership_marks_the_new_ghosts() {
+        let mut g = SparseGrid::<2>::new(1);
+        g.rebuild(&[&[[0, 0]]]);
+        assert!(g.owned().iter().all(|&o| o));
+        g.set_ownership(Ownership::MortonRange {
+            lo: BlockKey::from_coord([0, 0]),
+            hi: BlockKey::from_coord([1, 1]),
+        });
+        g.rebuild(&[&[[0, 0]]]);
+        assert_eq!(g.owned(), &[true, true, true, false]);
     }
 }
