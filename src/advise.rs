@@ -5,7 +5,9 @@
 
 use crate::run::load_scene;
 use firn_scene::{ResourcePlan, SceneError};
-use firn_study::advise::{Advice, Settings, advise, expected_error, length_scale, problem_for};
+use firn_study::advise::{
+    Advice, Settings, advise, equivalent_ppc, expected_error, length_scale, problem_for,
+};
 use firn_study::{Point, StudyError, pareto_evidence, read_points_json};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -22,7 +24,7 @@ pub enum AdviseError {
     /// No body of the scene is of a kind a study covers.
     #[error(
         "{scene}: no study covers its bodies' materials ({models}); `firn study advise` knows \
-         elastic (fixed-corotated, neo-hookean), sand and fluid bodies"
+         elastic (fixed-corotated, neo-hookean), sand, fluid and snow bodies"
     )]
     NotCovered {
         /// The scene file.
@@ -128,12 +130,13 @@ fn evidence(from: Option<&Path>) -> Result<(Vec<Point>, String), StudyError> {
     }
 }
 
-/// A body's own settings in its problem's terms.
-fn own_settings(plan: &ResourcePlan, ppc: u32, length: f64) -> Settings {
+/// A body's own settings in its problem's terms: its particles per cell in `dim` dimensions
+/// as the 2D study counts them at the same spacing (8 in 3D is the study's 4).
+fn own_settings(plan: &ResourcePlan, ppc: u32, length: f64, dim: usize) -> Settings {
     let n = &plan.numerics;
     Settings {
         cells: length / n.dx,
-        ppc,
+        ppc: equivalent_ppc(ppc, dim, 2).unwrap_or(ppc),
         kernel: n.kernel.clone(),
         transfer: n.transfer.clone(),
         cfl: n.cfl,
@@ -153,7 +156,7 @@ pub fn expected_errors(plan: &ResourcePlan) -> Vec<(String, String, String, f64)
         .filter_map(|b| {
             let problem = problem_for(&b.model)?;
             let length = length_scale(&problem, &b.extent, &plan.numerics.gravity);
-            let own = own_settings(plan, b.ppc, length);
+            let own = own_settings(plan, b.ppc, length, b.extent.len());
             let e = expected_error(&points, &problem, &own)?;
             Some((b.name.clone(), problem.name.into(), problem.error.into(), e))
         })
@@ -187,7 +190,7 @@ pub fn advise_scene(
             }
         };
         let length = length_scale(&problem, &b.extent, &plan.numerics.gravity);
-        let own = own_settings(&plan, b.ppc, length);
+        let own = own_settings(&plan, b.ppc, length, dim);
         let advice = advise(&points, &problem, &own, dim, tolerance)?;
         bodies.push(BodyAdvice {
             body: b.name.clone(),
@@ -207,9 +210,13 @@ pub fn advise_scene(
         })?;
     let lead = &finest.1.advice.proposed;
     let (kernel, transfer, cfl) = (lead.kernel.clone(), lead.transfer.clone(), lead.cfl);
+    // The study's 2D counts at the scene's dimension (its 4 per cell is 8 in 3D).
     let ppc: Vec<(String, u32)> = bodies
         .iter()
-        .map(|b| (b.body.clone(), b.advice.proposed.ppc))
+        .map(|b| {
+            let p = b.advice.proposed.ppc;
+            (b.body.clone(), equivalent_ppc(p, 2, dim).unwrap_or(p))
+        })
         .collect();
     // The coarsest spacing that divides the domain and keeps the scene buildable.
     let n = &plan.numerics;
@@ -343,6 +350,9 @@ impl std::fmt::Display for SceneAdvice {
                 "body       {} ({}): like the study's {} ({} error), length scale {:.4} m",
                 b.body, b.model, a.problem, a.measure, b.length
             )?;
+            if let Some(p) = problem_for(&b.model).filter(|p| !p.caveat.is_empty()) {
+                writeln!(f, "  caveat   {}", p.caveat)?;
+            }
             writeln!(
                 f,
                 "  own      {:.1} cells, {} ppc, {} {}, cfl {}: expected error {}",

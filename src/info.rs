@@ -188,6 +188,12 @@ impl std::fmt::Display for SceneInfo {
                  `firn study pareto`, at this body's cells, particles per cell and scheme)",
                 100.0 * e
             )?;
+            let caveat = firn_study::pareto::PROBLEMS
+                .iter()
+                .find(|p| p.name == problem && !p.caveat.is_empty());
+            if let Some(p) = caveat {
+                writeln!(f, "              {}", p.caveat)?;
+            }
         }
         for w in p.warnings() {
             writeln!(f, "warning       {w}")?;

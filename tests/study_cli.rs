@@ -195,18 +195,32 @@ fn advise_with_a_tight_tolerance_proposes_a_point_measured_to_meet_it() {
 
 #[test]
 fn advise_refuses_what_no_study_covers_or_can_meet() {
-    let snow = firn(&[
+    // A von Mises metal: no study measures it.
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-advise-metal");
+    std::fs::create_dir_all(&dir).expect("a scratch directory");
+    let scene = dir.join("metal.toml");
+    std::fs::write(
+        &scene,
+        "dim = 2\n[domain]\nmin = [0.0, 0.0]\nmax = [1.0, 1.0]\ndx = 0.015625\n\
+         [sim]\nframes = 1\n[[body]]\nname = \"plate\"\npreset = \"metal\"\n\
+         [body.shape]\ntype = \"box\"\nmin = [0.3, 0.3]\nmax = [0.7, 0.4]\n",
+    )
+    .expect("the scene is written");
+    let metal = firn(&[
         "study",
         "advise",
-        "scenes/snowball.toml",
+        scene.to_str().expect("a UTF-8 path"),
         "--tolerance",
         "5%",
         "--out",
         "/dev/null",
     ]);
-    assert!(!snow.status.success());
-    let e = String::from_utf8_lossy(&snow.stderr);
-    assert!(e.contains("no study covers") && e.contains("snow"), "{e}");
+    assert!(!metal.status.success());
+    let e = String::from_utf8_lossy(&metal.stderr);
+    assert!(
+        e.contains("no study covers") && e.contains("von-mises"),
+        "{e}"
+    );
     let tight = firn(&[
         "study",
         "advise",
@@ -283,4 +297,33 @@ fn quick_stability_writes_its_files_and_one_json_line() {
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
+}
+
+/// A 3D scene gets the 2D study's particles per cell at the same spacing (4 per cell in 2D is
+/// 8 in 3D), so the written scene builds: writing the study's 4 into a lattice-sampled 3D
+/// body was refused ("need a perfect cube").
+#[test]
+fn advise_on_a_3d_snow_scene_writes_particles_per_cell_it_can_sample() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-advise-3d");
+    std::fs::create_dir_all(&dir).expect("a scratch directory");
+    let out = dir.join("snowball.advised.toml");
+    let run = firn(&[
+        "study",
+        "advise",
+        "scenes/snowball.toml",
+        "--tolerance",
+        "10%",
+        "--out",
+        out.to_str().expect("a UTF-8 path"),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains("like the study's snowball"), "{stdout}");
+    assert!(stdout.contains("caveat"), "{stdout}");
+    let text = std::fs::read_to_string(&out).expect("the advised scene");
+    assert!(text.contains("particles_per_cell = 8"), "{text}");
 }

@@ -9,7 +9,7 @@
 //! `ppc cells^(D+1) / cfl` times the seconds per particle-step the study measured for its
 //! kernel and transfer.
 
-use crate::pareto::{BAR, COLLAPSE, DAM, Kind, Problem};
+use crate::pareto::{BAR, COLLAPSE, DAM, Kind, Problem, SNOWBALL};
 use crate::{Point, StudyError};
 use serde::Serialize;
 
@@ -78,13 +78,15 @@ pub fn problem_for(model: &str) -> Option<Problem> {
         "fixed-corotated" | "neo-hookean" => Some(BAR),
         "sand" => Some(COLLAPSE),
         "fluid" => Some(DAM),
+        "snow" => Some(SNOWBALL),
         _ => None,
     }
 }
 
 /// A body's length scale in `problem`'s terms (m), from its bounding box `extent` and the
 /// scene's `gravity`: an elastic body's longest side (the bar's length), a sand body's height
-/// along gravity (the column's height), a fluid body's shortest side (the column's width).
+/// along gravity (the column's height), a fluid or snow body's shortest side (the column's
+/// width, the ball's diameter).
 pub fn length_scale(problem: &Problem, extent: &[f64], gravity: &[f64]) -> f64 {
     let longest = extent.iter().copied().fold(0.0, f64::max);
     match problem.kind {
@@ -95,7 +97,7 @@ pub fn length_scale(problem: &Problem, extent: &[f64], gravity: &[f64]) -> f64 {
                 .filter(|&a| gravity[a] != 0.0);
             down.and_then(|a| extent.get(a).copied()).unwrap_or(longest)
         }
-        Kind::Dam => extent.iter().copied().fold(f64::INFINITY, f64::min),
+        Kind::Dam | Kind::Snowball => extent.iter().copied().fold(f64::INFINITY, f64::min),
     }
 }
 
@@ -159,12 +161,22 @@ fn seconds_per_particle_step(points: &[&Point], kernel: &str, transfer: &str) ->
     mine.get(mine.len() / 2).copied().unwrap_or(1.0)
 }
 
-/// The modelled cost of `s` in `dim` dimensions: `ppc cells^(dim+1) / cfl` particle-steps
-/// (particles grow as cells^dim, steps as cells / cfl) at the measured seconds per
+/// The modelled cost of `s` in `dim` dimensions: `(ppc^(1/2))^dim cells^(dim+1) / cfl`
+/// particle-steps (`s.ppc` counts a 2D study's particles per cell, so `ppc^(1/2)` per axis;
+/// particles grow as cells^dim, steps as cells / cfl) at the measured seconds per
 /// particle-step.
 fn cost(s: &Settings, dim: usize, points: &[&Point]) -> f64 {
-    f64::from(s.ppc) * s.cells.powi(dim as i32 + 1) / s.cfl
+    f64::from(s.ppc).sqrt().powi(dim as i32) * s.cells.powi(dim as i32 + 1) / s.cfl
         * seconds_per_particle_step(points, &s.kernel, &s.transfer)
+}
+
+/// The particles per cell in `to` dimensions with the spacing of `ppc` in `from` (the same
+/// count per axis): 8 in 3D is 4 in 2D, 9 in 2D is 27 in 3D. `None` when the spacing gives no
+/// whole count (a random sampling's 5 per cell in 3D has no 2D lattice like it).
+pub fn equivalent_ppc(ppc: u32, from: usize, to: usize) -> Option<u32> {
+    let per_axis = f64::from(ppc).powf(1.0 / from as f64).round();
+    let back = per_axis.powi(from as i32);
+    (back == f64::from(ppc)).then(|| per_axis.powi(to as i32) as u32)
 }
 
 /// The fewest particles per cell `advise` proposes: one particle per cell breaks down (the
@@ -324,12 +336,38 @@ mod tests {
     }
 
     #[test]
+    fn particles_per_cell_carry_their_spacing_across_dimensions() {
+        assert_eq!(equivalent_ppc(8, 3, 2), Some(4));
+        assert_eq!(equivalent_ppc(27, 3, 2), Some(9));
+        assert_eq!(equivalent_ppc(4, 2, 3), Some(8));
+        assert_eq!(equivalent_ppc(1, 2, 3), Some(1));
+        assert_eq!(equivalent_ppc(9, 2, 2), Some(9));
+        assert_eq!(equivalent_ppc(5, 3, 2), None);
+        // In 3D, 9 per cell (2D terms) costs 27 / 8 times 4 per cell, not 9 / 4.
+        let p = [point(32.0, 4, "mls", 0.1, 1.0)];
+        let refs: Vec<&Point> = p.iter().collect();
+        let at = |ppc| {
+            cost(
+                &Settings {
+                    ppc,
+                    ..own(32.0, "mls")
+                },
+                3,
+                &refs,
+            )
+        };
+        assert!((at(9) / at(4) - 27.0 / 8.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn length_scales_follow_the_problem() {
         let g = [0.0, -9.8];
         assert_eq!(length_scale(&BAR, &[25.0, 1.0], &g), 25.0);
         assert_eq!(length_scale(&COLLAPSE, &[0.08, 0.16], &g), 0.16);
         assert_eq!(length_scale(&DAM, &[0.1, 0.2], &g), 0.1);
         assert_eq!(problem_for("sand"), Some(COLLAPSE));
-        assert_eq!(problem_for("snow"), None);
+        assert_eq!(length_scale(&SNOWBALL, &[0.2, 0.2], &g), 0.2);
+        assert_eq!(problem_for("snow"), Some(SNOWBALL));
+        assert_eq!(problem_for("von-mises"), None);
     }
 }

@@ -1,7 +1,7 @@
 //! The `pareto` study: error against wall time over dx, particles per cell, kernel, transfer
-//! and CFL for three problems of different kinds (an elastic bar's vibration, a granular
-//! column's runout, a dam break's surge front), and the front of settings no other point
-//! beats on both.
+//! and CFL for four problems of different kinds (an elastic bar's vibration, a granular
+//! column's runout, a dam break's surge front, a snowball's spread on impact), and the front
+//! of settings no other point beats on both.
 
 use crate::chart::{Chart, Scale, Series, Style, colour};
 use crate::point::{OK, Point, Run, errors};
@@ -9,8 +9,8 @@ use crate::{Progress, StudyError, StudyOptions, StudyReport};
 use firn_math::{KernelKind, Real};
 use firn_sim::Transfer;
 use firn_validate::{
-    BAR_LENGTH, BarEnds, BarSettings, Numerics, column_collapse_run, dam_break_run,
-    vibrating_bar_run,
+    BAR_LENGTH, BarEnds, BarSettings, Numerics, SNOWBALL_RADIUS, column_collapse_run,
+    dam_break_run, snowball_run, vibrating_bar_run,
 };
 use plotters::chart::SeriesLabelPosition;
 use plotters::style::RGBColor;
@@ -28,6 +28,8 @@ pub enum Kind {
     Collapse,
     /// [`DAM`].
     Dam,
+    /// [`SNOWBALL`].
+    Snowball,
 }
 
 /// One of the study's problems.
@@ -45,6 +47,9 @@ pub struct Problem {
     pub length_scale: &'static str,
     /// That length (m).
     pub length: f64,
+    /// What a user must know to read its error, where its measure has no converged answer
+    /// (empty where it has one).
+    pub caveat: &'static str,
 }
 
 /// The fixed-free vibrating bar: period error of the first mode (elastic, dynamic).
@@ -55,6 +60,7 @@ pub const BAR: Problem = Problem {
     error: "period",
     length_scale: "the bar's length",
     length: BAR_LENGTH,
+    caveat: "",
 };
 /// The aspect ratio 2 sand column: runout against Lube et al. 2005 (granular).
 pub const COLLAPSE: Problem = Problem {
@@ -64,6 +70,7 @@ pub const COLLAPSE: Problem = Problem {
     error: "runout",
     length_scale: "the column's height",
     length: COLUMN_A * COLUMN_L0,
+    caveat: "",
 };
 /// The n^2 = 2 water column: surge front against a converged run (fluid).
 pub const DAM: Problem = Problem {
@@ -73,9 +80,23 @@ pub const DAM: Problem = Problem {
     error: "front",
     length_scale: "the column's width",
     length: 0.1,
+    caveat: "",
+};
+/// A snowball thrown down at rough ground: its spread over the impact against a converged run
+/// (snow).
+pub const SNOWBALL: Problem = Problem {
+    kind: Kind::Snowball,
+    name: "snowball",
+    material: "snow",
+    error: "spread",
+    length_scale: "the ball's diameter",
+    length: 2.0 * SNOWBALL_RADIUS as f64,
+    caveat: "a breaking snowball's spread does not converge with dx (docs/accuracy.md): the \
+             error is the distance from the study's finest run, 128 cells across, not from a \
+             converged answer",
 };
 /// The problems, in the order run.
-pub const PROBLEMS: [Problem; 3] = [BAR, COLLAPSE, DAM];
+pub const PROBLEMS: [Problem; 4] = [BAR, COLLAPSE, DAM, SNOWBALL];
 
 /// The column's aspect ratio: past Lube's break at 1.8, where the runout law bends.
 const COLUMN_A: f64 = 2.0;
@@ -108,30 +129,41 @@ fn schemes() -> [(KernelKind, Transfer); 5] {
 }
 
 /// Cells across each problem's length scale of its dx sweeps.
-fn resolutions(quick: bool) -> [(Problem, Vec<f64>); 3] {
+fn resolutions(quick: bool) -> [(Problem, Vec<f64>); 4] {
     let bar = vec![25.0, 50.0, 100.0, 200.0];
     if quick {
         [
             (BAR, bar),
             (COLLAPSE, vec![10.0, 20.0]),
             (DAM, vec![8.0, 16.0]),
+            (SNOWBALL, vec![8.0, 16.0]),
         ]
     } else {
         [
             (BAR, bar),
             (COLLAPSE, vec![10.0, 20.0, 40.0]),
             (DAM, vec![8.0, 16.0, 32.0]),
+            (SNOWBALL, vec![8.0, 16.0, 32.0]),
         ]
     }
 }
 
-/// Cells across the dam break's column of its reference run: twice the finest of its sweep.
-fn reference_cells(quick: bool) -> f64 {
-    if quick { 32.0 } else { 64.0 }
+/// The problems measured against a run of their own (no closed form or experiment gives
+/// their measure).
+const REFERENCED: [Problem; 2] = [DAM, SNOWBALL];
+
+/// Cells across the length scale of a problem's reference run: twice the finest of its sweep
+/// (`--quick`: of the full sweep); the snowball's, whose spread does not converge, four times.
+fn reference_cells(problem: &Problem, quick: bool) -> f64 {
+    match (problem.kind, quick) {
+        (_, true) => 32.0,
+        (Kind::Snowball, false) => 128.0,
+        _ => 64.0,
+    }
 }
 
-/// Every run of the study, in order; the dam break's reference comes first.
-fn plan(quick: bool) -> (Trial, Vec<Trial>) {
+/// Every run of the study, in order; the reference runs come first.
+fn plan(quick: bool) -> (Vec<Trial>, Vec<Trial>) {
     let at = |problem: Problem, cells: f64| Numerics::at((problem.length / cells) as Real);
     let mut trials = Vec::new();
     for (problem, cells) in resolutions(quick) {
@@ -171,21 +203,29 @@ fn plan(quick: bool) -> (Trial, Vec<Trial>) {
             });
         }
     }
-    let reference = Trial {
-        problem: DAM,
-        sweep: "reference",
-        num: at(DAM, reference_cells(quick)),
-        cells: reference_cells(quick),
-    };
-    (reference, trials)
+    let references = REFERENCED
+        .iter()
+        .map(|&problem| Trial {
+            problem,
+            sweep: "reference",
+            num: at(problem, reference_cells(&problem, quick)),
+            cells: reference_cells(&problem, quick),
+        })
+        .collect();
+    (references, trials)
 }
 
-/// Runs `t`; `reference` is the dam break's reference front `(T, Z)`, if it has run.
+/// What a problem measured over time, to hold a run against its reference: the dam break's
+/// front `(T, Z)`; the snowball's spread and height `(t, s / R)`, `(t, h / R)`.
+type Histories = Vec<Vec<(f64, f64)>>;
+
+/// Runs `t`; `reference` is the histories of its problem's reference run, if it has one and
+/// it has run.
 fn run_trial(
     t: &Trial,
     opts: &StudyOptions,
-    reference: Option<&[(f64, f64)]>,
-) -> Result<(Point, Vec<(f64, f64)>), StudyError> {
+    reference: Option<&Histories>,
+) -> Result<(Point, Histories), StudyError> {
     let started = std::time::Instant::now();
     let run = Run {
         study: NAME,
@@ -196,7 +236,12 @@ fn run_trial(
         cells: t.cells,
     };
     let pool = opts.pool.clone();
-    let (errors, cost, front) = match t.problem.kind {
+    let against = |i: usize, h: &[(f64, f64)]| {
+        reference
+            .and_then(|r| r.get(i))
+            .map_or(f64::NAN, |r| rms_relative(h, r))
+    };
+    let (errors, cost, histories) = match t.problem.kind {
         Kind::Bar => {
             let s = BarSettings {
                 num: t.num,
@@ -214,16 +259,26 @@ fn run_trial(
         }
         Kind::Dam => {
             let m = dam_break_run(&t.num, pool).map_err(|e| run.failed(e))?;
-            let converged = reference.map_or(f64::NAN, |r| rms_relative(&m.front, r));
-            let e = errors([("front", converged), ("front_experiment", m.error)]);
-            (e, m.cost, m.front)
+            let e = errors([
+                ("front", against(0, &m.front)),
+                ("front_experiment", m.error),
+            ]);
+            (e, m.cost, vec![m.front])
+        }
+        Kind::Snowball => {
+            let m = snowball_run(&t.num, pool).map_err(|e| run.failed(e))?;
+            let e = errors([
+                ("spread", against(0, &m.spread)),
+                ("height", against(1, &m.height)),
+            ]);
+            (e, m.cost, vec![m.spread, m.height])
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    Ok((run.point(errors, OK, wall, cost), front))
+    Ok((run.point(errors, OK, wall, cost), histories))
 }
 
-/// RMS over matching times of `(Z - Z_ref) / Z_ref`.
+/// RMS over matching times of `(Z - Z_ref) / Z_ref` (of any measure over time).
 fn rms_relative(front: &[(f64, f64)], reference: &[(f64, f64)]) -> f64 {
     let sq: f64 = front
         .iter()
@@ -352,7 +407,9 @@ fn markdown(points: &[Point], summary: &ParetoSummary, quick: bool) -> String {
          the first mode against the closed form), an aspect-ratio-{COLUMN_A} sand column (runout \
          against Lube et al. 2005), a dam break (surge front, RMS over Martin and Moyce's times, \
          against a run at twice the finest resolution; `front_experiment` is against Martin and \
-         Moyce 1952). Cells count across the problem's length scale.\n",
+         Moyce 1952), a snowball thrown down at rough ground (the snow's horizontal spread, and \
+         its mean height, RMS over 10 ms steps of the impact, against a run at four times the finest \
+         resolution; neither converges, see docs/accuracy.md). Cells count across the problem's length scale.\n",
         if quick { " (--quick)" } else { "" }
     );
     for problem in PROBLEMS {
@@ -396,17 +453,26 @@ pub fn run(
     opts: &StudyOptions,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<StudyReport, StudyError> {
-    let (reference, trials) = plan(opts.quick);
-    let total = trials.len() + 1;
-    let (first, reference_front) = run_trial(&reference, opts, None)?;
-    progress(Progress {
-        done: 1,
-        total,
-        point: &first,
-    });
-    let mut points = vec![first];
+    let (references, trials) = plan(opts.quick);
+    let total = trials.len() + references.len();
+    let mut points = Vec::with_capacity(total);
+    let mut measured: Vec<(Kind, Histories)> = Vec::new();
+    for t in &references {
+        let (p, h) = run_trial(t, opts, None)?;
+        progress(Progress {
+            done: points.len() + 1,
+            total,
+            point: &p,
+        });
+        points.push(p);
+        measured.push((t.problem.kind, h));
+    }
     for t in &trials {
-        let (p, _) = run_trial(t, opts, Some(&reference_front))?;
+        let reference = measured
+            .iter()
+            .find(|(k, _)| *k == t.problem.kind)
+            .map(|(_, h)| h);
+        let (p, _) = run_trial(t, opts, reference)?;
         progress(Progress {
             done: points.len() + 1,
             total,

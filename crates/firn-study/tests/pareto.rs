@@ -1,4 +1,4 @@
-//! `firn study pareto --quick`: a non-empty, non-dominated front for each of three problems,
+//! `firn study pareto --quick`: a non-empty, non-dominated front for each of four problems,
 //! what the points show, and files that agree and decode.
 
 use firn_study::pareto::{PROBLEMS, ParetoSummary};
@@ -17,7 +17,7 @@ fn summary() -> ParetoSummary {
     serde_json::from_str(&quick().0.summary).expect("the summary line is JSON")
 }
 
-/// The points of `problem` the front is drawn over (the dam break's reference run is not one).
+/// The points of `problem` the front is drawn over (the reference runs are not among them).
 fn swept(problem: &str) -> Vec<&'static Point> {
     quick()
         .0
@@ -42,7 +42,7 @@ fn every_problem_has_a_front_of_points_nothing_beats() {
     assert_eq!(s.study, "pareto");
     assert_eq!(
         s.problems,
-        ["vibrating-bar", "column-collapse", "dam-break"]
+        ["vibrating-bar", "column-collapse", "dam-break", "snowball"]
     );
     for problem in PROBLEMS {
         let points = swept(problem.name);
@@ -144,7 +144,7 @@ fn the_dam_break_converges_but_leads_the_experiment() {
         .0
         .points
         .iter()
-        .find(|p| p.sweep == "reference")
+        .find(|p| p.problem == "dam-break" && p.sweep == "reference")
         .expect("the reference run is a point");
     for p in [reference].into_iter().chain(
         swept("dam-break")
@@ -154,6 +154,36 @@ fn the_dam_break_converges_but_leads_the_experiment() {
         let e = p.error("front_experiment").expect("measured");
         assert!((0.12..0.3).contains(&e), "{}: {e:.3e}", p.settings());
     }
+}
+
+/// A snowball 8 cells across barely spreads on impact (its standard deviation in x stays
+/// within 10% of the round ball's); at 16 cells it spreads nearly as far as at 32, the
+/// reference: measured on the quick sweep, the spread error falls from 33% to 9% (MLS) and
+/// 12% (APIC); FLIP 0.95 only to 17%, and PIC not at all (36% and 35%: its dissipation stops
+/// the spreading). The height, which compaction sets within the first 10 ms, converges too
+/// (MLS 8.5% to 2.6%).
+#[test]
+fn the_snowball_spreads_only_once_resolved() {
+    for transfer in ["mls", "apic"] {
+        let (coarse, fine) = (
+            error_at("snowball", "spread", 8.0, transfer),
+            error_at("snowball", "spread", 16.0, transfer),
+        );
+        assert!(
+            fine < 0.5 * coarse,
+            "{transfer}: spread error {coarse:.3e} -> {fine:.3e}"
+        );
+    }
+    let (coarse, fine) = (
+        error_at("snowball", "height", 8.0, "mls"),
+        error_at("snowball", "height", 16.0, "mls"),
+    );
+    assert!(fine < coarse, "height error {coarse:.3e} -> {fine:.3e}");
+    let (pic, mls) = (
+        error_at("snowball", "spread", 16.0, "pic"),
+        error_at("snowball", "spread", 16.0, "mls"),
+    );
+    assert!(pic > 2.0 * mls, "PIC {pic:.3e}, MLS {mls:.3e} at 16 cells");
 }
 
 #[test]

@@ -13,6 +13,7 @@ mod hydrostatic;
 mod mms;
 mod numerics;
 mod report;
+mod snowball;
 mod viscous;
 
 pub use bar::{
@@ -34,3 +35,6 @@ pub use mms::{
 };
 pub use numerics::{Numerics, RunCost};
 pub use report::{CaseReport, ValidateError};
+pub use snowball::{
+    SNOWBALL_RADIUS, SNOWBALL_SPEED, SNOWBALL_TIMES, SnowballMeasure, snowball_run,
+};
