@@ -457,28 +457,22 @@ pub fn run(
     let total = trials.len() + references.len();
     let mut points = Vec::with_capacity(total);
     let mut measured: Vec<(Kind, Histories)> = Vec::new();
-    for t in &references {
-        let (p, h) = run_trial(t, opts, None)?;
-        progress(Progress {
-            done: points.len() + 1,
-            total,
-            point: &p,
-        });
-        points.push(p);
-        measured.push((t.problem.kind, h));
-    }
-    for t in &trials {
+    // The references run first: each problem's sweep is measured against its own.
+    for t in references.iter().chain(&trials) {
         let reference = measured
             .iter()
             .find(|(k, _)| *k == t.problem.kind)
             .map(|(_, h)| h);
-        let (p, _) = run_trial(t, opts, reference)?;
+        let (p, h) = run_trial(t, opts, reference)?;
         progress(Progress {
             done: points.len() + 1,
             total,
             point: &p,
         });
         points.push(p);
+        if t.sweep == "reference" {
+            measured.push((t.problem.kind, h));
+        }
     }
     let mut front = Vec::new();
     let mut charts = Vec::new();
