@@ -2,12 +2,13 @@
 //! a body of a kind the study covers, and the error a study expects of a body's own settings.
 //!
 //! The method: a body is matched to the `pareto` study's problem of its kind (an elastic body
-//! to the vibrating bar, sand to the column collapse, a fluid to the dam break), and its
-//! resolution is counted in the problem's terms, as cells across the body's length scale
-//! ([`length_scale`]). Errors are assumed to depend on the settings and on that cell count
-//! only, not on the body's size or speed; the cost of a setting is modelled as
-//! `ppc cells^(D+1) / cfl` times the seconds per particle-step the study measured for its
-//! kernel and transfer.
+//! to the vibrating bar, sand to the column collapse, a fluid to the dam break, snow to the
+//! snowball), and its resolution is counted in the problem's terms, as cells across the
+//! body's length scale ([`length_scale`]); particles per cell are counted as the 2D study's
+//! at the same spacing ([`equivalent_ppc`]). Errors are assumed to depend on the settings and
+//! on that cell count only, not on the body's size or speed; the cost of a setting is
+//! modelled as `(ppc^(1/2))^D cells^(D+1) / cfl` times the seconds per particle-step the
+//! study measured for its kernel and transfer.
 
 use crate::pareto::{BAR, COLLAPSE, DAM, Kind, Problem, SNOWBALL};
 use crate::{Point, StudyError};
