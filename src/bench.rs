@@ -57,6 +57,11 @@ pub struct BenchReport {
     pub threads: usize,
     /// Timed steps.
     pub steps: u32,
+    /// Seconds from the start of building the case to its particles binned, before the
+    /// first step: sampling, the bodies and the first binning, which stores the particles in
+    /// binned order (this rank's, in a distributed run).
+    #[serde(default)]
+    pub start_s: f64,
     /// Median wall time of one step (ms).
     pub ms_per_step: f64,
     /// Particles / median step time.
@@ -445,16 +450,18 @@ pub fn run_case_with(
     let pool = crate::run::pool(threads);
     let threads = pool.current_num_threads();
     let share = comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
+    let start = Instant::now();
     let (sim, part, total) = build_share(name, pool, share, share.1)?;
     let comm = comm.map(|c| (c, part));
+    let run = (steps, threads, total, start);
     match sim {
         CaseSim::D2(mut s) => {
             s.set_lanes(knobs.lanes);
-            bench_sim(name, s, (steps, threads, total), knobs, comm)
+            bench_sim(name, s, run, knobs, comm)
         }
         CaseSim::D3(mut s) => {
             s.set_lanes(knobs.lanes);
-            bench_sim(name, s, (steps, threads, total), knobs, comm)
+            bench_sim(name, s, run, knobs, comm)
         }
     }
 }
@@ -462,7 +469,7 @@ pub fn run_case_with(
 fn bench_sim<const D: usize>(
     name: &str,
     mut sim: Simulation<D>,
-    (steps, threads, total_particles): (u32, usize, usize),
+    (steps, threads, total_particles, start): (u32, usize, usize, Instant),
     knobs: Knobs,
     comm: Option<(Box<dyn Comm>, Partition)>,
 ) -> Result<BenchReport, BenchError> {
@@ -475,6 +482,8 @@ fn bench_sim<const D: usize>(
         }
         None => None,
     };
+    sim.bin();
+    let start_s = start.elapsed().as_secs_f64();
     let (median, blocks, mine) = time_steps(&mut sim, steps, halo.as_mut())?;
     let (ranks, per_rank, imbalance, median) = match (halo.as_mut(), mine) {
         (Some(h), Some(mine)) => {
@@ -504,6 +513,7 @@ fn bench_sim<const D: usize>(
         active_blocks: blocks,
         threads,
         steps,
+        start_s,
         ms_per_step: median * 1e3,
         particle_steps_per_s: total_particles as f64 / median,
         peak_rss_bytes: peak_rss_bytes(),

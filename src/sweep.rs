@@ -130,18 +130,19 @@ pub fn bytes_per_particle(r: &BenchReport) -> f64 {
 /// The CSV table of a sweep: one row per case.
 pub fn sweep_csv(reports: &[BenchReport]) -> String {
     let mut s = String::from(
-        "case,material,particles,dx,active_blocks,threads,ms_per_step,particle_steps_per_s,\
-         peak_rss_bytes,sim_heap_bytes,bytes_per_particle\n",
+        "case,material,particles,dx,active_blocks,threads,start_s,ms_per_step,\
+         particle_steps_per_s,peak_rss_bytes,sim_heap_bytes,bytes_per_particle\n",
     );
     for r in reports {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{:.3},{:.0},{},{},{:.1}\n",
+            "{},{},{},{},{},{},{:.2},{:.3},{:.0},{},{},{:.1}\n",
             r.case,
             r.material,
             r.particles,
             r.dx,
             r.active_blocks,
             r.threads,
+            r.start_s,
             r.ms_per_step,
             r.particle_steps_per_s,
             r.peak_rss_bytes,
@@ -236,6 +237,7 @@ mod tests {
             active_blocks: 10,
             threads: 2,
             steps: 3,
+            start_s: 0.5,
             ms_per_step: particles as f64 / rate * 1e3,
             particle_steps_per_s: rate,
             peak_rss_bytes: rss,
@@ -263,7 +265,8 @@ mod tests {
         assert_eq!(csv.lines().count(), 4);
         let row: Vec<&str> = csv.lines().nth(2).unwrap().split(',').collect();
         assert_eq!(row[0], "fluid-1m");
-        assert_eq!(row[10], "180.0", "{csv}");
+        assert_eq!(row[6], "0.50", "{csv}");
+        assert_eq!(row[11], "180.0", "{csv}");
         for stem in ["sweep_throughput", "sweep_memory"] {
             for ext in ["png", "svg"] {
                 let f = dir.join(format!("{stem}.{ext}"));

@@ -139,6 +139,7 @@ fn bench_prints_one_json_line_with_the_contract_keys() {
         "active_blocks",
         "threads",
         "steps",
+        "start_s",
         "ms_per_step",
         "particle_steps_per_s",
         "peak_rss_bytes",
@@ -147,6 +148,7 @@ fn bench_prints_one_json_line_with_the_contract_keys() {
     }
     assert_eq!(v["threads"], 2);
     assert!(v["particle_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(v["start_s"].as_f64().unwrap() > 0.0);
     let o = firn().args(["bench", "--case", "nope"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("fluid-1m"));

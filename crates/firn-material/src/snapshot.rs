@@ -62,10 +62,12 @@ pub trait Snapshot<const D: usize>: Constitutive<D> {
     fn column_values(&self, _s: &Self::State, _out: &mut [f32]) {}
 }
 
+#[inline]
 fn put_matrix<const D: usize>(m: &Matrix<D>, out: &mut Vec<f32>) {
     out.extend_from_slice(m.as_slice());
 }
 
+#[inline]
 fn get_matrix<const D: usize>(w: &[f32]) -> Matrix<D> {
     Matrix::<D>::from_column_slice(&w[..D * D])
 }
@@ -73,15 +75,18 @@ fn get_matrix<const D: usize>(w: &[f32]) -> Matrix<D> {
 /// Words of a kept principal frame (`firn_math::frame`, a unit quaternion).
 const FRAME_WORDS: usize = 4;
 
+#[inline]
 fn get_quat(w: &[f32]) -> Quat {
     [w[0], w[1], w[2], w[3]]
 }
 
 impl<const D: usize> Snapshot<D> for Fluid {
     const WORDS: usize = 1;
+    #[inline]
     fn pack(s: &Real, out: &mut Vec<f32>) {
         out.push(*s);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> Real {
         w[0]
     }
@@ -89,9 +94,11 @@ impl<const D: usize> Snapshot<D> for Fluid {
 
 impl<const D: usize> Snapshot<D> for NeoHookean {
     const WORDS: usize = D * D;
+    #[inline]
     fn pack(s: &Matrix<D>, out: &mut Vec<f32>) {
         put_matrix(s, out);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> Matrix<D> {
         get_matrix(w)
     }
@@ -99,9 +106,11 @@ impl<const D: usize> Snapshot<D> for NeoHookean {
 
 impl Snapshot<2> for FixedCorotated {
     const WORDS: usize = 4;
+    #[inline]
     fn pack(s: &Matrix<2>, out: &mut Vec<f32>) {
         put_matrix(s, out);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> Matrix<2> {
         get_matrix(w)
     }
@@ -109,10 +118,12 @@ impl Snapshot<2> for FixedCorotated {
 
 impl Snapshot<3> for FixedCorotated {
     const WORDS: usize = 13;
+    #[inline]
     fn pack(s: &Corotated3, out: &mut Vec<f32>) {
         put_matrix(&s.f, out);
         out.extend_from_slice(&s.q);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> Corotated3 {
         Corotated3 {
             f: get_matrix(w),
@@ -124,11 +135,13 @@ impl Snapshot<3> for FixedCorotated {
 impl<const D: usize> Snapshot<D> for Snow {
     const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[JP];
+    #[inline]
     fn pack(s: &SnowState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.jp);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> SnowState<D> {
         SnowState {
             fe: get_matrix(w),
@@ -144,12 +157,14 @@ impl<const D: usize> Snapshot<D> for Snow {
 impl<const D: usize> Snapshot<D> for VariedSnow {
     const WORDS: usize = D * D + 2 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[JP];
+    #[inline]
     fn pack(s: &VariedSnowState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.jp);
         out.push(s.hardness);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> VariedSnowState<D> {
         VariedSnowState {
             fe: get_matrix(w),
@@ -166,11 +181,13 @@ impl<const D: usize> Snapshot<D> for VariedSnow {
 impl<const D: usize> Snapshot<D> for Sand {
     const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
+    #[inline]
     fn pack(s: &SandState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.q);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> SandState<D> {
         SandState {
             fe: get_matrix(w),
@@ -186,12 +203,14 @@ impl<const D: usize> Snapshot<D> for Sand {
 impl<const D: usize> Snapshot<D> for CorrectedSand {
     const WORDS: usize = D * D + 2 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
+    #[inline]
     fn pack(s: &CorrectedSandState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.q);
         out.push(s.vc);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> CorrectedSandState<D> {
         CorrectedSandState {
             fe: get_matrix(w),
@@ -207,10 +226,12 @@ impl<const D: usize> Snapshot<D> for CorrectedSand {
 
 impl<const D: usize> Snapshot<D> for ViscousFluid {
     const WORDS: usize = 1 + D * D;
+    #[inline]
     fn pack(s: &ViscousState<D>, out: &mut Vec<f32>) {
         out.push(s.j);
         put_matrix(&s.tau_v, out);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> ViscousState<D> {
         ViscousState {
             j: w[0],
@@ -222,11 +243,13 @@ impl<const D: usize> Snapshot<D> for ViscousFluid {
 impl<const D: usize> Snapshot<D> for VonMises {
     const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
+    #[inline]
     fn pack(s: &VonMisesState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.alpha);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> VonMisesState<D> {
         VonMisesState {
             fe: get_matrix(w),
@@ -242,11 +265,13 @@ impl<const D: usize> Snapshot<D> for VonMises {
 impl<const D: usize> Snapshot<D> for Fracture {
     const WORDS: usize = D * D + 1 + FRAME_WORDS;
     const COLUMNS: &'static [Column] = &[DAMAGE];
+    #[inline]
     fn pack(s: &FractureState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.f, out);
         out.push(s.kappa);
         out.extend_from_slice(&s.frame);
     }
+    #[inline]
     fn unpack(w: &[f32]) -> FractureState<D> {
         FractureState {
             f: get_matrix(w),

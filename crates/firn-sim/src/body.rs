@@ -2,6 +2,7 @@
 
 use crate::config::Transfer;
 use crate::kept::KeptTiles;
+use crate::permute::Permuter;
 use crate::slots::Slots;
 use crate::snapshot::{StateReader, StateWriter};
 use crate::stencil::particle_block;
@@ -160,21 +161,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         self.code.resize(n, firn_grid::stay_code(D));
     }
 
-    /// Store the particles in binned order again once the order has drifted far from the
-    /// stored one: P2G and G2P read through the order, and a block whose particles lie in
-    /// many separate runs of the arrays costs a cache miss per run. More than one run start
-    /// per [`LOCAL_RUN`] particles triggers [`Body::store_binned`].
-    fn keep_local(&mut self) {
-        let breaks = self
-            .order
-            .par_windows(2)
-            .filter(|w| w[1] != w[0].wrapping_add(1))
-            .count();
-        if breaks * LOCAL_RUN > self.order.len() {
-            self.store_binned();
-        }
-    }
-
     /// The order [`BodyDyn::save`] writes the particles in: the binned order, or the stored
     /// order while particles appended since the last binning (an emit) have none yet.
     fn saved_order(&self) -> std::borrow::Cow<'_, [u32]> {
@@ -184,39 +170,6 @@ impl<const D: usize, M: Constitutive<D>> Body<D, M> {
         } else {
             std::borrow::Cow::Owned((0..n as u32).collect())
         }
-    }
-
-    /// Permute the arrays into binned order; the order becomes the identity. The five arrays
-    /// are permuted independently (in parallel), each in place.
-    fn store_binned(&mut self) {
-        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
-            return;
-        }
-        let order = &self.order;
-        let (x, v, c, s, id) = (
-            &mut self.x,
-            &mut self.v,
-            &mut self.c,
-            &mut self.s,
-            &mut self.id,
-        );
-        rayon::join(
-            || rayon::join(|| permute_in_place(x, order), || permute_in_place(v, order)),
-            || {
-                rayon::join(
-                    || permute_in_place(c, order),
-                    || {
-                        rayon::join(
-                            || permute_in_place(s, order),
-                            || permute_in_place(id, order),
-                        )
-                    },
-                )
-            },
-        );
-        let n = self.x.len() as u32;
-        self.order.clear();
-        self.order.extend(0..n);
     }
 
     fn p2g_impl<K: Kernel, const GRAD: bool>(&mut self, ctx: &StepCtx<D>, blocks: Range<u32>) {
@@ -475,6 +428,40 @@ pub(crate) fn block_of<const D: usize>(
     }
 }
 
+impl<const D: usize, M: Snapshot<D>> Body<D, M> {
+    /// Store the particles in binned order again once the order has drifted far from the
+    /// stored one: P2G and G2P read through the order, and a block whose particles lie in
+    /// many separate runs of the arrays costs a cache miss per run. More than one run start
+    /// per [`LOCAL_RUN`] particles triggers [`Body::store_binned`].
+    fn keep_local(&mut self) {
+        let breaks = self
+            .order
+            .par_windows(2)
+            .filter(|w| w[1] != w[0].wrapping_add(1))
+            .count();
+        if breaks * LOCAL_RUN > self.order.len() {
+            self.store_binned();
+        }
+    }
+
+    /// Permute the arrays into binned order ([`Permuter`]); the order becomes the identity.
+    fn store_binned(&mut self) {
+        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return;
+        }
+        let mut p = Permuter::new(&self.order);
+        p.reals(&mut self.x);
+        p.reals(&mut self.v);
+        p.reals(&mut self.c);
+        p.states::<M, D>(&mut self.s);
+        p.ids(&mut self.id);
+        drop(p);
+        let n = self.x.len() as u32;
+        self.order.clear();
+        self.order.extend(0..n);
+    }
+}
+
 impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
     fn name(&self) -> &str {
         &self.name
@@ -580,6 +567,9 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             .collect();
         let sorted = self.binning.full_sort(&blocks);
         self.order = sorted.iter().map(|&k| seq[k as usize]).collect();
+        // Freed before the arrays are stored in binned order: its 12 bytes per particle (3D)
+        // make room for the permuter's scratch.
+        drop((blocks, seq));
         self.code.resize(n, firn_grid::stay_code(D));
         self.keep_local();
     }
@@ -748,30 +738,6 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
         self.order.clear();
         self.order.extend(0..n as u32);
         Ok(())
-    }
-}
-
-/// `a[k] = a[order[k]]` for every `k`, in place (`order` a permutation): each cycle of the
-/// permutation is walked once, its first entry held aside, so no second copy of the array is
-/// needed (one bit per entry marks those done).
-fn permute_in_place<A: Copy>(a: &mut [A], order: &[u32]) {
-    let mut done = vec![0u64; order.len().div_ceil(64)];
-    for start in 0..order.len() {
-        if done[start / 64] >> (start % 64) & 1 == 1 || order[start] as usize == start {
-            continue;
-        }
-        let held = a[start];
-        let mut k = start;
-        loop {
-            done[k / 64] |= 1 << (k % 64);
-            let from = order[k] as usize;
-            if from == start {
-                a[k] = held;
-                break;
-            }
-            a[k] = a[from];
-            k = from;
-        }
     }
 }
 

@@ -28,6 +28,7 @@ mod kept;
 mod lanes;
 pub mod migrate;
 mod overlap;
+mod permute;
 pub mod place;
 mod report;
 mod simulation;
