@@ -266,7 +266,7 @@ pub fn build_case(
 /// The share of rank `share.0` of `share.1` of the case [`build_case`] builds for `ranks`
 /// ranks, the partition it belongs to ([`Partition::single`] for one share), and the whole
 /// case's particle count.
-fn build_share(
+pub(crate) fn build_share(
     name: &str,
     pool: Arc<rayon::ThreadPool>,
     share: (usize, usize),

@@ -54,6 +54,7 @@ pub mod render;
 mod resume;
 mod resume_whole;
 pub mod run;
+pub mod scaling;
 pub mod stepper;
 pub mod study;
 pub mod sweep;

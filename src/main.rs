@@ -173,6 +173,11 @@ enum Command {
         /// other.
         #[arg(long, default_value = "on", value_parser = ["on", "off"])]
         overlap: String,
+        /// Time thread scaling in one process: the timed steps alternate between A and B
+        /// worker threads (same bits either way); prints each one's median step time and the
+        /// median of the paired ratios. `--steps` counts the pairs.
+        #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B", conflicts_with_all = ["sweep", "threads"])]
+        scaling: Vec<usize>,
         /// Print JSON (the only format; accepted for scripts).
         #[arg(long)]
         json: bool,
@@ -456,6 +461,35 @@ fn main() -> ExitCode {
             match firn::sweep::run_sweep(&exe, &cases, steps, threads, &out, done) {
                 Ok(_) => {
                     println!("wrote {}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Bench {
+            case: Some(case),
+            steps,
+            scaling,
+            ..
+        } if !scaling.is_empty() => {
+            let [a, b] = scaling[..] else {
+                eprintln!("error: --scaling takes two thread counts, as `1,2`");
+                return ExitCode::from(2);
+            };
+            if let Some(Err(e)) = [a, b]
+                .map(firn::run::check_threads)
+                .into_iter()
+                .find(Result::is_err)
+            {
+                eprintln!("error: --scaling: {e}");
+                return ExitCode::from(2);
+            }
+            match firn::scaling::run_scaling(&case, steps, [a, b]) {
+                Ok(r) => {
+                    println!("{}", serde_json::to_string(&r).unwrap_or_default());
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

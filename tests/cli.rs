@@ -155,6 +155,35 @@ fn bench_prints_one_json_line_with_the_contract_keys() {
 }
 
 #[test]
+fn bench_scaling_alternates_two_thread_counts_in_one_run() {
+    let o = firn()
+        .args([
+            "bench",
+            "--case",
+            "fluid-131k",
+            "--steps",
+            "1",
+            "--scaling",
+            "1,2",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    assert_eq!(v["threads"], serde_json::json!([1, 2]));
+    assert!(v["speedup"].as_f64().unwrap() > 0.0, "{v}");
+    for bad in ["1", "1,2,3"] {
+        let o = firn()
+            .args(["bench", "--case", "fluid-131k", "--scaling", bad])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "--scaling {bad}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("two thread counts"));
+    }
+}
+
+#[test]
 fn bench_sweep_runs_each_case_in_its_own_process_and_charts_them() {
     let dir = tempdir("bench-sweep");
     let out = dir.join("sweep");

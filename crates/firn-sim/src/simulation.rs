@@ -135,6 +135,13 @@ impl<const D: usize> Simulation<D> {
         &self.config
     }
 
+    /// Run the next steps on `pool`. A step gives the same bits on any number of threads, so
+    /// this changes only how fast the run goes (`firn bench --scaling` alternates two pools
+    /// step by step to time one against the other under the same load).
+    pub fn set_pool(&mut self, pool: Arc<rayon::ThreadPool>) {
+        self.pool = pool;
+    }
+
     /// Choose the scatter and gather kernels ([`SimConfig::lanes`]); the state is untouched.
     pub fn set_lanes(&mut self, lanes: crate::Lanes) {
         self.config.lanes = lanes;

@@ -152,6 +152,40 @@ mod tests {
         }
     }
 
+    /// Positions and velocities of every body, as bits.
+    fn state_bits<const D: usize>(sim: &Simulation<D>) -> Vec<u32> {
+        sim.bodies()
+            .iter()
+            .flat_map(|b| b.positions().iter().chain(b.velocities()))
+            .flat_map(|p| p.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+            .collect()
+    }
+
+    #[test]
+    fn switching_pools_between_steps_changes_no_bit() {
+        // Waves are sized by the pool's threads, so each switch changes the waves too.
+        let pools: Vec<Arc<rayon::ThreadPool>> = [1, 3, 2]
+            .map(|t| {
+                Arc::new(
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(t)
+                        .build()
+                        .expect("a thread pool"),
+                )
+            })
+            .into();
+        let mut steady = two_bodies::<3>(16, Transfer::Mls, KernelKind::Quadratic);
+        let mut switched = two_bodies::<3>(16, Transfer::Mls, KernelKind::Quadratic);
+        for k in 0..6 {
+            switched.set_pool(Arc::clone(&pools[k % 3]));
+            let dt = steady.stable_dt();
+            assert_eq!(dt, switched.stable_dt(), "step {k}");
+            steady.step(dt).expect("a stable step");
+            switched.step(dt).expect("a stable step");
+        }
+        assert_eq!(state_bits(&steady), state_bits(&switched));
+    }
+
     fn cover(blocks: &[&[BlockKey]], waves: &[Vec<Range<u32>>]) {
         for (set, b) in blocks.iter().enumerate() {
             let mut next = 0;
