@@ -567,8 +567,8 @@ impl<const D: usize, M: Snapshot<D>> BodyDyn<D> for Body<D, M> {
             .collect();
         let sorted = self.binning.full_sort(&blocks);
         self.order = sorted.iter().map(|&k| seq[k as usize]).collect();
-        // Freed before the arrays are stored in binned order: its 12 bytes per particle (3D)
-        // make room for the permuter's scratch.
+        // Freed before the arrays are stored in binned order: their 16 bytes per particle
+        // (12 in 2D) make room for the permuter's 12 bytes of scratch.
         drop((blocks, seq));
         self.code.resize(n, firn_grid::stay_code(D));
         self.keep_local();
