@@ -68,9 +68,20 @@ pub struct SparseGrid<const D: usize> {
     /// (`BLOCK_SIDE` nodes, consecutive in block and tile alike).
     octant_rows: Vec<u32>,
     cursor: Vec<u32>,
-    touched: Vec<u32>,
+    touched: WaveTouched,
     /// What the index above was built from, to skip a rebuild that would change nothing.
     built: Built<D>,
+}
+
+/// The blocks each wave of a fold touches ([`SparseGrid::fold_wave`]), kept from one fold to
+/// the next: they depend only on the index and the wave's ranges, and most steps keep both,
+/// so a step need not collect and sort them again for every wave.
+#[derive(Clone, Debug, Default)]
+struct WaveTouched {
+    /// Per wave of a fold, in order: its ranges and the slots it touches, sorted, distinct.
+    waves: Vec<(Vec<Range<u32>>, Vec<u32>)>,
+    /// The number of the next wave ([`SparseGrid::begin_fold`] resets it).
+    next: usize,
 }
 
 /// The input of the last [`SparseGrid::rebuild`]: every set's particle blocks back to back,
@@ -159,7 +170,7 @@ impl<const D: usize> SparseGrid<D> {
             targets: Vec::new(),
             octant_rows,
             cursor: Vec::new(),
-            touched: Vec::new(),
+            touched: WaveTouched::default(),
             built: Built::default(),
         }
     }
@@ -235,7 +246,10 @@ impl<const D: usize> SparseGrid<D> {
             + self.src_start.capacity() * 4
             + self.map.capacity() * 16
             + self.targets.iter().map(|t| t.capacity() * 4).sum::<usize>()
-            + (self.cursor.capacity() + self.touched.capacity()) * 4
+            + self.cursor.capacity() * 4
+            + (self.touched.waves.iter())
+                .map(|(w, t)| w.capacity() * 8 + t.capacity() * 4)
+                .sum::<usize>()
             + self.built.blocks.capacity() * 4 * D
     }
 
@@ -253,6 +267,7 @@ impl<const D: usize> SparseGrid<D> {
             return;
         }
         self.built.record(particle_blocks, self.ownership);
+        self.touched.waves.clear();
         self.map.clear();
         self.keys.clear();
         for blocks in particle_blocks {
@@ -344,6 +359,7 @@ impl<const D: usize> SparseGrid<D> {
                 Some(&s) => s,
                 None => {
                     self.built.valid = false;
+                    self.touched.waves.clear();
                     let s = self.keys.len() as u32;
                     self.map.insert(k, s);
                     self.keys.push(k);
@@ -406,6 +422,7 @@ impl<const D: usize> SparseGrid<D> {
         let n = self.keys.len();
         self.cursor.clear();
         self.cursor.extend_from_slice(&self.src_start[..n]);
+        self.touched.next = 0;
     }
 
     /// Add one wave of tiles: `wave[set]` is the range of that set's particle blocks whose
@@ -419,19 +436,28 @@ impl<const D: usize> SparseGrid<D> {
         let stride = self.stride();
         // The blocks this wave writes into, in slot order: a wave touches about 8 blocks per
         // particle block, so the fold never walks the whole grid (at 64M particles that would
-        // be 150k blocks times a thousand waves a step).
-        let mut touched = std::mem::take(&mut self.touched);
-        touched.clear();
-        for (set, r) in wave.iter().enumerate() {
-            for b in r.clone() {
-                touched.extend_from_slice(self.targets(set, b as usize));
+        // be 150k blocks times a thousand waves a step). Kept from the last fold while the
+        // index and this wave's ranges are the same.
+        let k = self.touched.next;
+        self.touched.next += 1;
+        let mut kept = std::mem::take(&mut self.touched.waves);
+        if kept.get(k).is_none_or(|(w, _)| w.as_slice() != wave) {
+            let mut touched = Vec::new();
+            for (set, r) in wave.iter().enumerate() {
+                for b in r.clone() {
+                    touched.extend_from_slice(self.targets(set, b as usize));
+                }
             }
+            touched.sort_unstable();
+            touched.dedup();
+            // The later waves were cut for another plan.
+            kept.truncate(k);
+            kept.push((wave.to_vec(), touched));
         }
-        touched.sort_unstable();
-        touched.dedup();
+        let touched = &kept[k].1;
         let mut data = std::mem::take(&mut self.data);
         let mut cursor = std::mem::take(&mut self.cursor);
-        let work = carve(&touched, stride, &mut data, &mut cursor);
+        let work = carve(touched, stride, &mut data, &mut cursor);
         let this = &*self;
         work.into_par_iter().for_each(|(s, block, at)| {
             let srcs = &this.srcs[*at as usize..this.src_start[s + 1] as usize];
@@ -452,7 +478,7 @@ impl<const D: usize> SparseGrid<D> {
         });
         self.data = data;
         self.cursor = cursor;
-        self.touched = touched;
+        self.touched.waves = kept;
     }
 
     /// Re-sum the blocks in `slots` as contributions from other ranks followed by the local

@@ -44,6 +44,8 @@ pub struct Simulation<const D: usize> {
     /// id is never reused.
     pub(crate) next_id: u32,
     pub(crate) binned: bool,
+    /// The last P2G's waves, kept while the particle blocks stay.
+    pub(crate) wave_plan: crate::waves::KeptPlan,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -90,6 +92,7 @@ impl<const D: usize> Simulation<D> {
             emit_debt: vec![0.0; n_emitters],
             next_id,
             binned: false,
+            wave_plan: Default::default(),
             config,
         };
         // Every particle must start inside the domain, clear of the stencil's reach.

@@ -11,7 +11,7 @@ use crate::migrate::{Part, PartSrc};
 use crate::overlap::{self, overlapped};
 use crate::simulation::{Simulation, StepStats};
 use crate::transfer::{Fault, G2pOutcome};
-use crate::waves::{self, WAVE_BLOCKS_PER_THREAD};
+use crate::waves::WAVE_BLOCKS_PER_THREAD;
 use firn_grid::{BlockKey, Ownership, Tiles, nodes_per_tile};
 use firn_math::{Real, Vector};
 use std::sync::Arc;
@@ -114,12 +114,13 @@ impl<const D: usize> Simulation<D> {
                 b.begin_keeping(own, channels * nodes_per_tile(D));
             }
         }
+        let mut kept = std::mem::take(&mut self.wave_plan);
         let keys: Vec<&[BlockKey]> = self.bodies.iter().map(|b| b.block_keys()).collect();
-        let plan = waves::plan(&keys, per_wave);
+        let plan = kept.plan(&keys, per_wave);
         let pool = Arc::clone(&self.pool);
         pool.install(|| {
             self.grid.begin_fold();
-            for wave in &plan {
+            for wave in plan {
                 for (b, r) in self.bodies.iter_mut().zip(wave) {
                     b.p2g(&ctx, kernel, r.clone());
                 }
@@ -132,6 +133,7 @@ impl<const D: usize> Simulation<D> {
                 }
             }
         });
+        self.wave_plan = kept;
     }
 
     /// Phase 2: momentum to velocity, gravity, walls and colliders on the owned blocks, then

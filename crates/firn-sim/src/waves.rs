@@ -68,6 +68,35 @@ pub(crate) fn plan(keys: &[&[BlockKey]], per_wave: Option<usize>) -> Vec<Vec<Ran
     waves
 }
 
+/// The last [`plan`] and what it was cut from, kept while the particle blocks and the wave
+/// size stay the same, as they do in most steps: cutting the waves sorts every particle
+/// block's key.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct KeptPlan {
+    keys: Vec<Vec<BlockKey>>,
+    per_wave: Option<usize>,
+    waves: Vec<Vec<Range<u32>>>,
+}
+
+impl KeptPlan {
+    /// The waves [`plan`] cuts from `keys` and `per_wave`, cut again only when either changed.
+    pub(crate) fn plan(
+        &mut self,
+        keys: &[&[BlockKey]],
+        per_wave: Option<usize>,
+    ) -> &[Vec<Range<u32>>] {
+        let same = self.per_wave == per_wave
+            && self.keys.len() == keys.len()
+            && self.keys.iter().zip(keys).all(|(a, b)| a.as_slice() == *b);
+        if !same {
+            self.waves = plan(keys, per_wave);
+            self.keys = keys.iter().map(|k| k.to_vec()).collect();
+            self.per_wave = per_wave;
+        }
+        &self.waves
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,6 +213,23 @@ mod tests {
             switched.step(dt).expect("a stable step");
         }
         assert_eq!(state_bits(&steady), state_bits(&switched));
+    }
+
+    #[test]
+    fn a_kept_plan_is_cut_again_when_the_blocks_or_the_wave_size_change() {
+        let a = morton_keys((0..64).map(|i| [i % 4, (i / 4) % 4, i / 16]));
+        let b = morton_keys((0..27).map(|i| [2 + i % 3, 1 + (i / 3) % 3, i / 9]));
+        let mut kept = KeptPlan::default();
+        for (sets, per_wave) in [
+            (vec![&a[..], &b[..]], Some(7)),
+            (vec![&a[..], &b[..]], Some(7)),
+            (vec![&a[..], &b[..]], Some(5)),
+            (vec![&a[..40], &b[..]], Some(5)),
+            (vec![&a[..40]], Some(5)),
+            (vec![&a[..40]], None),
+        ] {
+            assert_eq!(kept.plan(&sets, per_wave), plan(&sets, per_wave).as_slice());
+        }
     }
 
     fn cover(blocks: &[&[BlockKey]], waves: &[Vec<Range<u32>>]) {
