@@ -58,6 +58,7 @@ pub mod scaling;
 pub mod stepper;
 pub mod study;
 pub mod sweep;
+pub mod versus;
 mod volume;
 
 #[doc(inline)]

@@ -145,7 +145,7 @@ enum Command {
     /// (each in its own process) and chart throughput and memory against particle count.
     Bench {
         /// Case name (fluid-131k, fluid-1m, corotated-131k, corotated-1m, ...).
-        #[arg(long, required_unless_present = "sweep")]
+        #[arg(long, required_unless_present_any = ["sweep", "versus"])]
         case: Option<String>,
         /// Run the sweep: the cases named with --cases, or fluid and fixed-corotated from 131k
         /// to 64M particles; writes sweep.csv, sweep.json and two charts into --out.
@@ -178,6 +178,12 @@ enum Command {
         /// median of the paired ratios. `--steps` counts the pairs.
         #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B", conflicts_with_all = ["sweep", "threads"])]
         scaling: Vec<usize>,
+        /// Time cases against each other in one process: every case is built, then the timed
+        /// steps go round them, one step of each per round in a turning order; prints each
+        /// one's median step time and the median of its per-round throughput over the first
+        /// case's. `--steps` counts the rounds.
+        #[arg(long, value_delimiter = ',', num_args = 1, value_name = "A,B,...", conflicts_with_all = ["case", "sweep", "scaling"])]
+        versus: Vec<String>,
         /// Print JSON (the only format; accepted for scripts).
         #[arg(long)]
         json: bool,
@@ -461,6 +467,27 @@ fn main() -> ExitCode {
             match firn::sweep::run_sweep(&exe, &cases, steps, threads, &out, done) {
                 Ok(_) => {
                     println!("wrote {}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Bench {
+            steps,
+            threads,
+            versus,
+            ..
+        } if !versus.is_empty() => {
+            if versus.len() < 2 {
+                eprintln!("error: --versus takes two or more cases, as `snow-1m,sand-1m`");
+                return ExitCode::from(2);
+            }
+            match firn::versus::run_versus(&versus, steps, threads) {
+                Ok(r) => {
+                    println!("{}", serde_json::to_string(&r).unwrap_or_default());
                     ExitCode::SUCCESS
                 }
                 Err(e) => {

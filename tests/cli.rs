@@ -184,6 +184,43 @@ fn bench_scaling_alternates_two_thread_counts_in_one_run() {
 }
 
 #[test]
+fn bench_versus_times_cases_round_by_round_in_one_run() {
+    let o = firn()
+        .args(["bench", "--versus", "fluid-131k,corotated-131k"])
+        .args(["--steps", "2", "--threads", "1"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap();
+    assert_eq!(
+        (v["threads"].as_u64(), v["rounds"].as_u64()),
+        (Some(1), Some(2))
+    );
+    let cases = v["cases"].as_array().unwrap();
+    let names: Vec<_> = cases.iter().map(|c| c["case"].as_str().unwrap()).collect();
+    assert_eq!(names, ["fluid-131k", "corotated-131k"]);
+    assert_eq!(cases[0]["vs_first"].as_f64(), Some(1.0));
+    assert!(cases[1]["vs_first"].as_f64().unwrap() > 0.0, "{v}");
+    for (args, says) in [
+        (&["--versus", "fluid-131k"][..], "two or more cases"),
+        (
+            &["--versus", "fluid-131k,nope"][..],
+            "unknown bench case `nope`",
+        ),
+        (
+            &["--versus", "fluid-131k,fluid-131k", "--case", "fluid-131k"][..],
+            "cannot be used",
+        ),
+    ] {
+        let o = firn().arg("bench").args(args).output().unwrap();
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
+
+#[test]
 fn bench_sweep_runs_each_case_in_its_own_process_and_charts_them() {
     let dir = tempdir("bench-sweep");
     let out = dir.join("sweep");
