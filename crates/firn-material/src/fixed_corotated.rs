@@ -5,7 +5,7 @@ use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, advance_f, finite};
 use firn_math::{
     Lane, LaneMatrix, Matrix, Matrix2, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal,
-    Svd, Vector, det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows,
+    Svd, Vector, array_fn, det, lane_matrix, polar, polar3_warm, polar3_warm_lanes, quat_rows,
     quat_to_matrix,
 };
 
@@ -172,10 +172,9 @@ impl Constitutive<3> for FixedCorotated {
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[Corotated3; SIMD_WIDTH], n: usize) -> LaneMatrix<3> {
         let at = |l: usize| &s[l.min(n - 1)];
-        let f: LaneMatrix<3> = std::array::from_fn(|a| {
-            std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| at(l).f[(a, b)])))
-        });
-        let q = [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| at(l).q[c])));
+        let f: LaneMatrix<3> =
+            array_fn(|a| array_fn(|b| SimdReal::new(array_fn(|l| at(l).f[(a, b)]))));
+        let q = array_fn(|c| SimdReal::new(array_fn(|l| at(l).q[c])));
         let r = quat_rows(&q);
         let j = f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1])
             - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
@@ -183,8 +182,8 @@ impl Constitutive<3> for FixedCorotated {
         let two_mu = SimdReal::splat(2.0 * self.lame.mu);
         let one = SimdReal::splat(1.0);
         let diag = SimdReal::splat(self.lame.lambda) * (j - one) * j;
-        std::array::from_fn(|a| {
-            std::array::from_fn(|b| {
+        array_fn(|a| {
+            array_fn(|b| {
                 let d = |k: usize| f[a][k] - r[a][k];
                 let t = (d(0) * f[b][0] + d(1) * f[b][1] + d(2) * f[b][2]) * two_mu;
                 if a == b { t + diag } else { t }
@@ -229,15 +228,14 @@ impl Constitutive<3> for FixedCorotated {
         for (l, s) in s.iter_mut().enumerate().take(n) {
             s.f = advance_f(&s.f, &lane_matrix(grad_v, l), dt);
         }
-        let f: LaneMatrix<3> = std::array::from_fn(|a| {
-            std::array::from_fn(|b| SimdReal::new(std::array::from_fn(|l| s[l].f[(a, b)])))
-        });
-        let mut q = [0, 1, 2, 3].map(|c| SimdReal::new(std::array::from_fn(|l| s[l].q[c])));
+        let f: LaneMatrix<3> =
+            array_fn(|a| array_fn(|b| SimdReal::new(array_fn(|l| s[l].f[(a, b)]))));
+        let mut q: [SimdReal; 4] = array_fn(|c| SimdReal::new(array_fn(|l| s[l].q[c])));
         let scalar = polar3_warm_lanes(&f, &mut q);
-        let q = q.map(|c| c.to_array());
+        let q = array_fn::<_, 4>(|c| q[c].to_array());
         for (l, s) in s.iter_mut().enumerate().take(n) {
             if scalar & (1 << l) == 0 {
-                s.q = std::array::from_fn(|c| q[c][l]);
+                s.q = array_fn(|c| q[c][l]);
             } else {
                 polar3_warm(&s.f, &mut s.q);
             }

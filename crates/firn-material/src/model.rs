@@ -97,7 +97,7 @@ pub trait Constitutive<const D: usize>: Clone + Send + Sync + 'static {
                 }
             }
         }
-        tau.map(|row| row.map(SimdReal::new))
+        firn_math::array_fn(|a| firn_math::array_fn(|b| SimdReal::new(tau[a][b])))
     }
 
     /// Stored (elastic) energy per unit *reference* volume `psi` (J/m^3, J/m^2 per metre of

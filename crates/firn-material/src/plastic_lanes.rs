@@ -11,8 +11,8 @@
 
 use firn_math::{
     LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector,
-    frame_of, frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept, svd_warm,
-    svd_warm_lanes,
+    array_fn, frame_of, frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept,
+    svd_warm, svd_warm_lanes,
 };
 
 /// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
@@ -194,8 +194,8 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
                 }
             }
         }
-        let (projected, kept) = project(&sigma.map(SimdReal::new));
-        let projected = projected.map(|p| p.to_array());
+        let (projected, kept) = project(&array_fn(|i| SimdReal::new(sigma[i])));
+        let projected: [[Real; SIMD_WIDTH]; D] = array_fn(|i| projected[i].to_array());
         for (s, (l, d)) in s.iter_mut().zip(d.iter().enumerate()) {
             if let Some(d) = d {
                 let fe = d.rebuild(&Vector::<D>::from_fn(|i, _| projected[i][l]));
@@ -294,7 +294,8 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
                 }
             }
         }
-        let t = principal(&sigma.map(SimdReal::new)).map(|t| t.to_array());
+        let t = principal(&array_fn(|i| SimdReal::new(sigma[i])));
+        let t: [[Real; SIMD_WIDTH]; D] = array_fn(|i| t[i].to_array());
         let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
         for (l, d) in d.iter().enumerate() {
             if let Some(d) = d {

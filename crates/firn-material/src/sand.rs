@@ -204,7 +204,8 @@ impl Sand {
     /// Friction angle (radians) at hardening state `q` (Klar 2016, eq. 29), of a particle or
     /// of a batch on lanes (the same bits on each lane; [`Lane::exp`]).
     pub fn friction_angle<T: Lane>(&self, q: T) -> T {
-        let [h0, h1, h2, h3] = self.hardening.map(T::splat);
+        let h = self.hardening;
+        let [h0, h1, h2, h3] = firn_math::array_fn(|i| T::splat(h[i]));
         (h0 + (h1 * q - h3) * (-h2 * q).exp()) * T::splat((1.0 as Real).to_radians())
     }
 

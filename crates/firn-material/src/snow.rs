@@ -129,7 +129,8 @@ impl Snow {
     /// [`Snow::hardened`] of a particle or of a batch on lanes (the same bits on each lane).
     #[inline(always)]
     fn hardened_lanes<T: Lane>(&self, jp: T) -> (T, T) {
-        let [lo, hi] = self.hardening_range.map(T::splat);
+        let range = self.hardening_range;
+        let [lo, hi] = firn_math::array_fn(|i| T::splat(range[i]));
         let exponent = T::splat(self.hardening) * (T::splat(1.0) - jp);
         let h = exponent.min(T::splat(20.0)).exp().clamp(lo, hi);
         (T::splat(self.lame.mu) * h, T::splat(self.lame.lambda) * h)

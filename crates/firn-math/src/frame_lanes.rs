@@ -11,7 +11,7 @@
 //! scalar function on.
 
 use crate::frame::{FIT_TOLERANCE, JACOBI_TOLERANCE, MAX_SWEEPS, SMALL_ANGLE};
-use crate::simd::{LaneMatrix, SimdReal};
+use crate::simd::{LaneMatrix, SimdReal, array_fn};
 use crate::{Real, Svd, Vector3, quat_rows};
 
 /// Three lanes of a column (or row) of a batch of 3x3 matrices.
@@ -99,21 +99,19 @@ fn column(m: &LaneMatrix<3>, i: usize) -> Column {
 /// `a b`.
 #[inline(always)]
 fn mul(a: &LaneMatrix<3>, b: &LaneMatrix<3>) -> LaneMatrix<3> {
-    std::array::from_fn(|r| {
-        std::array::from_fn(|c| a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c])
-    })
+    array_fn(|r| array_fn(|c| a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c]))
 }
 
 /// `a b^T`.
 #[inline(always)]
 fn mul_transpose(a: &LaneMatrix<3>, b: &LaneMatrix<3>) -> LaneMatrix<3> {
-    std::array::from_fn(|r| std::array::from_fn(|c| dot(&a[r], &b[c])))
+    array_fn(|r| array_fn(|c| dot(&a[r], &b[c])))
 }
 
 /// `m diag(s)`.
 #[inline(always)]
 fn scale_columns(m: &LaneMatrix<3>, s: &Column) -> LaneMatrix<3> {
-    std::array::from_fn(|r| std::array::from_fn(|c| m[r][c] * s[c]))
+    array_fn(|r| array_fn(|c| m[r][c] * s[c]))
 }
 
 /// [`crate::svd_warm`] of 3D matrices on lanes, warm-started from each lane's kept frame `q`:
@@ -186,8 +184,8 @@ pub fn svd_warm_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32) {
 pub fn svd_in_frame_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32) {
     let v = quat_rows(q);
     let a = mul(f, &v);
-    let columns = [0, 1, 2].map(|i| column(&a, i));
-    let len = columns.map(|c| dot(&c, &c));
+    let columns: [Column; 3] = array_fn(|i| column(&a, i));
+    let len: Column = array_fn(|i| dot(&columns[i], &columns[i]));
     let scale = SimdReal::ZERO + len[0] + len[1] + len[2];
     let tol = SimdReal::splat(FIT_TOLERANCE) * scale;
     let mut fit = all_lanes();
@@ -204,10 +202,10 @@ pub fn svd_in_frame_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32
 /// some `sigma_i` is not positive and finite.
 #[inline(always)]
 fn from_columns(a: &LaneMatrix<3>, v: LaneMatrix<3>) -> (LaneSvd, u32) {
-    let columns = [0, 1, 2].map(|i| column(a, i));
+    let columns: [Column; 3] = array_fn(|i| column(a, i));
     // Slots (i, j, k) of the sorting network: each lane's column, its squared length, and its
     // index in `a` (0, 1 or 2).
-    let mut slot = [0, 1, 2].map(|i| {
+    let mut slot: [(Column, SimdReal, SimdReal); 3] = array_fn(|i| {
         (
             columns[i],
             dot(&columns[i], &columns[i]),
@@ -230,11 +228,11 @@ fn from_columns(a: &LaneMatrix<3>, v: LaneMatrix<3>) -> (LaneSvd, u32) {
     }
     let [(ci, li, i), (cj, _, j), _] = slot;
     let n = li.sqrt();
-    let ui = ci.map(|x| x / n);
+    let ui: Column = array_fn(|r| ci[r] / n);
     let d = dot(&ui, &cj);
-    let aj: Column = std::array::from_fn(|r| cj[r] - ui[r] * d);
+    let aj: Column = array_fn(|r| cj[r] - ui[r] * d);
     let norm = dot(&aj, &aj).sqrt();
-    let uj = aj.map(|x| x / norm);
+    let uj: Column = array_fn(|r| aj[r] / norm);
     // u_k = u_i x u_j where (i, j, k) is an even permutation of (0, 1, 2), minus that otherwise.
     let step = j - i;
     let even = step.simd_eq(SimdReal::splat(1.0)) | step.simd_eq(SimdReal::splat(-2.0));
@@ -244,7 +242,7 @@ fn from_columns(a: &LaneMatrix<3>, v: LaneMatrix<3>) -> (LaneSvd, u32) {
         ui[2] * uj[0] - ui[0] * uj[2],
         ui[0] * uj[1] - ui[1] * uj[0],
     ];
-    let uk = cross.map(|x| sign * x);
+    let uk: Column = array_fn(|r| sign * cross[r]);
     let mut u = [[SimdReal::ZERO; 3]; 3];
     for p in 0..3 {
         let at = SimdReal::splat(p as Real);
@@ -253,7 +251,7 @@ fn from_columns(a: &LaneMatrix<3>, v: LaneMatrix<3>) -> (LaneSvd, u32) {
             u[r][p] = is_i.select(ui[r], is_j.select(uj[r], uk[r]));
         }
     }
-    let sigma = [0, 1, 2].map(|p| dot(&column(&u, p), &columns[p]));
+    let sigma: Column = array_fn(|p| dot(&column(&u, p), &columns[p]));
     let mut ok = all_lanes();
     for s in sigma {
         ok &= s.simd_gt(SimdReal::ZERO) & s.is_finite();
@@ -269,7 +267,7 @@ trait MapWith {
 impl MapWith for Column {
     #[inline(always)]
     fn map_with(&self, other: &Self, f: impl Fn(SimdReal, SimdReal) -> SimdReal) -> Self {
-        std::array::from_fn(|r| f(self[r], other[r]))
+        array_fn(|r| f(self[r], other[r]))
     }
 }
 
@@ -315,14 +313,14 @@ pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
     let w_first = t.simd_gt(SimdReal::ZERO);
     let x_first = r(0, 0).simd_gt(r(1, 1)) & r(0, 0).simd_gt(r(2, 2));
     let y_first = r(1, 1).simd_gt(r(2, 2));
-    let q: [SimdReal; 4] = std::array::from_fn(|c| {
+    let q: [SimdReal; 4] = array_fn(|c| {
         w_first.select(
             by_w[c],
             x_first.select(by_x[c], y_first.select(by_y[c], by_z[c])),
         )
     });
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    q.map(|c| c / n)
+    array_fn(|c| q[c] / n)
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ pub use rotation::{
     QUAT_IDENTITY, Quat, polar3_warm, polar3_warm_lanes, quat_rows, quat_to_matrix,
 };
 pub use simd::{
-    Lane, LaneMatrix, SIMD_WIDTH, SimdReal, lane_det, lane_matrix, lane_norm, lane_sum,
+    Lane, LaneMatrix, SIMD_WIDTH, SimdReal, array_fn, lane_det, lane_matrix, lane_norm, lane_sum,
 };
 pub use svd::{Svd, polar, polar2, polar3, svd, svd2, svd3};
 

@@ -10,7 +10,7 @@
 //! converges to, so no trigonometry is needed. If it has not converged after
 //! [`MAX_ITERATIONS`], the SVD gives the answer (and a fresh warm start).
 
-use crate::simd::{Lane, LaneMatrix, SIMD_WIDTH, SimdReal};
+use crate::simd::{Lane, LaneMatrix, SIMD_WIDTH, SimdReal, array_fn};
 use crate::{Matrix3, Real, polar3};
 
 /// Iterations before falling back to the SVD.
@@ -214,9 +214,9 @@ pub fn polar3_warm_lanes(f: &LaneMatrix<3>, q: &mut [SimdReal; 4]) -> u32 {
     for iteration in 0..MAX_ITERATIONS {
         let (diag, omega, angle2) = iterate(&quat_rows(q), f, scale);
         let next = rotate(q, &omega);
-        let (angle2, diag) = (angle2.to_array(), diag.map(|d| d.to_array()));
-        let mut lanes = q.map(|c| c.to_array());
-        let next = next.map(|c| c.to_array());
+        let (angle2, diag) = (angle2.to_array(), array_fn::<_, 3>(|i| diag[i].to_array()));
+        let mut lanes = array_fn::<_, 4>(|c| q[c].to_array());
+        let next = array_fn::<_, 4>(|c| next[c].to_array());
         for l in 0..SIMD_WIDTH {
             if open & (1 << l) == 0 {
                 continue;
@@ -237,7 +237,7 @@ pub fn polar3_warm_lanes(f: &LaneMatrix<3>, q: &mut [SimdReal; 4]) -> u32 {
                 }
             }
         }
-        *q = lanes.map(SimdReal::new);
+        *q = array_fn(|c| SimdReal::new(lanes[c]));
         if open == 0 {
             break;
         }

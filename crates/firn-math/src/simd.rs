@@ -64,6 +64,21 @@ pub trait Lane:
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
 }
 
+/// `[f(0), f(1), ..., f(N - 1)]`, built in place and always inlined. `std::array::from_fn` and
+/// `<[T; N]>::map` build through `try_from_fn_erased`, which the compiler leaves out of line
+/// for arrays of [`SimdReal`] in places: a call and copies of every vector, in the hot loops
+/// of the batched P2G, G2P and material updates (2.2% of a fixed-corotated step's samples in a
+/// `perf` profile). The lanes code builds its arrays of vectors with this instead.
+#[inline(always)]
+pub fn array_fn<T: Copy, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
+    const { assert!(N > 0, "array_fn builds a non-empty array") };
+    let mut out = [f(0); N];
+    for (i, o) in out.iter_mut().enumerate().skip(1) {
+        *o = f(i);
+    }
+    out
+}
+
 /// The sum `0 + v_0 + v_1 + ...` of a particle's or a batch's entries.
 #[inline(always)]
 pub fn lane_sum<T: Lane, const D: usize>(v: &[T; D]) -> T {

@@ -19,7 +19,7 @@ use crate::lanes::{self, I2, I3};
 use crate::transfer::{BlockParticles, BlockParticlesMut, G2pOutcome, StepCtx, record};
 use firn_grid::{BLOCK_SIDE, TILE_SIDE, delta_code};
 use firn_material::Constitutive;
-use firn_math::{Kernel, LaneMatrix, Real, SIMD_WIDTH, SimdReal, Vector, lane_matrix};
+use firn_math::{Kernel, LaneMatrix, Real, SIMD_WIDTH, SimdReal, Vector, array_fn, lane_matrix};
 
 const W: usize = SIMD_WIDTH;
 
@@ -60,14 +60,15 @@ impl<const D: usize> Stencils<D> {
             tile_base += local * SimdReal::splat(scale);
             scale *= TILE_SIDE as Real;
         }
-        st.tile_base = tile_base.trunc_int().to_array().map(|t| t as usize);
+        let bases = tile_base.trunc_int().to_array();
+        st.tile_base = array_fn(|l| bases[l] as usize);
         st
     }
 
     /// Per-axis weights of lane `l`.
     #[inline(always)]
     fn weights(&self, l: usize) -> [[Real; 4]; D] {
-        std::array::from_fn(|a| std::array::from_fn(|o| self.w[a][o][l]))
+        array_fn(|a| array_fn(|o| self.w[a][o][l]))
     }
 }
 
@@ -86,10 +87,8 @@ fn positions<const D: usize>(
             lanes[a][l] = p[a];
         }
     }
-    let x = lanes.map(SimdReal::new);
-    let xg = std::array::from_fn(|a| {
-        (x[a] - SimdReal::splat(ctx.origin[a])) * SimdReal::splat(ctx.inv_dx)
-    });
+    let x: [SimdReal; D] = array_fn(|a| SimdReal::new(lanes[a]));
+    let xg = array_fn(|a| (x[a] - SimdReal::splat(ctx.origin[a])) * SimdReal::splat(ctx.inv_dx));
     (x, xg)
 }
 
@@ -112,7 +111,7 @@ pub(crate) fn p2g<K: Kernel, M: Constitutive<D>, const D: usize>(
         let st = Stencils::<D>::new::<K>(&xg, block);
         // A_bar = (m C - stress tau) dx and b = m v - A_bar f on lanes.
         let at = |l: usize| idx[l.min(idx.len() - 1)] as usize;
-        let states: [M::State; W] = std::array::from_fn(|l| p.s[at(l)]);
+        let states: [M::State; W] = array_fn(|l| p.s[at(l)]);
         let tau = material.kirchhoff_lanes(&states, idx.len());
         let mut cl = [[[0.0; W]; D]; D];
         let mut vl = [[0.0; W]; D];
@@ -130,17 +129,16 @@ pub(crate) fn p2g<K: Kernel, M: Constitutive<D>, const D: usize>(
             SimdReal::splat(stress),
             SimdReal::splat(ctx.dx),
         );
-        let abar: LaneMatrix<D> = std::array::from_fn(|a| {
-            std::array::from_fn(|c| (SimdReal::new(cl[a][c]) * m - tau[a][c] * stress) * dx)
-        });
-        let b: [[Real; W]; D] = std::array::from_fn(|a| {
+        let abar: LaneMatrix<D> =
+            array_fn(|a| array_fn(|c| (SimdReal::new(cl[a][c]) * m - tau[a][c] * stress) * dx));
+        let b: [[Real; W]; D] = array_fn(|a| {
             let mut af = abar[a][0] * st.fx[0];
             for c in 1..D {
                 af += abar[a][c] * st.fx[c];
             }
             (SimdReal::new(vl[a]) * m - af).to_array()
         });
-        let abar = abar.map(|row| row.map(|e| e.to_array()));
+        let abar: [[[Real; W]; D]; D] = array_fn(|a| array_fn(|c| abar[a][c].to_array()));
         for l in 0..idx.len() {
             let w = st.weights(l);
             let tbase = st.tile_base[l];
@@ -209,13 +207,12 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
                 r[l] = s;
             }
         }
-        let t = raw.map(SimdReal::transpose);
+        let t: [[SimdReal; W]; 4] = array_fn(|j| SimdReal::transpose(raw[j]));
         let sum = |j: usize, c: usize| t[j][c] + t[j][lanes::NODE + c];
-        let v: [SimdReal; D] = std::array::from_fn(|a| sum(0, a));
-        let c: LaneMatrix<D> = std::array::from_fn(|a| {
-            std::array::from_fn(|b| (sum(1 + b, a) - v[a] * st.fx[b]) * scale)
-        });
-        let x_new: [SimdReal; D] = std::array::from_fn(|a| x[a] + v[a] * dt);
+        let v: [SimdReal; D] = array_fn(|a| sum(0, a));
+        let c: LaneMatrix<D> =
+            array_fn(|a| array_fn(|b| (sum(1 + b, a) - v[a] * st.fx[b]) * scale));
+        let x_new: [SimdReal; D] = array_fn(|a| x[a] + v[a] * dt);
         // The guard's speeds, grid-unit positions and new particle blocks on lanes, and
         // whether every lane's speed and position pass its tests (then `record` checks only
         // the material's state).
@@ -225,22 +222,24 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
         }
         let speed = speed2.sqrt();
         let xg_new: [SimdReal; D] =
-            std::array::from_fn(|a| (x_new[a] - SimdReal::splat(ctx.origin[a])) * inv_dx);
+            array_fn(|a| (x_new[a] - SimdReal::splat(ctx.origin[a])) * inv_dx);
         let calm = calm(ctx, speed, &xg_new);
         let speed = speed.to_array();
         // Each lane's new particle block along each axis: on lanes where every lane is calm
         // (whole numbers well inside `i32`, which `trunc_int` converts exactly), per lane with
         // `as`'s saturation otherwise.
-        let bases = xg_new.map(|xg| K::lane_weights(xg).base);
-        let moved: [[i32; W]; D] = bases.map(|b| {
+        let moved: [[i32; W]; D] = array_fn(|a| {
+            let b = K::lane_weights(xg_new[a]).base;
             if calm {
                 (b.trunc_int() >> firn_grid::BLOCK_BITS).to_array()
             } else {
-                b.to_array().map(|b| b as i32 >> firn_grid::BLOCK_BITS)
+                let b = b.to_array();
+                array_fn(|l| b[l] as i32 >> firn_grid::BLOCK_BITS)
             }
         });
-        let (x_new, xg_new) = (x_new.map(|x| x.to_array()), xg_new.map(|x| x.to_array()));
-        let v = v.map(|v| v.to_array());
+        let x_new: [[Real; W]; D] = array_fn(|a| x_new[a].to_array());
+        let xg_new: [[Real; W]; D] = array_fn(|a| xg_new[a].to_array());
+        let v: [[Real; W]; D] = array_fn(|a| v[a].to_array());
         material.advance_lanes(&mut states, &c, ctx.dt, m);
         let waves = material.wave_speed_lanes(&states, m);
         for (l, state) in states.iter().enumerate().take(m) {
@@ -258,7 +257,7 @@ pub(crate) fn g2p<K: Kernel, M: Constitutive<D>, const D: usize>(
                 (i, calm),
                 &mut out,
             );
-            p.code[i] = delta_code(*block, std::array::from_fn(|a| moved[a][l]));
+            p.code[i] = delta_code(*block, array_fn(|a| moved[a][l]));
         }
     }
     out
