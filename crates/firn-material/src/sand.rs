@@ -15,8 +15,8 @@ use crate::model::{
 };
 use crate::plastic_lanes::{apply_lanes, field_lanes, hencky_stresses, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, Svd, det,
-    lane_norm, lane_sum, svd, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, det, lane_norm,
+    lane_sum, svd, svd_kept,
 };
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -244,7 +244,8 @@ impl Sand {
 
     /// Return mapping of principal stretches `sigma` (Klar 2016, sec. 7.3, algorithm 2, with the
     /// apex shifted to `tr(eps) = tip_trace`) of the log strain `ln sigma + vc / D` (the volume
-    /// correction of Tampubolon 2017; `vc = 0` without it), over a step of `dt` seconds (used
+    /// correction of Tampubolon 2017; `None` without it, the bits of a zero `vc` with two
+    /// exponentials fewer), over a step of `dt` seconds (used
     /// only by [`Inertial`] friction): the projected stretches and the plastic strain increment
     /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
     /// one that applies is selected, so each lane gets the bits of a real.
@@ -253,12 +254,12 @@ impl Sand {
         &self,
         sigma: &[T; D],
         alpha: T,
-        vc: T,
+        vc: Option<T>,
         dt: Real,
     ) -> ([T; D], T) {
         let (mu, lambda) = (self.lame.mu, self.lame.lambda);
         let d = D as Real;
-        let shift = vc / T::splat(d);
+        let shift = vc.map_or(T::splat(0.0), |vc| vc / T::splat(d));
         let mut eps = *sigma;
         for e in &mut eps {
             *e = e.abs().max(T::splat(1e-6)).ln() + shift;
@@ -287,11 +288,16 @@ impl Sand {
         }
         // Case III: project onto the cone surface along the deviatoric direction (where it
         // applies `hat_norm > 0`, since `dgamma > 0` and `tr < tip`).
-        let (apex, scale, along) = (eps_tip.exp(), shift.exp(), dgamma / hat_norm);
+        // The apex is one constant: its exponential on a real has the bits of each lane's.
+        let apex = T::splat(<Real as Lane>::exp(tip / d));
+        let along = dgamma / hat_norm;
+        // `e^0` is exactly 1 (`exp_of_zero_is_one`), so no correction keeps `p` as it is.
+        let scale = vc.map(|_| shift.exp());
         let mut projected = *sigma;
         for ((p, e), h) in projected.iter_mut().zip(&eps).zip(&eps_hat) {
             let surface = (*e - *h * along).exp();
-            *p = T::select(expands, apex, T::select(elastic, *p * scale, surface));
+            let elastic_p = scale.map_or(*p, |s| *p * s);
+            *p = T::select(expands, apex, T::select(elastic, elastic_p, surface));
         }
         let plastic = T::select(elastic, T::splat(0.0), dgamma);
         (projected, T::select(expands, lane_norm(&off_apex), plastic))
@@ -375,7 +381,7 @@ impl<const D: usize> Constitutive<D> for Sand {
         }
         let alpha = self.alpha::<D>(s.q);
         s.q += project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
-            self.project(sigma, alpha, 0.0, dt)
+            self.project(sigma, alpha, None, dt)
         });
     }
 
@@ -391,7 +397,7 @@ impl<const D: usize> Constitutive<D> for Sand {
     ) {
         let alpha = self.alpha_lanes::<_, D>(field_lanes(s, n, |s| s.q));
         let (lanes, dq) = return_map_lanes(s, grad_v, dt, n, |sigma| {
-            self.project(sigma, alpha, SimdReal::ZERO, dt)
+            self.project(sigma, alpha, None, dt)
         });
         apply_lanes(s, lanes, dq, |s, dq| s.q += dq);
     }
@@ -447,7 +453,7 @@ impl CorrectedSand {
     ) -> ([T; D], (T, T)) {
         let (sigma, dq) = self
             .0
-            .project(trial_sigma, self.0.alpha_lanes::<T, D>(q), vc, dt);
+            .project(trial_sigma, self.0.alpha_lanes::<T, D>(q), Some(vc), dt);
         let ln_det = |x: &[T; D]| {
             let mut l = *x;
             for l in &mut l {
@@ -550,7 +556,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use firn_math::Vector3;
+    use firn_math::{SimdReal, Vector3};
     use proptest::prelude::*;
 
     /// Drucker-Prager yield function in log-strain space, apex at `tr(eps) = tip_trace`: <= 0
@@ -565,7 +571,7 @@ mod tests {
 
     /// [`Sand::project`] of a vector of stretches, rate-independent.
     fn project(m: &Sand, sigma: &Vector3, alpha: Real) -> (Vector3, Real) {
-        let (p, dq) = m.project(&(*sigma).into(), alpha, 0.0, 1e-4);
+        let (p, dq) = m.project(&(*sigma).into(), alpha, None, 1e-4);
         (p.into(), dq)
     }
 
@@ -648,13 +654,19 @@ mod tests {
                 let lanes = sigma.map(SimdReal::new);
                 let (q8, vc8) = (SimdReal::new(q), SimdReal::new(vc));
                 let alpha = m.alpha_lanes::<_, 3>(q8);
-                let (p, dq) = m.project(&lanes, alpha, vc8, 1e-4);
+                let (p, dq) = m.project(&lanes, alpha, Some(vc8), 1e-4);
+                let (p0, dq0) = m.project(&lanes, alpha, None, 1e-4);
+                let (pz, dqz) = m.project(&lanes, alpha, Some(SimdReal::ZERO), 1e-4);
+                for (a, b) in p0.iter().chain([&dq0]).zip(pz.iter().chain([&dqz])) {
+                    let bits = |x: &SimdReal| x.to_array().map(Real::to_bits);
+                    assert_eq!(bits(a), bits(b), "no correction against a zero one");
+                }
                 let (cp, (cdq, cvc)) = CorrectedSand(m).project(&lanes, q8, vc8, 1e-4);
                 for l in 0..SIMD_WIDTH {
                     let one: [Real; 3] = std::array::from_fn(|i| sigma[i][l]);
                     let a = m.alpha::<3>(q[l]);
                     assert_eq!(alpha.to_array()[l].to_bits(), a.to_bits());
-                    let (want, want_dq) = m.project(&one, a, vc[l], 1e-4);
+                    let (want, want_dq) = m.project(&one, a, Some(vc[l]), 1e-4);
                     let got: [Real; 3] = std::array::from_fn(|i| p[i].to_array()[l]);
                     assert_eq!(got.map(Real::to_bits), want.map(Real::to_bits), "lane {l}");
                     assert_eq!(dq.to_array()[l].to_bits(), want_dq.to_bits());

@@ -267,6 +267,14 @@ mod tests {
     /// The lane `exp` and `ln` against `f64`'s within 5/4 ulp, and `sin` within 3/2, over the ranges the
     /// models use them on (snow's hardening exponent up to 20, log stretches, friction angles),
     /// and the same bits on a real and on each lane.
+    /// Sand's return mapping leaves out the factor `e^0` of a zero volume correction.
+    #[test]
+    fn exp_of_zero_is_one() {
+        assert_eq!(<Real as Lane>::exp(0.0).to_bits(), (1.0 as Real).to_bits());
+        let lanes = SimdReal::ZERO.exp().to_array();
+        assert!(lanes.iter().all(|x| x.to_bits() == (1.0 as Real).to_bits()));
+    }
+
     #[test]
     fn lane_exp_and_ln_are_within_5_4_ulp_and_sin_within_3_2() {
         let (mut worst_exp, mut worst_ln, mut worst_sin) = (0.0f64, 0.0f64, 0.0f64);
