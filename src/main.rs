@@ -165,7 +165,7 @@ enum Command {
         threads: usize,
         /// The MLS-MPM path: `vector` (particles in batches of 8 lanes, scattered and gathered
         /// on 8-lane vectors) or `scalar` (one particle at a time, the 4-lane reference), to
-        /// time one against the other.
+        /// time one against the other (with --scaling and --versus too).
         #[arg(long, default_value = "vector", value_parser = ["vector", "scalar"])]
         lanes: String,
         /// Under mpirun: `on` overlaps each halo exchange with the work that needs nothing
@@ -271,6 +271,15 @@ fn parse_tolerance(text: &str) -> Result<f64, String> {
 
 /// The communicator of a distributed run (`None` in one process), or the exit status of a
 /// launch that must not go on (the error is printed).
+/// `firn bench --lanes`'s value (clap accepts only `vector` and `scalar`).
+fn lanes_of(lanes: &str) -> firn_sim::Lanes {
+    if lanes == "scalar" {
+        firn_sim::Lanes::Scalar
+    } else {
+        firn_sim::Lanes::Vector
+    }
+}
+
 fn world() -> Result<Option<Box<dyn firn::mpi::Comm>>, ExitCode> {
     firn::launch::world().map_err(|e| {
         eprintln!("error: {e}");
@@ -478,6 +487,7 @@ fn main() -> ExitCode {
         Command::Bench {
             steps,
             threads,
+            lanes,
             versus,
             ..
         } if !versus.is_empty() => {
@@ -485,7 +495,7 @@ fn main() -> ExitCode {
                 eprintln!("error: --versus takes two or more cases, as `snow-1m,sand-1m`");
                 return ExitCode::from(2);
             }
-            match firn::versus::run_versus(&versus, steps, threads) {
+            match firn::versus::run_versus(&versus, steps, threads, lanes_of(&lanes)) {
                 Ok(r) => {
                     println!("{}", serde_json::to_string(&r).unwrap_or_default());
                     ExitCode::SUCCESS
@@ -499,6 +509,7 @@ fn main() -> ExitCode {
         Command::Bench {
             case: Some(case),
             steps,
+            lanes,
             scaling,
             ..
         } if !scaling.is_empty() => {
@@ -514,7 +525,7 @@ fn main() -> ExitCode {
                 eprintln!("error: --scaling: {e}");
                 return ExitCode::from(2);
             }
-            match firn::scaling::run_scaling(&case, steps, [a, b]) {
+            match firn::scaling::run_scaling(&case, steps, [a, b], lanes_of(&lanes)) {
                 Ok(r) => {
                     println!("{}", serde_json::to_string(&r).unwrap_or_default());
                     ExitCode::SUCCESS
@@ -534,11 +545,7 @@ fn main() -> ExitCode {
             ..
         } => {
             let knobs = firn::bench::Knobs {
-                lanes: if lanes == "scalar" {
-                    firn_sim::Lanes::Scalar
-                } else {
-                    firn_sim::Lanes::Vector
-                },
+                lanes: lanes_of(&lanes),
                 overlap: overlap == "on",
             };
             let case = case.unwrap_or_default();

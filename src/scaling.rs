@@ -6,7 +6,7 @@
 //! consecutive steps.
 
 use crate::bench::{BenchError, CaseSim, build_share};
-use firn_sim::Simulation;
+use firn_sim::{Lanes, Simulation};
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -31,11 +31,13 @@ pub struct ScalingReport {
 }
 
 /// Time `pairs` pairs of steps (at least one) of case `name` on pools of `threads[0]` and
-/// `threads[1]` workers (0: all cores), after two warm-up steps on each.
+/// `threads[1]` workers (0: all cores) with the scatter and gather kernels `lanes`, after two
+/// warm-up steps on each.
 pub fn run_scaling(
     name: &str,
     pairs: u32,
     threads: [usize; 2],
+    lanes: Lanes,
 ) -> Result<ScalingReport, BenchError> {
     let pairs = pairs.max(1);
     let pools = threads.map(crate::run::pool);
@@ -43,8 +45,14 @@ pub fn run_scaling(
     let big = usize::from(pools[1].current_num_threads() > pools[0].current_num_threads());
     let (sim, _, particles) = build_share(name, Arc::clone(&pools[big]), (0, 1), 1)?;
     let times = match sim {
-        CaseSim::D2(s) => time_pairs(s, &pools, pairs)?,
-        CaseSim::D3(s) => time_pairs(s, &pools, pairs)?,
+        CaseSim::D2(mut s) => {
+            s.set_lanes(lanes);
+            time_pairs(s, &pools, pairs)?
+        }
+        CaseSim::D3(mut s) => {
+            s.set_lanes(lanes);
+            time_pairs(s, &pools, pairs)?
+        }
     };
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
@@ -97,14 +105,14 @@ mod tests {
 
     #[test]
     fn a_scaling_run_times_both_pools_on_one_simulation() {
-        let r = run_scaling("fluid-131k", 3, [1, 2]).unwrap();
+        let r = run_scaling("fluid-131k", 3, [1, 2], Lanes::Vector).unwrap();
         assert_eq!(r.threads, [1, 2]);
         assert_eq!(r.pairs, 3);
         assert_eq!(r.particles, 131_072);
         assert!(r.ms_per_step.iter().all(|&t| t > 0.0 && t.is_finite()));
         assert!(r.speedup_range[0] <= r.speedup && r.speedup <= r.speedup_range[1]);
         assert!(matches!(
-            run_scaling("nope", 1, [1, 2]),
+            run_scaling("nope", 1, [1, 2], Lanes::Vector),
             Err(BenchError::UnknownCase(_))
         ));
     }

@@ -6,6 +6,7 @@
 //! the same round (particle-steps per second, so cases of different sizes compare).
 
 use crate::bench::{BenchError, CaseSim, build_share};
+use firn_sim::Lanes;
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -40,18 +41,24 @@ pub struct VersusReport {
 }
 
 /// Time `rounds` rounds (at least one) of one step of every case in `names` on `threads`
-/// workers (0: all cores), after two warm-up steps of each. The cases are all built first and
+/// workers (0: all cores) with the scatter and gather kernels `lanes`, after two warm-up steps
+/// of each. The cases are all built first and
 /// held together, each refused before it allocates if it would not fit in the memory left.
 pub fn run_versus(
     names: &[String],
     rounds: u32,
     threads: usize,
+    lanes: Lanes,
 ) -> Result<VersusReport, BenchError> {
     let rounds = rounds.max(1);
     let pool = crate::run::pool(threads);
     let mut sims = Vec::with_capacity(names.len());
     for name in names {
-        let (sim, _, particles) = build_share(name, Arc::clone(&pool), (0, 1), 1)?;
+        let (mut sim, _, particles) = build_share(name, Arc::clone(&pool), (0, 1), 1)?;
+        match &mut sim {
+            CaseSim::D2(s) => s.set_lanes(lanes),
+            CaseSim::D3(s) => s.set_lanes(lanes),
+        }
         sims.push((sim, particles));
     }
     for _ in 0..2 {
@@ -118,7 +125,7 @@ mod tests {
     #[test]
     fn a_versus_run_times_every_case_in_every_round_against_the_first() {
         let names = ["fluid-131k", "fluid-2d-262k", "fluid-131k"].map(String::from);
-        let r = run_versus(&names, 3, 1).unwrap();
+        let r = run_versus(&names, 3, 1, Lanes::Vector).unwrap();
         assert_eq!((r.threads, r.rounds, r.cases.len()), (1, 3, 3));
         assert_eq!(r.cases[0].particles, 131_072);
         assert!(r.cases[1].particles > 0);
@@ -131,7 +138,7 @@ mod tests {
         }
         let unknown = ["fluid-131k", "nope"].map(String::from);
         assert!(matches!(
-            run_versus(&unknown, 1, 1),
+            run_versus(&unknown, 1, 1, Lanes::Scalar),
             Err(BenchError::UnknownCase(_))
         ));
     }

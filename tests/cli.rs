@@ -187,7 +187,7 @@ fn bench_scaling_alternates_two_thread_counts_in_one_run() {
 fn bench_versus_times_cases_round_by_round_in_one_run() {
     let o = firn()
         .args(["bench", "--versus", "fluid-131k,corotated-131k"])
-        .args(["--steps", "2", "--threads", "1"])
+        .args(["--steps", "2", "--threads", "1", "--lanes", "scalar"])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
