@@ -271,6 +271,20 @@ fn parse_tolerance(text: &str) -> Result<f64, String> {
 
 /// The communicator of a distributed run (`None` in one process), or the exit status of a
 /// launch that must not go on (the error is printed).
+/// A report as one JSON line, or the error.
+fn print_json<R: serde::Serialize, E: std::fmt::Display>(result: Result<R, E>) -> ExitCode {
+    match result {
+        Ok(r) => {
+            println!("{}", serde_json::to_string(&r).unwrap_or_default());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 /// `firn bench --lanes`'s value (clap accepts only `vector` and `scalar`).
 fn lanes_of(lanes: &str) -> firn_sim::Lanes {
     if lanes == "scalar" {
@@ -495,16 +509,12 @@ fn main() -> ExitCode {
                 eprintln!("error: --versus takes two or more cases, as `snow-1m,sand-1m`");
                 return ExitCode::from(2);
             }
-            match firn::versus::run_versus(&versus, steps, threads, lanes_of(&lanes)) {
-                Ok(r) => {
-                    println!("{}", serde_json::to_string(&r).unwrap_or_default());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
+            print_json(firn::versus::run_versus(
+                &versus,
+                steps,
+                threads,
+                lanes_of(&lanes),
+            ))
         }
         Command::Bench {
             case: Some(case),
@@ -525,16 +535,12 @@ fn main() -> ExitCode {
                 eprintln!("error: --scaling: {e}");
                 return ExitCode::from(2);
             }
-            match firn::scaling::run_scaling(&case, steps, [a, b], lanes_of(&lanes)) {
-                Ok(r) => {
-                    println!("{}", serde_json::to_string(&r).unwrap_or_default());
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
+            print_json(firn::scaling::run_scaling(
+                &case,
+                steps,
+                [a, b],
+                lanes_of(&lanes),
+            ))
         }
         Command::Bench {
             case,
