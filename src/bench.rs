@@ -355,6 +355,30 @@ pub enum CaseSim {
     D3(Simulation<3>),
 }
 
+impl CaseSim {
+    /// Choose the scatter and gather kernels ([`Simulation::set_lanes`]).
+    pub fn set_lanes(&mut self, lanes: Lanes) {
+        match self {
+            CaseSim::D2(s) => s.set_lanes(lanes),
+            CaseSim::D3(s) => s.set_lanes(lanes),
+        }
+    }
+}
+
+/// The median of timings (the upper one of an even count; NaN for none).
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// The lowest and highest of `v`.
+pub(crate) fn span(v: &[f64]) -> [f64; 2] {
+    [
+        v.iter().copied().fold(f64::INFINITY, f64::min),
+        v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    ]
+}
+
 /// Median step time, blocks, and (distributed) this rank's report, over `steps` timed steps
 /// after two warm-up steps (first binning and arena growth happen there).
 fn time_steps<const D: usize>(
@@ -383,8 +407,7 @@ fn time_steps<const D: usize>(
         interior = s.interior_particles;
     }
     let total: f64 = times.iter().sum();
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    let median = median(times);
     let report = halo.zip(before).map(|(h, (s0, t0))| {
         let (s1, t1) = (h.stats(), h.comm().traffic());
         let per = |d: std::time::Duration| 1e3 * d.as_secs_f64() / steps.max(1) as f64;
@@ -451,18 +474,13 @@ pub fn run_case_with(
     let threads = pool.current_num_threads();
     let share = comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
     let start = Instant::now();
-    let (sim, part, total) = build_share(name, pool, share, share.1)?;
+    let (mut sim, part, total) = build_share(name, pool, share, share.1)?;
+    sim.set_lanes(knobs.lanes);
     let comm = comm.map(|c| (c, part));
     let run = (steps, threads, total, start);
     match sim {
-        CaseSim::D2(mut s) => {
-            s.set_lanes(knobs.lanes);
-            bench_sim(name, s, run, knobs, comm)
-        }
-        CaseSim::D3(mut s) => {
-            s.set_lanes(knobs.lanes);
-            bench_sim(name, s, run, knobs, comm)
-        }
+        CaseSim::D2(s) => bench_sim(name, s, run, knobs, comm),
+        CaseSim::D3(s) => bench_sim(name, s, run, knobs, comm),
     }
 }
 

@@ -269,8 +269,6 @@ fn parse_tolerance(text: &str) -> Result<f64, String> {
     }
 }
 
-/// The communicator of a distributed run (`None` in one process), or the exit status of a
-/// launch that must not go on (the error is printed).
 /// A report as one JSON line, or the error.
 fn print_json<R: serde::Serialize, E: std::fmt::Display>(result: Result<R, E>) -> ExitCode {
     match result {
@@ -294,6 +292,8 @@ fn lanes_of(lanes: &str) -> firn_sim::Lanes {
     }
 }
 
+/// The communicator of a distributed run (`None` in one process), or the exit status of a
+/// launch that must not go on (the error is printed).
 fn world() -> Result<Option<Box<dyn firn::mpi::Comm>>, ExitCode> {
     firn::launch::world().map_err(|e| {
         eprintln!("error: {e}");

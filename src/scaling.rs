@@ -5,7 +5,7 @@
 //! speedup is the median over the pairs of `A`'s step time over `B`'s, each pair two
 //! consecutive steps.
 
-use crate::bench::{BenchError, CaseSim, build_share};
+use crate::bench::{BenchError, CaseSim, build_share, median, span};
 use firn_sim::{Lanes, Simulation};
 use serde::Serialize;
 use std::sync::Arc;
@@ -43,24 +43,14 @@ pub fn run_scaling(
     let pools = threads.map(crate::run::pool);
     // Built on the larger pool: the memory plan counts one wave of tiles per thread.
     let big = usize::from(pools[1].current_num_threads() > pools[0].current_num_threads());
-    let (sim, _, particles) = build_share(name, Arc::clone(&pools[big]), (0, 1), 1)?;
+    let (mut sim, _, particles) = build_share(name, Arc::clone(&pools[big]), (0, 1), 1)?;
+    sim.set_lanes(lanes);
     let times = match sim {
-        CaseSim::D2(mut s) => {
-            s.set_lanes(lanes);
-            time_pairs(s, &pools, pairs)?
-        }
-        CaseSim::D3(mut s) => {
-            s.set_lanes(lanes);
-            time_pairs(s, &pools, pairs)?
-        }
-    };
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+        CaseSim::D2(s) => time_pairs(s, &pools, pairs)?,
+        CaseSim::D3(s) => time_pairs(s, &pools, pairs)?,
     };
     let ratios: Vec<f64> = times[0].iter().zip(&times[1]).map(|(a, b)| a / b).collect();
-    let low = ratios.iter().copied().fold(f64::INFINITY, f64::min);
-    let high = ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let speedup_range = span(&ratios);
     Ok(ScalingReport {
         case: name.to_string(),
         particles,
@@ -68,7 +58,7 @@ pub fn run_scaling(
         pairs,
         ms_per_step: times.clone().map(|t| 1e3 * median(t)),
         speedup: median(ratios),
-        speedup_range: [low, high],
+        speedup_range,
     })
 }
 

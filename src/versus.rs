@@ -5,7 +5,7 @@
 //! first is the median over the rounds of its throughput over the first case's throughput in
 //! the same round (particle-steps per second, so cases of different sizes compare).
 
-use crate::bench::{BenchError, CaseSim, build_share};
+use crate::bench::{BenchError, CaseSim, build_share, median, span};
 use firn_sim::Lanes;
 use serde::Serialize;
 use std::sync::Arc;
@@ -42,8 +42,8 @@ pub struct VersusReport {
 
 /// Time `rounds` rounds (at least one) of one step of every case in `names` on `threads`
 /// workers (0: all cores) with the scatter and gather kernels `lanes`, after two warm-up steps
-/// of each. The cases are all built first and
-/// held together, each refused before it allocates if it would not fit in the memory left.
+/// of each. The cases are all built first and held together, each refused before it
+/// allocates if it would not fit in the memory the ones before it left.
 pub fn run_versus(
     names: &[String],
     rounds: u32,
@@ -55,10 +55,7 @@ pub fn run_versus(
     let mut sims = Vec::with_capacity(names.len());
     for name in names {
         let (mut sim, _, particles) = build_share(name, Arc::clone(&pool), (0, 1), 1)?;
-        match &mut sim {
-            CaseSim::D2(s) => s.set_lanes(lanes),
-            CaseSim::D3(s) => s.set_lanes(lanes),
-        }
+        sim.set_lanes(lanes);
         sims.push((sim, particles));
     }
     for _ in 0..2 {
@@ -88,11 +85,8 @@ pub fn run_versus(
                 particles: sims[c].1,
                 ms_per_step: ms,
                 particle_steps_per_s: sims[c].1 as f64 / (ms / 1e3),
-                vs_first: median(ratios.clone()),
-                vs_first_range: [
-                    ratios.iter().copied().fold(f64::INFINITY, f64::min),
-                    ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-                ],
+                vs_first_range: span(&ratios),
+                vs_first: median(ratios),
             }
         })
         .collect();
@@ -111,11 +105,6 @@ fn step(sim: &mut CaseSim) -> Result<f64, BenchError> {
         CaseSim::D3(s) => s.step(s.stable_dt())?,
     };
     Ok(t0.elapsed().as_secs_f64())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 #[cfg(test)]

@@ -244,10 +244,9 @@ impl Sand {
 
     /// Return mapping of principal stretches `sigma` (Klar 2016, sec. 7.3, algorithm 2, with the
     /// apex shifted to `tr(eps) = tip_trace`) of the log strain `ln sigma + vc / D` (the volume
-    /// correction of Tampubolon 2017; `None` without it, the bits of a zero `vc` with two
-    /// exponentials fewer), over a step of `dt` seconds (used
-    /// only by [`Inertial`] friction): the projected stretches and the plastic strain increment
-    /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
+    /// correction of Tampubolon 2017; `None` without it: the bits of a zero `vc`, one
+    /// exponential fewer), over a step of `dt` seconds (used only by [`Inertial`] friction):
+    /// the projected stretches and the plastic strain increment `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
     /// one that applies is selected, so each lane gets the bits of a real.
     #[inline(always)]
     pub fn project<T: Lane, const D: usize>(

@@ -267,6 +267,19 @@ mod tests {
     /// The lane `exp` and `ln` against `f64`'s within 5/4 ulp, and `sin` within 3/2, over the ranges the
     /// models use them on (snow's hardening exponent up to 20, log stretches, friction angles),
     /// and the same bits on a real and on each lane.
+    #[test]
+    fn array_fn_calls_its_function_once_per_index_in_order() {
+        let mut calls = Vec::new();
+        let squares: [usize; 4] = array_fn(|i| {
+            calls.push(i);
+            i * i
+        });
+        assert_eq!(squares, [0, 1, 4, 9]);
+        assert_eq!(calls, [0, 1, 2, 3]);
+        let one: [SimdReal; 1] = array_fn(|_| SimdReal::splat(2.0));
+        assert_eq!(one[0].to_array(), [2.0; SIMD_WIDTH]);
+    }
+
     /// Sand's return mapping leaves out the factor `e^0` of a zero volume correction.
     #[test]
     fn exp_of_zero_is_one() {
