@@ -20,7 +20,7 @@ use crate::{
     FractureState, NeoHookean, Sand, SandState, Snow, SnowState, VariedSnow, VariedSnowState,
     ViscousFluid, ViscousState, VonMises, VonMisesState,
 };
-use firn_math::{FRAME_IDENTITY, Matrix, Real, det, polar3_warm};
+use firn_math::{Matrix, Real, det, polar3_warm};
 
 /// Largest accepted relative mismatch between the energy's difference and the stress's work.
 const TOL: f64 = 1e-3;
@@ -322,11 +322,7 @@ fn sand<const D: usize>(m: &Sand, rng: &mut Rng) -> f64 {
         isochoric: true,
         ..path(3.0, 30, 1e-3)
     };
-    let confined = SandState {
-        fe: Matrix::<D>::identity() * 0.98,
-        q: 0.0,
-        frame: FRAME_IDENTITY,
-    };
+    let confined = m.state(Matrix::<D>::identity() * 0.98, 0.0);
     let mut cases = reached::<D, _>(m, &confined, shear, |s| s.fe, rng);
     if m.cohesion > 0.0 {
         cases.extend(reached::<D, _>(
@@ -337,16 +333,12 @@ fn sand<const D: usize>(m: &Sand, rng: &mut Rng) -> f64 {
             rng,
         ));
     }
-    let worst = check(m, &cases, |s, f| SandState { fe: *f, ..*s }, STEP, rng);
+    let with_f = |s: &SandState<D>, f: &Matrix<D>| m.state(*f, s.q);
+    let worst = check(m, &cases, with_f, STEP, rng);
     let corrected = CorrectedSand(*m);
-    let confined = CorrectedSandState {
-        fe: confined.fe,
-        q: 0.0,
-        vc: 0.01,
-        frame: FRAME_IDENTITY,
-    };
+    let confined = corrected.state(confined.fe, 0.0, 0.01);
     let cases = reached::<D, _>(&corrected, &confined, shear, |s| s.fe, rng);
-    let with_f = |s: &CorrectedSandState<D>, f: &Matrix<D>| CorrectedSandState { fe: *f, ..*s };
+    let with_f = |s: &CorrectedSandState<D>, f: &Matrix<D>| corrected.state(*f, s.q, s.vc);
     worst.max(check(&corrected, &cases, with_f, STEP, rng))
 }
 
@@ -364,7 +356,13 @@ fn von_mises<const D: usize>(rng: &mut Rng) -> f64 {
     let m = VonMises::new(5e7, 0.3, 7800.0, 2e5, 2e6).unwrap();
     let cases = reached::<D, _>(&m, &m.rest_state(), path(1.0, 20, 1e-3), |s| s.fe, rng);
     assert!(cases.iter().any(|(s, _)| s.alpha > 0.0), "no state yielded");
-    check(&m, &cases, |s, f| VonMisesState { fe: *f, ..*s }, STEP, rng)
+    check(
+        &m,
+        &cases,
+        |s: &VonMisesState<D>, f| m.state(*f, s.alpha),
+        STEP,
+        rng,
+    )
 }
 
 #[test]

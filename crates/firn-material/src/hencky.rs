@@ -1,7 +1,7 @@
 //! Kirchhoff stress of isotropic energies written in principal Hencky (log) strain, made safe
 //! for near-degenerate and inverted elements.
 
-use firn_math::{Lane, Matrix, Real, Svd, Vector, svd};
+use firn_math::{Lane, Matrix, Real, Svd, SymTensor, Vector, svd};
 
 /// Smallest principal stretch at which a Hencky energy is evaluated. Below it, and for an
 /// inverted element (negative last singular value), the energy continues with its slope at
@@ -51,6 +51,13 @@ pub(crate) fn principal_values<T: Lane, const D: usize>(
 pub(crate) fn lame<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
     let sigma: [Real; D] = d.sigma.into();
     d.left_tensor(&Vector::<D>::from(lame_principal(mu, lambda, &sigma)))
+}
+
+/// [`lame`]'s stress of `fe` from its full SVD, as a state keeps it: what sand and von Mises
+/// keep for a state their return mapping leaves unprojected (an inverted trial) or that is
+/// built by hand.
+pub(crate) fn full_stress<const D: usize>(l: &crate::Lame, fe: &Matrix<D>) -> SymTensor<D> {
+    SymTensor::of(&lame(l.mu, l.lambda, &svd(fe)))
 }
 
 /// The values along the singular vectors of [`lame`]'s stress at singular values `sigma` (of

@@ -1,7 +1,8 @@
 //! The constitutive model abstraction shared by every material.
 
 use firn_math::{
-    LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, det, frame_of, lane_matrix, svd_warm,
+    Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal, array_fn, det, frame_of,
+    lane_matrix, svd_warm, sym_left_tensor,
 };
 
 /// Why a particle's state is no longer physical (reported by the divergence guard).
@@ -158,23 +159,44 @@ pub(crate) fn advance_f<const D: usize>(f: &Matrix<D>, grad_v: &Matrix<D>, dt: R
     f + (grad_v * f) * dt
 }
 
+/// What a return mapping leaves for the stress of the `F_E = U diag(sigma) V^T` it stores, of
+/// a particle or of a batch on lanes: `U` (`u[a][i]`, entry `a` of column `i`) and the
+/// projected singular values `sigma`.
+pub(crate) struct Principal<T, const D: usize> {
+    /// The left singular vectors of the trial, which the projection keeps.
+    pub(crate) u: [[T; D]; D],
+    /// The projected singular values.
+    pub(crate) sigma: [T; D],
+}
+
+impl<T: Lane, const D: usize> Principal<T, D> {
+    /// The upper triangle of the stress `U diag(t) U^T`, `t = principal(sigma)` the principal
+    /// stresses ([`firn_math::sym_left_tensor`]; the same bits on a real as on each lane).
+    #[inline(always)]
+    pub(crate) fn stress(&self, principal: impl FnOnce(&[T; D]) -> [T; D]) -> [T; SYM_WORDS] {
+        sym_left_tensor(&self.u, &principal(&self.sigma))
+    }
+}
+
 /// The projection step every plastic model shares (trial `F_E` -> SVD -> project -> rebuild):
 /// the SVD of `trial` warm-started from the kept `frame`, the model's `project` of its singular
 /// values (in the frame's column order), then `fe = U diag(projected) V^T` and the new frame.
 /// `project` returns the projected singular values and what the model keeps of the step (a
-/// plastic strain increment, the volume the clamp removed, ...), which is returned.
+/// plastic strain increment, the volume the clamp removed, ...), which is returned with the
+/// [`Principal`] frame of the new `fe`.
 #[inline(always)]
 pub(crate) fn project_trial<const D: usize, R>(
     trial: &Matrix<D>,
     fe: &mut Matrix<D>,
     frame: &mut Quat,
     project: impl FnOnce(&[Real; D]) -> ([Real; D], R),
-) -> R {
+) -> (R, Principal<Real, D>) {
     let d = svd_warm(trial, frame);
     let (sigma, kept) = project(&d.sigma.into());
     *fe = d.rebuild(&sigma.into());
     *frame = frame_of(&d.v);
-    kept
+    let u = array_fn(|a| array_fn(|i| d.u[(a, i)]));
+    (kept, Principal { u, sigma })
 }
 
 /// The check every model shares: a finite state (`finite`, which the model computes from all

@@ -1,18 +1,20 @@
 //! The plastic models' shared steps for a batch of [`SIMD_WIDTH`] particles, one per lane
 //! (`Constitutive::advance_lanes` and `kirchhoff_lanes` of snow, sand and von Mises): the
 //! elastic trial, the warm-started SVD, the rebuild and the new frame of
-//! [`crate::model::project_trial`], and the stress `U diag(t) U^T` in the kept frame, on lanes
-//! in 3D ([`firn_math::svd_warm_lanes`], [`firn_math::svd_in_frame_lanes`]). What a model
+//! [`crate::model::project_trial`], snow's stress `U diag(t) U^T` in the kept frame, and the
+//! Hencky stress that sand and von Mises keep from their return mapping ([`KeptStress`]), on
+//! lanes in 3D ([`firn_math::svd_warm_lanes`], [`firn_math::svd_in_frame_lanes`]). What a model
 //! adds is its projection of the singular values and its principal stresses, each written
 //! once over [`firn_math::Lane`] (its branches as selects), so that they run on lanes here and
 //! on a real in the scalar `advance` and `kirchhoff`; a model is still written once, and each
 //! lane gets the bits the scalar path gives it. In 2D the SVDs and rebuilds run per lane (the
 //! closed-form 2x2 SVD is already cheap) and the projection on lanes.
 
+use crate::model::Principal;
 use firn_math::{
-    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SimdReal, Svd, Vector,
-    array_fn, frame_of, frame_of_lanes, lane_det, lane_matrix, svd_in_frame_lanes, svd_kept,
-    svd_warm, svd_warm_lanes,
+    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal, Svd,
+    SymTensor, Vector, array_fn, frame_of, frame_of_lanes, lane_det, lane_matrix,
+    svd_in_frame_lanes, svd_kept, svd_warm, svd_warm_lanes, sym_matrix,
 };
 
 /// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
@@ -53,6 +55,34 @@ elastic_part!(
     CorrectedSandState,
     VonMisesState
 );
+
+/// What the Hencky models (sand, von Mises) keep beyond [`ElasticPart`]: the stress of their
+/// `F_E`, which the return mapping computes from the decomposition it has in hand, so that
+/// P2G reads it instead of decomposing `F_E` a second time.
+pub(crate) trait KeptStress<const D: usize>: ElasticPart<D> {
+    /// The kept Kirchhoff stress of [`ElasticPart::fe`].
+    fn tau(&self) -> &SymTensor<D>;
+    /// The kept stress, to store a new one.
+    fn tau_mut(&mut self) -> &mut SymTensor<D>;
+}
+
+/// [`KeptStress`] of the states whose kept stress is named `tau`.
+macro_rules! kept_stress {
+    ($($state:ident),*) => {$(
+        impl<const D: usize> KeptStress<D> for crate::$state<D> {
+            #[inline(always)]
+            fn tau(&self) -> &SymTensor<D> {
+                &self.tau
+            }
+            #[inline(always)]
+            fn tau_mut(&mut self) -> &mut SymTensor<D> {
+                &mut self.tau
+            }
+        }
+    )*};
+}
+
+kept_stress!(SandState, CorrectedSandState, VonMisesState);
 
 /// The lanes `0..n` of a batch, as a bit mask.
 #[inline(always)]
@@ -167,11 +197,12 @@ pub(crate) fn advance_f_lanes<S: ElasticPart<D>, const D: usize>(
     out
 }
 
-/// [`crate::model::project_trial`] of `trial` for the states of `lanes` (a bit mask), with the model's
-/// projection run once on lanes: `project(sigma)` takes the batch of trial singular values
-/// (1 on the lanes outside the mask) and returns the projected ones and what it keeps of the
-/// step, which is returned. `s[l]`'s `F_E` and frame become the projected trial `l` and its new
-/// frame; states outside the mask are left as they are. A `project` written over
+/// [`crate::model::project_trial`] of `trial` for the states of `lanes` (a bit mask), with the
+/// model's projection run once on lanes: `project(sigma)` takes the batch of trial singular
+/// values (1 on the lanes outside the mask) and returns the projected ones and what it keeps
+/// of the step, which is returned with the batch's [`Principal`] frames (the identity's on the
+/// lanes outside the mask). `s[l]`'s `F_E` and frame become the projected trial `l` and its
+/// new frame; states outside the mask are left as they are. A `project` written over
 /// [`firn_math::Lane`] gives each lane the bits its scalar form gives the scalar
 /// [`crate::model::project_trial`].
 #[inline(always)]
@@ -180,7 +211,7 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
     trial: &LaneMatrix<D>,
     lanes: u32,
     project: impl FnOnce(&[SimdReal; D]) -> ([SimdReal; D], R),
-) -> R {
+) -> (R, Principal<SimdReal, D>) {
     let chosen = |l: usize| lanes & (1 << l) != 0;
     if D != 3 {
         let d: [Option<Svd<D>>; SIMD_WIDTH] = std::array::from_fn(|l| {
@@ -194,15 +225,22 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
                 }
             }
         }
-        let (projected, kept) = project(&array_fn(|i| SimdReal::new(sigma[i])));
-        let projected: [[Real; SIMD_WIDTH]; D] = array_fn(|i| projected[i].to_array());
+        let (sigma, kept) = project(&array_fn(|i| SimdReal::new(sigma[i])));
+        let projected: [[Real; SIMD_WIDTH]; D] = array_fn(|i| sigma[i].to_array());
+        let mut u = [[[0.0; SIMD_WIDTH]; D]; D];
         for (s, (l, d)) in s.iter_mut().zip(d.iter().enumerate()) {
             if let Some(d) = d {
                 let fe = d.rebuild(&Vector::<D>::from_fn(|i, _| projected[i][l]));
                 s.set(fe, frame_of(&d.v));
             }
+            for (a, row) in u.iter_mut().enumerate() {
+                for (i, x) in row.iter_mut().enumerate() {
+                    x[l] = d.as_ref().map_or(Real::from(a == i), |d| d.u[(a, i)]);
+                }
+            }
         }
-        return kept;
+        let u = array_fn(|a| array_fn(|i| SimdReal::new(u[a][i])));
+        return (kept, Principal { u, sigma });
     }
     // Lanes outside the mask decompose the identity in the identity frame (no rotation, no
     // fallback).
@@ -240,7 +278,14 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
         let f = Matrix::<D>::from_fn(|a, b| fe[a][b][l]);
         s.set(f, [q[0][l], q[1][l], q[2][l], q[3][l]]);
     }
-    kept
+    let u = array_fn(|a| array_fn(|i| d.u[a][i]));
+    (
+        kept,
+        Principal {
+            u,
+            sigma: projected,
+        },
+    )
 }
 
 /// A per-particle value of the states `0..n` of a batch on lanes (1 on the padding).
@@ -338,35 +383,78 @@ pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
     out
 }
 
-/// The return mapping of the models that keep an inverted trial unprojected (sand, von
-/// Mises) for the states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
-/// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]). Returns the mask of the
-/// projected lanes and what `project` kept of each.
+/// The return mapping of the Hencky models (sand, von Mises; Lamé parameters `lame`) for the
+/// states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
+/// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]), and the stress each new
+/// `F_E` keeps ([`KeptStress`]): from the return mapping's `U` and projected singular values on
+/// the projected lanes, from a full SVD on the inverted ones ([`crate::hencky::full_stress`]).
+/// Returns the mask of the projected lanes and what `project` kept of each.
 #[inline(always)]
-pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(
+pub(crate) fn return_map_lanes<S: KeptStress<D>, const D: usize, R>(
     s: &mut [S; SIMD_WIDTH],
-    grad_v: &LaneMatrix<D>,
-    dt: Real,
-    n: usize,
+    (grad_v, dt, n): (&LaneMatrix<D>, Real, usize),
+    lame: &crate::Lame,
     project: impl FnOnce(&[SimdReal; D]) -> ([SimdReal; D], R),
 ) -> (u32, R) {
     let trial = advance_f_lanes(s, grad_v, dt);
     let lanes = keep_inverted(s, &trial, n);
-    (lanes, project_trials(s, &trial, lanes, project))
+    let (kept, principal) = project_trials(s, &trial, lanes, project);
+    let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
+    let tau = principal.stress(|sigma| crate::hencky::lame_principal(mu, lambda, sigma));
+    let tau: [[Real; SIMD_WIDTH]; SYM_WORDS] = array_fn(|k| tau[k].to_array());
+    for (l, s) in s.iter_mut().enumerate().take(n) {
+        if lanes & (1 << l) != 0 {
+            // Word by word into the state: a whole tensor built aside and copied in is read
+            // back in one wide load right after its narrow stores, a store-forwarding stall
+            // (8% of a sand step's samples).
+            for (w, t) in s.tau_mut().0.iter_mut().zip(&tau) {
+                *w = t[l];
+            }
+        } else {
+            *s.tau_mut() = crate::hencky::full_stress(lame, s.fe());
+        }
+    }
+    (lanes, kept)
 }
 
-/// The Hencky stress of [`crate::hencky::lame`] (Lamé parameters `lame`) of the states `0..n`
-/// on lanes.
+/// [`return_map_lanes`] of one particle, its reference: the trial, kept unprojected with its
+/// full-SVD stress where inverted (then `None`), or projected ([`crate::model::project_trial`])
+/// with the stress from the return mapping's `U` and projected singular values; returns what
+/// `project` kept.
 #[inline(always)]
-pub(crate) fn hencky_stresses<S: ElasticPart<D>, const D: usize>(
+pub(crate) fn return_map<S: KeptStress<D>, const D: usize, R>(
+    s: &mut S,
+    (grad_v, dt): (&Matrix<D>, Real),
+    lame: &crate::Lame,
+    project: impl FnOnce(&[Real; D]) -> ([Real; D], R),
+) -> Option<R> {
+    let trial = crate::model::advance_f(s.fe(), grad_v, dt);
+    let (mut fe, mut frame) = (trial, *s.frame());
+    if crate::model::inverted_trial(&trial) {
+        s.set(fe, frame);
+        *s.tau_mut() = crate::hencky::full_stress(lame, &trial);
+        return None;
+    }
+    let (kept, principal) = crate::model::project_trial(&trial, &mut fe, &mut frame, project);
+    s.set(fe, frame);
+    let tau = principal.stress(|sigma| crate::hencky::lame_principal(lame.mu, lame.lambda, sigma));
+    *s.tau_mut() = SymTensor(tau);
+    Some(kept)
+}
+
+/// The kept stresses ([`KeptStress`]) of the states `0..n` on lanes (zero on the padding).
+#[inline(always)]
+pub(crate) fn kept_stresses<S: KeptStress<D>, const D: usize>(
     s: &[S; SIMD_WIDTH],
     n: usize,
-    lame: &crate::Lame,
 ) -> LaneMatrix<D> {
-    let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
-    principal_stresses(s, n, |sigma| {
-        crate::hencky::lame_principal(mu, lambda, sigma)
-    })
+    let mut w = [[0.0; SIMD_WIDTH]; SYM_WORDS];
+    for (l, s) in s.iter().enumerate().take(n) {
+        for (w, x) in w.iter_mut().zip(&s.tau().0) {
+            w[l] = *x;
+        }
+    }
+    sym_matrix(&array_fn(|k| SimdReal::new(w[k])))
 }
 
 /// The lanes of `0..n` whose trial can be projected, as a bit mask; each inverted (or NaN)

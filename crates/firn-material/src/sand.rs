@@ -10,13 +10,11 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{
-    Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
-};
-use crate::plastic_lanes::{apply_lanes, field_lanes, hencky_stresses, return_map_lanes};
+use crate::model::{Constitutive, Failure, admissible, finite};
+use crate::plastic_lanes::{apply_lanes, field_lanes, kept_stresses, return_map, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, det, lane_norm,
-    lane_sum, svd, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, SymTensor, det,
+    lane_norm, lane_sum, svd,
 };
 
 /// Drucker-Prager sand with hardening `phi_F = h0 + (h1 q - h3) exp(-h2 q)` (degrees; Klar 2016,
@@ -126,15 +124,21 @@ impl Inertial {
 }
 
 /// Per-particle sand state: elastic deformation `F_E` and accumulated plastic strain `q`.
+///
+/// The return mapping also keeps `tau`, the stress of `fe`, so that a step decomposes `F_E`
+/// once. A state whose `fe` is set by hand gets its stress from [`Sand::state`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SandState<const D: usize> {
     /// Elastic part of the deformation gradient.
     pub fe: Matrix<D>,
     /// Hardening state (accumulated plastic log-strain).
     pub q: Real,
-    /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
+    /// Right singular vectors of `fe` from the return mapping (the next one's warm start,
     /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
     pub frame: Quat,
+    /// The Kirchhoff stress of `fe` ([`Sand::kirchhoff_of`]), kept by the return mapping from
+    /// its decomposition for the next P2G.
+    pub tau: SymTensor<D>,
 }
 
 impl Sand {
@@ -199,6 +203,18 @@ impl Sand {
     pub fn tip_trace<const D: usize>(&self) -> Real {
         let d = D as Real;
         d * self.cohesion / (d * self.lame.lambda + 2.0 * self.lame.mu)
+    }
+
+    /// The state of elastic part `fe` and hardening state `q`, its stress computed from a full
+    /// SVD (`advance` keeps the stress of what it stores itself; a state built by hand needs
+    /// this).
+    pub fn state<const D: usize>(&self, fe: Matrix<D>, q: Real) -> SandState<D> {
+        SandState {
+            fe,
+            q,
+            frame: FRAME_IDENTITY,
+            tau: crate::hencky::full_stress(&self.lame, &fe),
+        }
     }
 
     /// Friction angle (radians) at hardening state `q` (Klar 2016, eq. 29), of a particle or
@@ -350,12 +366,14 @@ impl<const D: usize> Constitutive<D> for Sand {
             fe: Matrix::<D>::identity(),
             q: 0.0,
             frame: FRAME_IDENTITY,
+            tau: SymTensor::ZERO,
         }
     }
 
+    /// The stress the return mapping kept ([`SandState::tau`]).
     #[inline(always)]
     fn kirchhoff(&self, s: &SandState<D>) -> Matrix<D> {
-        self.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
+        s.tau.matrix()
     }
 
     /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
@@ -365,27 +383,26 @@ impl<const D: usize> Constitutive<D> for Sand {
         self.energy_of(&s.fe) as Real
     }
 
-    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
+    /// The kept stresses, on lanes.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        hencky_stresses(s, n, &self.lame)
+        kept_stresses(s, n)
     }
 
+    /// The trial, the return mapping and the stress it keeps
+    /// (`plastic_lanes::return_map`).
     #[inline(always)]
     fn advance(&self, s: &mut SandState<D>, grad_v: &Matrix<D>, dt: Real) {
-        let trial = advance_f(&s.fe, grad_v, dt);
-        if inverted_trial(&trial) {
-            s.fe = trial;
-            return;
-        }
         let alpha = self.alpha::<D>(s.q);
-        s.q += project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
+        if let Some(dq) = return_map(s, (grad_v, dt), &self.lame, |sigma| {
             self.project(sigma, alpha, None, dt)
-        });
+        }) {
+            s.q += dq;
+        }
     }
 
-    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D) and the projection on
-    /// lanes.
+    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D), the projection and the
+    /// kept stress on lanes.
     #[inline(always)]
     fn advance_lanes(
         &self,
@@ -395,7 +412,7 @@ impl<const D: usize> Constitutive<D> for Sand {
         n: usize,
     ) {
         let alpha = self.alpha_lanes::<_, D>(field_lanes(s, n, |s| s.q));
-        let (lanes, dq) = return_map_lanes(s, grad_v, dt, n, |sigma| {
+        let (lanes, dq) = return_map_lanes(s, (grad_v, dt, n), &self.lame, |sigma| {
             self.project(sigma, alpha, None, dt)
         });
         apply_lanes(s, lanes, dq, |s, dq| s.q += dq);
@@ -412,7 +429,10 @@ impl<const D: usize> Constitutive<D> for Sand {
 
     #[inline(always)]
     fn check(&self, s: &SandState<D>) -> Result<(), Failure> {
-        admissible(finite(&s.fe) && s.q.is_finite(), det(&s.fe))
+        admissible(
+            finite(&s.fe) && s.q.is_finite() && s.tau.is_finite(),
+            det(&s.fe),
+        )
     }
 }
 
@@ -435,9 +455,25 @@ pub struct CorrectedSandState<const D: usize> {
     pub vc: Real,
     /// Right singular vectors of `fe`, as in [`SandState::frame`].
     pub frame: Quat,
+    /// The stress of `fe`, as in [`SandState::tau`] ([`CorrectedSand::state`] for a state
+    /// built by hand).
+    pub tau: SymTensor<D>,
 }
 
 impl CorrectedSand {
+    /// The state of elastic part `fe`, hardening state `q` and volume correction `vc`, its
+    /// stress computed as in [`Sand::state`].
+    pub fn state<const D: usize>(&self, fe: Matrix<D>, q: Real, vc: Real) -> CorrectedSandState<D> {
+        let s = self.0.state(fe, q);
+        CorrectedSandState {
+            fe,
+            q,
+            vc,
+            frame: s.frame,
+            tau: s.tau,
+        }
+    }
+
     /// The return mapping of trial singular values `trial_sigma` of a particle (or of a batch
     /// on lanes) with hardening state `q` and volume correction `vc`: the projected values, the
     /// plastic strain increment, and the new volume correction `v_c + ln det F_E(trial) - ln
@@ -483,12 +519,14 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
             q: 0.0,
             frame: FRAME_IDENTITY,
             vc: 0.0,
+            tau: SymTensor::ZERO,
         }
     }
 
+    /// The stress the return mapping kept, as [`Sand`]'s.
     #[inline(always)]
     fn kirchhoff(&self, s: &CorrectedSandState<D>) -> Matrix<D> {
-        self.0.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
+        s.tau.matrix()
     }
 
     /// As [`Sand`]'s, of `F_E` only: the volume correction `v_c` enters no stress, so it
@@ -497,25 +535,21 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         self.0.energy_of(&s.fe) as Real
     }
 
-    /// On lanes in 3D, as [`Sand`]'s.
+    /// The kept stresses, on lanes.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[CorrectedSandState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        hencky_stresses(s, n, &self.0.lame)
+        kept_stresses(s, n)
     }
 
     #[inline(always)]
     fn advance(&self, s: &mut CorrectedSandState<D>, grad_v: &Matrix<D>, dt: Real) {
-        let trial = advance_f(&s.fe, grad_v, dt);
-        if inverted_trial(&trial) {
-            s.fe = trial;
-            return;
-        }
         let (q, vc) = (s.q, s.vc);
-        let (dq, vc) = project_trial(&trial, &mut s.fe, &mut s.frame, |trial_sigma| {
+        if let Some((dq, vc)) = return_map(s, (grad_v, dt), &self.0.lame, |trial_sigma| {
             self.project(trial_sigma, q, vc, dt)
-        });
-        s.vc = vc;
-        s.q += dq;
+        }) {
+            s.vc = vc;
+            s.q += dq;
+        }
     }
 
     /// On lanes in 3D, as [`Sand`]'s.
@@ -528,8 +562,9 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
         n: usize,
     ) {
         let (q, vc) = (field_lanes(s, n, |s| s.q), field_lanes(s, n, |s| s.vc));
-        let (lanes, (dq, vc)) =
-            return_map_lanes(s, grad_v, dt, n, |sigma| self.project(sigma, q, vc, dt));
+        let (lanes, (dq, vc)) = return_map_lanes(s, (grad_v, dt, n), &self.0.lame, |sigma| {
+            self.project(sigma, q, vc, dt)
+        });
         apply_lanes(s, lanes, vc, |s, vc| s.vc = vc);
         apply_lanes(s, lanes, dq, |s, dq| s.q += dq);
     }
@@ -546,7 +581,7 @@ impl<const D: usize> Constitutive<D> for CorrectedSand {
     #[inline(always)]
     fn check(&self, s: &CorrectedSandState<D>) -> Result<(), Failure> {
         admissible(
-            finite(&s.fe) && s.q.is_finite() && s.vc.is_finite(),
+            finite(&s.fe) && s.q.is_finite() && s.vc.is_finite() && s.tau.is_finite(),
             det(&s.fe),
         )
     }
@@ -728,11 +763,7 @@ mod tests {
     /// plane, `|tau_xy| / -tau_yy`, after shearing a pre-compressed point of `m` by
     /// `u_x = gamma y` up to `gamma = 2`.
     fn steady_shear_ratio<const D: usize>(m: &Sand) -> (Real, Real) {
-        let mut s = SandState::<D> {
-            fe: Matrix::<D>::identity() * 0.99,
-            q: 0.0,
-            frame: FRAME_IDENTITY,
-        };
+        let mut s = m.state::<D>(Matrix::<D>::identity() * 0.99, 0.0);
         let mut grad_v = Matrix::<D>::zeros();
         grad_v[(0, 1)] = 1.0;
         for _ in 0..2000 {

@@ -18,7 +18,7 @@ use crate::{
     CorrectedSand, FixedCorotated, Fluid, Fracture, NeoHookean, Sand, Snow, VariedSnow,
     ViscousFluid, VonMises,
 };
-use firn_math::{Matrix, Quat, Real};
+use firn_math::{Matrix, Quat, Real, SymTensor};
 
 /// A named per-particle scalar a model exports.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,13 +179,14 @@ impl<const D: usize> Snapshot<D> for VariedSnow {
 }
 
 impl<const D: usize> Snapshot<D> for Sand {
-    const WORDS: usize = D * D + 1 + FRAME_WORDS;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS + SymTensor::<D>::WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     #[inline]
     fn pack(s: &SandState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.q);
         out.extend_from_slice(&s.frame);
+        out.extend_from_slice(s.tau.words());
     }
     #[inline]
     fn unpack(w: &[f32]) -> SandState<D> {
@@ -193,6 +194,7 @@ impl<const D: usize> Snapshot<D> for Sand {
             fe: get_matrix(w),
             q: w[D * D],
             frame: get_quat(&w[D * D + 1..]),
+            tau: SymTensor::from_words(&w[D * D + 1 + FRAME_WORDS..]),
         }
     }
     fn column_values(&self, s: &SandState<D>, out: &mut [f32]) {
@@ -201,7 +203,7 @@ impl<const D: usize> Snapshot<D> for Sand {
 }
 
 impl<const D: usize> Snapshot<D> for CorrectedSand {
-    const WORDS: usize = D * D + 2 + FRAME_WORDS;
+    const WORDS: usize = D * D + 2 + FRAME_WORDS + SymTensor::<D>::WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     #[inline]
     fn pack(s: &CorrectedSandState<D>, out: &mut Vec<f32>) {
@@ -209,6 +211,7 @@ impl<const D: usize> Snapshot<D> for CorrectedSand {
         out.push(s.q);
         out.push(s.vc);
         out.extend_from_slice(&s.frame);
+        out.extend_from_slice(s.tau.words());
     }
     #[inline]
     fn unpack(w: &[f32]) -> CorrectedSandState<D> {
@@ -217,6 +220,7 @@ impl<const D: usize> Snapshot<D> for CorrectedSand {
             q: w[D * D],
             vc: w[D * D + 1],
             frame: get_quat(&w[D * D + 2..]),
+            tau: SymTensor::from_words(&w[D * D + 2 + FRAME_WORDS..]),
         }
     }
     fn column_values(&self, s: &CorrectedSandState<D>, out: &mut [f32]) {
@@ -241,13 +245,14 @@ impl<const D: usize> Snapshot<D> for ViscousFluid {
 }
 
 impl<const D: usize> Snapshot<D> for VonMises {
-    const WORDS: usize = D * D + 1 + FRAME_WORDS;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS + SymTensor::<D>::WORDS;
     const COLUMNS: &'static [Column] = &[PLASTIC_STRAIN];
     #[inline]
     fn pack(s: &VonMisesState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.alpha);
         out.extend_from_slice(&s.frame);
+        out.extend_from_slice(s.tau.words());
     }
     #[inline]
     fn unpack(w: &[f32]) -> VonMisesState<D> {
@@ -255,6 +260,7 @@ impl<const D: usize> Snapshot<D> for VonMises {
             fe: get_matrix(w),
             alpha: w[D * D],
             frame: get_quat(&w[D * D + 1..]),
+            tau: SymTensor::from_words(&w[D * D + 1 + FRAME_WORDS..]),
         }
     }
     fn column_values(&self, s: &VonMisesState<D>, out: &mut [f32]) {
@@ -328,12 +334,14 @@ mod tests {
             fe: odd_matrix::<2>(),
             q: 0.01,
             frame: [0.5, -0.5, 0.5, 0.5],
+            tau: SymTensor([1.5e3, -2.25e2, 7.0e2, 0.0, 0.0, 0.0]),
         });
         round_trip::<3, CorrectedSand>(CorrectedSandState {
             fe: odd_matrix::<3>(),
             q: 0.02,
             vc: 0.003,
             frame: [0.5, -0.5, 0.5, 0.5],
+            tau: SymTensor([1.5e3, -2.25e2, 7.0e2, 3.1e1, -4.4e4, 5.5e-3]),
         });
         round_trip::<2, ViscousFluid>(ViscousState {
             j: 0.99,
@@ -343,6 +351,7 @@ mod tests {
             fe: Matrix3::identity(),
             alpha: 0.2,
             frame: [0.5, -0.5, 0.5, 0.5],
+            tau: SymTensor([-1.5e8, 2.25e2, 7.0e6, 3.1e1, -4.4e4, 5.5e-3]),
         });
         round_trip::<2, Fracture>(FractureState {
             f: odd_matrix::<2>(),

@@ -184,7 +184,7 @@ impl Snow {
     ) {
         let trial = advance_f(fe, grad_v, dt);
         // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
-        *jp *= project_trial(&trial, fe, frame, |sigma| self.clamp(sigma));
+        *jp *= project_trial(&trial, fe, frame, |sigma| self.clamp(sigma)).0;
     }
 
     /// The clamp of the trial singular values `sigma` (of a particle, or of a batch on lanes)
@@ -284,7 +284,7 @@ impl<const D: usize> Constitutive<D> for Snow {
         n: usize,
     ) {
         let trial = advance_f_lanes(s, grad_v, dt);
-        let ratio = project_trials(s, &trial, first(n), |sigma| self.clamp(sigma));
+        let (ratio, _) = project_trials(s, &trial, first(n), |sigma| self.clamp(sigma));
         apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
     }
 
@@ -434,7 +434,7 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         n: usize,
     ) {
         let trial = advance_f_lanes(s, grad_v, dt);
-        let ratio = project_trials(s, &trial, first(n), |sigma| self.snow.clamp(sigma));
+        let (ratio, _) = project_trials(s, &trial, first(n), |sigma| self.snow.clamp(sigma));
         apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
     }
 

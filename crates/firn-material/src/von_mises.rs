@@ -4,13 +4,11 @@
 
 use crate::error::{MaterialError, positive};
 use crate::lame::Lame;
-use crate::model::{
-    Constitutive, Failure, admissible, advance_f, finite, inverted_trial, project_trial,
-};
-use crate::plastic_lanes::{apply_lanes, field_lanes, hencky_stresses, return_map_lanes};
+use crate::model::{Constitutive, Failure, admissible, finite};
+use crate::plastic_lanes::{apply_lanes, field_lanes, kept_stresses, return_map, return_map_lanes};
 use firn_math::{
-    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, det, lane_norm,
-    lane_sum, svd, svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, Svd, SymTensor, det,
+    lane_norm, lane_sum, svd,
 };
 
 /// Metal-like elastoplastic solid: Hencky elasticity, yield when
@@ -27,16 +25,20 @@ pub struct VonMises {
     pub hardening: Real,
 }
 
-/// Per-particle state: elastic deformation `F_E` and equivalent plastic strain `alpha`.
+/// Per-particle state: elastic deformation `F_E` and equivalent plastic strain `alpha`, and
+/// the stress of `F_E` the return mapping keeps (as sand's, [`crate::SandState`]; a state
+/// whose `fe` is set by hand gets it from [`VonMises::state`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VonMisesState<const D: usize> {
     /// Elastic part of the deformation gradient.
     pub fe: Matrix<D>,
     /// Equivalent plastic strain.
     pub alpha: Real,
-    /// Right singular vectors of `fe` from the return mapping (a hint for the stress,
+    /// Right singular vectors of `fe` from the return mapping (the next one's warm start,
     /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
     pub frame: Quat,
+    /// The Kirchhoff stress of `fe` ([`VonMises::kirchhoff_of`]), kept by the return mapping.
+    pub tau: SymTensor<D>,
 }
 
 impl VonMises {
@@ -61,6 +63,17 @@ impl VonMises {
             yield_stress: positive("yield_stress", yield_stress)?,
             hardening,
         })
+    }
+
+    /// The state of elastic part `fe` and plastic strain `alpha`, its stress computed from a
+    /// full SVD.
+    pub fn state<const D: usize>(&self, fe: Matrix<D>, alpha: Real) -> VonMisesState<D> {
+        VonMisesState {
+            fe,
+            alpha,
+            frame: FRAME_IDENTITY,
+            tau: crate::hencky::full_stress(&self.lame, &fe),
+        }
     }
 
     /// Radial return of principal stretches `sigma` at plastic strain `alpha` (Simo and Hughes
@@ -125,12 +138,14 @@ impl<const D: usize> Constitutive<D> for VonMises {
             fe: Matrix::<D>::identity(),
             alpha: 0.0,
             frame: FRAME_IDENTITY,
+            tau: SymTensor::ZERO,
         }
     }
 
+    /// The stress the return mapping kept ([`VonMisesState::tau`]).
     #[inline(always)]
     fn kirchhoff(&self, s: &VonMisesState<D>) -> Matrix<D> {
-        self.kirchhoff_svd(&svd_kept(&s.fe, &s.frame))
+        s.tau.matrix()
     }
 
     /// Hencky energy of the elastic part, `psi = mu |ln S_E|^2 + lambda/2 (tr ln S_E)^2`
@@ -141,14 +156,14 @@ impl<const D: usize> Constitutive<D> for VonMises {
         crate::energy::hencky_lame(self.lame.mu, self.lame.lambda, &s.fe) as Real
     }
 
-    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
+    /// The kept stresses, on lanes.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VonMisesState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        hencky_stresses(s, n, &self.lame)
+        kept_stresses(s, n)
     }
 
-    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D) and the radial return
-    /// on lanes.
+    /// The trial, the SVD, the rebuild and the frame (on lanes in 3D), the radial return and
+    /// the kept stress on lanes.
     #[inline(always)]
     fn advance_lanes(
         &self,
@@ -158,21 +173,20 @@ impl<const D: usize> Constitutive<D> for VonMises {
         n: usize,
     ) {
         let alpha = field_lanes(s, n, |s| s.alpha);
-        let (lanes, alpha) = return_map_lanes(s, grad_v, dt, n, |sigma| self.project(sigma, alpha));
+        let (lanes, alpha) = return_map_lanes(s, (grad_v, dt, n), &self.lame, |sigma| {
+            self.project(sigma, alpha)
+        });
         apply_lanes(s, lanes, alpha, |s, alpha| s.alpha = alpha);
     }
 
     #[inline(always)]
     fn advance(&self, s: &mut VonMisesState<D>, grad_v: &Matrix<D>, dt: Real) {
-        let trial = advance_f(&s.fe, grad_v, dt);
-        if inverted_trial(&trial) {
-            s.fe = trial;
-            return;
-        }
         let alpha = s.alpha;
-        s.alpha = project_trial(&trial, &mut s.fe, &mut s.frame, |sigma| {
+        if let Some(alpha) = return_map(s, (grad_v, dt), &self.lame, |sigma| {
             self.project(sigma, alpha)
-        });
+        }) {
+            s.alpha = alpha;
+        }
     }
 
     fn volume_ratio(&self, s: &VonMisesState<D>) -> Real {
@@ -186,7 +200,10 @@ impl<const D: usize> Constitutive<D> for VonMises {
 
     #[inline(always)]
     fn check(&self, s: &VonMisesState<D>) -> Result<(), Failure> {
-        admissible(finite(&s.fe) && s.alpha.is_finite(), det(&s.fe))
+        admissible(
+            finite(&s.fe) && s.alpha.is_finite() && s.tau.is_finite(),
+            det(&s.fe),
+        )
     }
 }
 

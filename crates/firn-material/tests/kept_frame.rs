@@ -1,7 +1,9 @@
 //! One decomposition per plastic step: the return mapping (or fracture's damage update) keeps
 //! the principal frame of the deformation it stores, and the next stress evaluation uses it
-//! instead of a second SVD. Pinned here: after every `advance` the kept frame fits (so the
-//! cheap path is the one taken), and the stress it gives equals the full-SVD stress.
+//! instead of a second SVD; sand and von Mises keep the stress itself, computed from the
+//! return mapping's decomposition. Pinned here: after every `advance` the kept frame fits (so
+//! the cheap path is the one taken), and the stress the state gives equals the full-SVD stress
+//! of what it stores.
 
 use firn_material::{
     Constitutive, CorrectedSand, CorrectedSandState, Fracture, FractureState, Sand, SandState,
@@ -27,18 +29,23 @@ fn gradients<const D: usize>(steps: usize, scale: Real) -> Vec<Matrix<D>> {
 }
 
 /// Advance `m` from rest through the gradients; after each step the kept frame must fit the
-/// stored deformation and the stress must match the full-SVD stress to `2e-6` of the state's
-/// P-wave modulus (`rho c^2`, hardening included), a strain-equivalent error of 16 `f32`
-/// epsilons: both paths round the singular values near 1 at that level (`sigma - 1` and
-/// `ln sigma` cancel there). Measured: at most 1.37e-6 (3D corrected sand), 0.3e-6 to 1.15e-6
-/// for the others; against an `f64` SVD the kept frame's sand stress is within 2.7e-6 before the
-/// Gram-Schmidt step of `svd_in_frame` and 1.1e-6 after it.
+/// stored deformation and the stress the state gives must match the full-SVD stress of what it
+/// stores (`reference`) to `2e-6` of the state's P-wave modulus (`rho c^2`, hardening
+/// included), a strain-equivalent error of 16 `f32` epsilons: both paths round the singular
+/// values near 1 at that level (`sigma - 1` and `ln sigma` cancel there). Measured (build of
+/// 2026-12-25): at most 1.79e-6 (3D sand), 1.55e-6 and 1.38e-6 (3D corrected sand and von
+/// Mises, whose stress is kept from the return mapping), 0.3e-6 to 0.84e-6 for the others.
+/// Against an `f64` SVD of the stored `F_E` (400 steps in 3D), sand's kept stress is within
+/// 1.6e-6 and von Mises' within 1.2e-6, an `f32` full SVD within 0.65e-6 and 0.68e-6: the kept
+/// stress is exact for `U diag(sigma) V^T` with the return mapping's `V`, which the Jacobi
+/// rotations leave orthogonal only to a few `f32` epsilons; the frame's stress was within
+/// 1.1e-6 (2.7e-6 before the Gram-Schmidt step of `svd_in_frame`).
 fn check<const D: usize, M: Constitutive<D>>(
     name: &str,
     m: &M,
     scale: Real,
     parts: impl Fn(&M::State) -> (Matrix<D>, Quat),
-    without_frame: impl Fn(&M::State) -> M::State,
+    reference: impl Fn(&M::State) -> Matrix<D>,
 ) {
     let mut s = m.rest_state();
     let dt = 1e-3;
@@ -55,7 +62,7 @@ fn check<const D: usize, M: Constitutive<D>>(
             "{name} D={D}: step {k}: the kept frame does not fit the stored deformation"
         );
         let kept = m.kirchhoff(&s);
-        let full = m.kirchhoff(&without_frame(&s));
+        let full = reference(&s);
         let modulus = m.density() * m.wave_speed_at(&s).powi(2);
         worst = worst.max((kept - full).norm() / modulus);
     }
@@ -73,9 +80,11 @@ fn all_models<const D: usize>() {
         &snow,
         40.0,
         |s: &SnowState<D>| (s.fe, s.frame),
-        |s| SnowState {
-            frame: NO_FRAME,
-            ..*s
+        |s| {
+            snow.kirchhoff(&SnowState {
+                frame: NO_FRAME,
+                ..*s
+            })
         },
     );
     let varied = VariedSnow::new(snow, 2.0).unwrap();
@@ -84,9 +93,11 @@ fn all_models<const D: usize>() {
         &varied,
         40.0,
         |s: &VariedSnowState<D>| (s.fe, s.frame),
-        |s| VariedSnowState {
-            frame: NO_FRAME,
-            ..*s
+        |s| {
+            varied.kirchhoff(&VariedSnowState {
+                frame: NO_FRAME,
+                ..*s
+            })
         },
     );
     let sand = Sand::klar_2016();
@@ -95,20 +106,14 @@ fn all_models<const D: usize>() {
         &sand,
         60.0,
         |s: &SandState<D>| (s.fe, s.frame),
-        |s| SandState {
-            frame: NO_FRAME,
-            ..*s
-        },
+        |s| sand.kirchhoff_of(&s.fe),
     );
     check::<D, _>(
         "corrected sand",
         &CorrectedSand(sand),
         60.0,
         |s: &CorrectedSandState<D>| (s.fe, s.frame),
-        |s| CorrectedSandState {
-            frame: NO_FRAME,
-            ..*s
-        },
+        |s| sand.kirchhoff_of(&s.fe),
     );
     let steel = VonMises::new(2e11, 0.3, 7800.0, 2.5e8, 1e9).unwrap();
     check::<D, _>(
@@ -116,10 +121,7 @@ fn all_models<const D: usize>() {
         &steel,
         20.0,
         |s: &VonMisesState<D>| (s.fe, s.frame),
-        |s| VonMisesState {
-            frame: NO_FRAME,
-            ..*s
-        },
+        |s| steel.kirchhoff_of(&s.fe),
     );
     let glass = Fracture::new(1e6, 0.2, 2000.0, 1e4, 10.0, 0.01).unwrap();
     check::<D, _>(
@@ -127,9 +129,11 @@ fn all_models<const D: usize>() {
         &glass,
         5.0,
         |s: &FractureState<D>| (s.f, s.frame),
-        |s| FractureState {
-            frame: NO_FRAME,
-            ..*s
+        |s| {
+            glass.kirchhoff(&FractureState {
+                frame: NO_FRAME,
+                ..*s
+            })
         },
     );
 }

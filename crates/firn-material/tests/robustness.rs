@@ -4,7 +4,7 @@
 
 use firn_material::{
     Constitutive, Corotated3, CorrectedSand, Failure, FixedCorotated, Fluid, Fracture, NeoHookean,
-    Sand, SandState, Snow, SnowState, VariedSnow, ViscousFluid, VonMises,
+    Sand, Snow, SnowState, VariedSnow, ViscousFluid, VonMises,
 };
 use firn_math::{FRAME_IDENTITY, Matrix3, QUAT_IDENTITY, Real, Vector3, polar3_warm};
 
@@ -60,14 +60,7 @@ fn plastic_models_and_fluid_stay_finite_at_extreme_strain() {
                 frame: FRAME_IDENTITY,
             },
         );
-        let td = <Sand as Constitutive<3>>::kirchhoff(
-            &sand,
-            &SandState {
-                fe: f,
-                q: 0.0,
-                frame: FRAME_IDENTITY,
-            },
-        );
+        let td = <Sand as Constitutive<3>>::kirchhoff(&sand, &sand.state(f, 0.0));
         let j = f.determinant();
         let tw = <Fluid as Constitutive<3>>::kirchhoff(&water, &j);
         for (model, t) in [("snow", ts), ("sand", td), ("fluid", tw)] {

@@ -12,6 +12,7 @@ pub mod num;
 pub mod rotation;
 pub mod simd;
 pub mod svd;
+pub mod sym;
 
 pub use frame::{FRAME_IDENTITY, frame_matrix, frame_of, svd_in_frame, svd_kept, svd_warm};
 pub use frame_lanes::{LaneSvd, frame_of_lanes, svd_in_frame_lanes, svd_warm_lanes};
@@ -24,6 +25,7 @@ pub use simd::{
     Lane, LaneMatrix, SIMD_WIDTH, SimdReal, array_fn, lane_det, lane_matrix, lane_norm, lane_sum,
 };
 pub use svd::{Svd, polar, polar2, polar3, svd, svd2, svd3};
+pub use sym::{SYM_WORDS, SymTensor, sym_left_tensor, sym_matrix, sym_word};
 
 /// The floating point type of all simulation state (single precision, as in production MPM).
 pub type Real = f32;
