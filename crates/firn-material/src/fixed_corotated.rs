@@ -91,10 +91,12 @@ impl Constitutive<2> for FixedCorotated {
     type State = Matrix2;
     const NAME: &'static str = "fixed-corotated";
 
+    #[inline(always)]
     fn density(&self) -> Real {
         self.density
     }
 
+    #[inline(always)]
     fn wave_speed(&self) -> Real {
         (self.lame.p_modulus() / self.density).sqrt()
     }
@@ -120,6 +122,7 @@ impl Constitutive<2> for FixedCorotated {
         *f = advance_f(f, grad_v, dt);
     }
 
+    #[inline(always)]
     fn volume_ratio(&self, f: &Matrix2) -> Real {
         det(f)
     }
@@ -139,10 +142,12 @@ impl Constitutive<3> for FixedCorotated {
     type State = Corotated3;
     const NAME: &'static str = "fixed-corotated";
 
+    #[inline(always)]
     fn density(&self) -> Real {
         self.density
     }
 
+    #[inline(always)]
     fn wave_speed(&self) -> Real {
         (self.lame.p_modulus() / self.density).sqrt()
     }
@@ -235,13 +240,18 @@ impl Constitutive<3> for FixedCorotated {
         let q = array_fn::<_, 4>(|c| q[c].to_array());
         for (l, s) in s.iter_mut().enumerate().take(n) {
             if scalar & (1 << l) == 0 {
-                s.q = array_fn(|c| q[c][l]);
+                // Word by word: a quaternion built aside and copied in is a store-forwarding
+                // stall (plastic_lanes.rs, return_map_lanes).
+                for (w, q) in s.q.iter_mut().zip(&q) {
+                    *w = q[l];
+                }
             } else {
                 polar3_warm(&s.f, &mut s.q);
             }
         }
     }
 
+    #[inline(always)]
     fn volume_ratio(&self, s: &Corotated3) -> Real {
         det(&s.f)
     }

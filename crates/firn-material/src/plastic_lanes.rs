@@ -26,6 +26,8 @@ pub(crate) trait ElasticPart<const D: usize> {
     fn frame(&self) -> &Quat;
     /// Store a new elastic part and frame.
     fn set(&mut self, fe: Matrix<D>, frame: Quat);
+    /// The elastic part and frame, to store new ones entry by entry.
+    fn parts_mut(&mut self) -> (&mut Matrix<D>, &mut Quat);
 }
 
 /// [`ElasticPart`] of the plastic models' states, whose fields are named `fe` and `frame`.
@@ -43,6 +45,10 @@ macro_rules! elastic_part {
             #[inline(always)]
             fn set(&mut self, fe: Matrix<D>, frame: Quat) {
                 (self.fe, self.frame) = (fe, frame);
+            }
+            #[inline(always)]
+            fn parts_mut(&mut self) -> (&mut Matrix<D>, &mut Quat) {
+                (&mut self.fe, &mut self.frame)
             }
         }
     )*};
@@ -274,9 +280,17 @@ pub(crate) fn project_trials<S: ElasticPart<D>, const D: usize, R>(
         q[2].to_array(),
         q[3].to_array(),
     ];
+    // Entry by entry into the state, as the kept stress (`return_map_lanes`).
     for (l, s) in s.iter_mut().enumerate().filter(|(l, _)| chosen(*l)) {
-        let f = Matrix::<D>::from_fn(|a, b| fe[a][b][l]);
-        s.set(f, [q[0][l], q[1][l], q[2][l], q[3][l]]);
+        let (f, frame) = s.parts_mut();
+        for (a, row) in fe.iter().enumerate().take(D) {
+            for (b, x) in row.iter().enumerate().take(D) {
+                f[(a, b)] = x[l];
+            }
+        }
+        for (w, q) in frame.iter_mut().zip(&q) {
+            *w = q[l];
+        }
     }
     let u = array_fn(|a| array_fn(|i| d.u[a][i]));
     (
