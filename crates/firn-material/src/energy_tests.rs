@@ -290,7 +290,13 @@ fn snow<const D: usize>(rng: &mut Rng) -> f64 {
         |s| s.fe,
         rng,
     ));
-    check(&m, &cases, |s, f| SnowState { fe: *f, ..*s }, STEP, rng)
+    check(
+        &m,
+        &cases,
+        |s: &SnowState<D>, f| m.state(*f, s.jp),
+        STEP,
+        rng,
+    )
 }
 
 fn varied_snow<const D: usize>(rng: &mut Rng) -> f64 {
@@ -300,7 +306,7 @@ fn varied_snow<const D: usize>(rng: &mut Rng) -> f64 {
     check(
         &m,
         &cases,
-        |s, f| VariedSnowState { fe: *f, ..*s },
+        |s: &VariedSnowState<D>, f| m.state(*f, s.jp, s.hardness),
         STEP,
         rng,
     )

@@ -1,9 +1,8 @@
 //! The plastic models' shared steps for a batch of [`SIMD_WIDTH`] particles, one per lane
 //! (`Constitutive::advance_lanes` and `kirchhoff_lanes` of snow, sand and von Mises): the
 //! elastic trial, the warm-started SVD, the rebuild and the new frame of
-//! [`crate::model::project_trial`], snow's stress `U diag(t) U^T` in the kept frame, and the
-//! Hencky stress that sand and von Mises keep from their return mapping ([`KeptStress`]), on
-//! lanes in 3D ([`firn_math::svd_warm_lanes`], [`firn_math::svd_in_frame_lanes`]). What a model
+//! [`crate::model::project_trial`], and the stress each state keeps from its return mapping
+//! ([`KeptStress`]), on lanes in 3D ([`firn_math::svd_warm_lanes`]). What a model
 //! adds is its projection of the singular values and its principal stresses, each written
 //! once over [`firn_math::Lane`] (its branches as selects), so that they run on lanes here and
 //! on a real in the scalar `advance` and `kirchhoff`; a model is still written once, and each
@@ -12,9 +11,9 @@
 
 use crate::model::Principal;
 use firn_math::{
-    LaneMatrix, Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal, Svd,
-    SymTensor, Vector, array_fn, frame_of, frame_of_lanes, lane_det, lane_matrix,
-    svd_in_frame_lanes, svd_kept, svd_warm, svd_warm_lanes, sym_matrix,
+    LaneMatrix, Matrix, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal, Svd, SymTensor,
+    Vector, array_fn, frame_of, frame_of_lanes, lane_det, lane_matrix, svd_warm, svd_warm_lanes,
+    sym_matrix,
 };
 
 /// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
@@ -88,7 +87,33 @@ macro_rules! kept_stress {
     )*};
 }
 
-kept_stress!(SandState, CorrectedSandState, VonMisesState);
+kept_stress!(
+    SnowState,
+    VariedSnowState,
+    SandState,
+    CorrectedSandState,
+    VonMisesState
+);
+
+/// Stores lane `l` of the batch of stresses `tau` (upper triangles) in `s[l]` for each lane of
+/// `lanes` (a bit mask), word by word: a whole tensor built aside and copied in is read back
+/// in one wide load right after its narrow stores, a store-forwarding stall (8% of a sand
+/// step's samples).
+#[inline(always)]
+pub(crate) fn store_stresses<S: KeptStress<D>, const D: usize>(
+    s: &mut [S; SIMD_WIDTH],
+    lanes: u32,
+    tau: &[SimdReal; SYM_WORDS],
+) {
+    let tau: [[Real; SIMD_WIDTH]; SYM_WORDS] = array_fn(|k| tau[k].to_array());
+    for (l, s) in s.iter_mut().enumerate() {
+        if lanes & (1 << l) != 0 {
+            for (w, t) in s.tau_mut().0.iter_mut().zip(&tau) {
+                *w = t[l];
+            }
+        }
+    }
+}
 
 /// The lanes `0..n` of a batch, as a bit mask.
 #[inline(always)]
@@ -332,71 +357,6 @@ pub(crate) fn apply_lanes<S>(
     }
 }
 
-/// The stress `U diag(t) U^T` of the states `0..n`, from the SVD of each `F_E` in its kept
-/// frame ([`svd_kept`]) and the principal stresses `t = principal(sigma)` of the batch on
-/// lanes; the other lanes are padding, for the caller to drop.
-#[inline(always)]
-pub(crate) fn principal_stresses<S: ElasticPart<D>, const D: usize>(
-    s: &[S; SIMD_WIDTH],
-    n: usize,
-    principal: impl FnOnce(&[SimdReal; D]) -> [SimdReal; D],
-) -> LaneMatrix<D> {
-    let mut out = [[SimdReal::ZERO; D]; D];
-    if D != 3 {
-        let d: [Option<Svd<D>>; SIMD_WIDTH] =
-            std::array::from_fn(|l| (l < n).then(|| svd_kept(s[l].fe(), s[l].frame())));
-        let mut sigma = [[1.0; SIMD_WIDTH]; D];
-        for (l, d) in d.iter().enumerate() {
-            if let Some(d) = d {
-                for (i, x) in sigma.iter_mut().enumerate() {
-                    x[l] = d.sigma[i];
-                }
-            }
-        }
-        let t = principal(&array_fn(|i| SimdReal::new(sigma[i])));
-        let t: [[Real; SIMD_WIDTH]; D] = array_fn(|i| t[i].to_array());
-        let mut tau = [[[0.0; SIMD_WIDTH]; D]; D];
-        for (l, d) in d.iter().enumerate() {
-            if let Some(d) = d {
-                let m = d.left_tensor(&Vector::<D>::from_fn(|i, _| t[i][l]));
-                for (a, row) in tau.iter_mut().enumerate() {
-                    for (b, e) in row.iter_mut().enumerate() {
-                        e[l] = m[(a, b)];
-                    }
-                }
-            }
-        }
-        return pack(&tau);
-    }
-    let lanes = first(n);
-    let fe = gather_fe(s, lanes);
-    let mut f3 = [[SimdReal::ZERO; 3]; 3];
-    for (a, row) in f3.iter_mut().enumerate() {
-        for (b, x) in row.iter_mut().enumerate() {
-            *x = fe[a][b];
-        }
-    }
-    let (mut d, scalar) = svd_in_frame_lanes(&f3, &gather_frame(s, lanes));
-    for (l, s) in s.iter().enumerate().take(n) {
-        if scalar & (1 << l) != 0 {
-            let f = Matrix3::from_fn(|a, b| s.fe()[(a, b)]);
-            d.set_lane(l, &svd_kept(&f, s.frame()));
-        }
-    }
-    let mut sigma = [SimdReal::ZERO; D];
-    for (i, x) in sigma.iter_mut().enumerate() {
-        *x = d.sigma[i];
-    }
-    let t = principal(&sigma);
-    let tau = d.left_tensor(&[t[0], t[1], t[2]]);
-    for (a, row) in out.iter_mut().enumerate() {
-        for (b, x) in row.iter_mut().enumerate() {
-            *x = tau[a][b];
-        }
-    }
-    out
-}
-
 /// The return mapping of the Hencky models (sand, von Mises; Lamé parameters `lame`) for the
 /// states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
 /// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]), and the stress each new
@@ -415,18 +375,14 @@ pub(crate) fn return_map_lanes<S: KeptStress<D>, const D: usize, R>(
     let (kept, principal) = project_trials(s, &trial, lanes, project);
     let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
     let tau = principal.stress(|sigma| crate::hencky::lame_principal(mu, lambda, sigma));
-    let tau: [[Real; SIMD_WIDTH]; SYM_WORDS] = array_fn(|k| tau[k].to_array());
-    for (l, s) in s.iter_mut().enumerate().take(n) {
-        if lanes & (1 << l) != 0 {
-            // Word by word into the state: a whole tensor built aside and copied in is read
-            // back in one wide load right after its narrow stores, a store-forwarding stall
-            // (8% of a sand step's samples).
-            for (w, t) in s.tau_mut().0.iter_mut().zip(&tau) {
-                *w = t[l];
-            }
-        } else {
-            *s.tau_mut() = crate::hencky::full_stress(lame, s.fe());
-        }
+    store_stresses(s, lanes, &tau);
+    for s in s
+        .iter_mut()
+        .take(n)
+        .enumerate()
+        .filter(|(l, _)| lanes & (1 << l) == 0)
+    {
+        *s.1.tau_mut() = crate::hencky::full_stress(lame, s.1.fe());
     }
     (lanes, kept)
 }

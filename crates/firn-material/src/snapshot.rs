@@ -133,13 +133,14 @@ impl Snapshot<3> for FixedCorotated {
 }
 
 impl<const D: usize> Snapshot<D> for Snow {
-    const WORDS: usize = D * D + 1 + FRAME_WORDS;
+    const WORDS: usize = D * D + 1 + FRAME_WORDS + SymTensor::<D>::WORDS;
     const COLUMNS: &'static [Column] = &[JP];
     #[inline]
     fn pack(s: &SnowState<D>, out: &mut Vec<f32>) {
         put_matrix(&s.fe, out);
         out.push(s.jp);
         out.extend_from_slice(&s.frame);
+        out.extend_from_slice(s.tau.words());
     }
     #[inline]
     fn unpack(w: &[f32]) -> SnowState<D> {
@@ -147,6 +148,7 @@ impl<const D: usize> Snapshot<D> for Snow {
             fe: get_matrix(w),
             jp: w[D * D],
             frame: get_quat(&w[D * D + 1..]),
+            tau: SymTensor::from_words(&w[D * D + 1 + FRAME_WORDS..]),
         }
     }
     fn column_values(&self, s: &SnowState<D>, out: &mut [f32]) {
@@ -155,7 +157,7 @@ impl<const D: usize> Snapshot<D> for Snow {
 }
 
 impl<const D: usize> Snapshot<D> for VariedSnow {
-    const WORDS: usize = D * D + 2 + FRAME_WORDS;
+    const WORDS: usize = D * D + 2 + FRAME_WORDS + SymTensor::<D>::WORDS;
     const COLUMNS: &'static [Column] = &[JP];
     #[inline]
     fn pack(s: &VariedSnowState<D>, out: &mut Vec<f32>) {
@@ -163,6 +165,7 @@ impl<const D: usize> Snapshot<D> for VariedSnow {
         out.push(s.jp);
         out.push(s.hardness);
         out.extend_from_slice(&s.frame);
+        out.extend_from_slice(s.tau.words());
     }
     #[inline]
     fn unpack(w: &[f32]) -> VariedSnowState<D> {
@@ -171,6 +174,7 @@ impl<const D: usize> Snapshot<D> for VariedSnow {
             jp: w[D * D],
             hardness: w[D * D + 1],
             frame: get_quat(&w[D * D + 2..]),
+            tau: SymTensor::from_words(&w[D * D + 2 + FRAME_WORDS..]),
         }
     }
     fn column_values(&self, s: &VariedSnowState<D>, out: &mut [f32]) {
@@ -323,12 +327,14 @@ mod tests {
             fe: odd_matrix::<3>(),
             jp: 0.93,
             frame: [0.5, -0.5, 0.5, 0.5],
+            tau: SymTensor([2.5e3, -1.25e2, 7.5e1, 3.0e-1, -4.0e4, 6.5e2]),
         });
         round_trip::<2, VariedSnow>(VariedSnowState {
             fe: odd_matrix::<2>(),
             jp: 1.01,
             hardness: 0.731,
             frame: [0.5, -0.5, 0.5, 0.5],
+            tau: SymTensor([2.5e3, -1.25e2, 7.5e1, 0.0, 0.0, 0.0]),
         });
         round_trip::<2, Sand>(SandState {
             fe: odd_matrix::<2>(),
@@ -364,15 +370,7 @@ mod tests {
     fn columns_report_the_physical_state() {
         let snow = Snow::stomakhin_2013();
         let mut out = [0.0];
-        Snapshot::<3>::column_values(
-            &snow,
-            &SnowState {
-                fe: Matrix3::identity(),
-                jp: 0.8,
-                frame: [0.5, -0.5, 0.5, 0.5],
-            },
-            &mut out,
-        );
+        Snapshot::<3>::column_values(&snow, &snow.state(Matrix3::identity(), 0.8), &mut out);
         assert_eq!(out[0], 0.8);
         let glass = Fracture::new(7e10, 0.22, 2500.0, 5e7, 100.0, 1e-3).unwrap();
         let broken = FractureState::<2> {

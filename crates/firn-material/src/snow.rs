@@ -8,14 +8,16 @@
 use crate::error::{MaterialError, positive};
 use crate::fixed_corotated::FixedCorotated;
 use crate::lame::Lame;
-use crate::model::{Constitutive, Failure, admissible, advance_f, finite, project_trial};
+use crate::model::{
+    Constitutive, Failure, Principal, admissible, advance_f, finite, project_trial,
+};
 use crate::plastic_lanes::{
-    ElasticPart, advance_f_lanes, apply_lanes, field_lanes, first, gather_fe, principal_stresses,
-    project_trials,
+    ElasticPart, KeptStress, advance_f_lanes, apply_lanes, field_lanes, first, gather_fe,
+    kept_stresses, project_trials, store_stresses,
 };
 use firn_math::{
-    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SimdReal, det, lane_det,
-    svd_kept,
+    FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal,
+    SymTensor, det, lane_det, svd,
 };
 
 /// Stomakhin 2013 snow: fixed-corotated elasticity of the elastic part `F_E` of `F = F_E F_P`,
@@ -42,9 +44,10 @@ pub struct Snow {
 /// The hardening factor's range when none is given (the paper's unbounded factor).
 const NO_HARDENING_BOUNDS: [Real; 2] = [0.0, Real::INFINITY];
 
-/// Per-particle snow state: elastic deformation `F_E`, plastic volume ratio `J_P`, and the
-/// principal frame of `F_E` that the return mapping found (so the stress needs no second
-/// decomposition, `firn_math::frame`).
+/// Per-particle snow state: elastic deformation `F_E`, plastic volume ratio `J_P`, the
+/// principal frame of `F_E` that the return mapping found (the next one's warm start,
+/// `firn_math::frame`), and the stress it computed from that decomposition (so P2G needs no
+/// second one; a state whose `fe` or `jp` is set by hand gets it from [`Snow::state`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SnowState<const D: usize> {
     /// Elastic part of the deformation gradient.
@@ -53,6 +56,8 @@ pub struct SnowState<const D: usize> {
     pub jp: Real,
     /// Right singular vectors of `fe` (a hint: a frame that does not fit `fe` is ignored).
     pub frame: Quat,
+    /// The Kirchhoff stress of `fe` at the moduli hardened by `jp`, kept by the return mapping.
+    pub tau: SymTensor<D>,
 }
 
 impl Snow {
@@ -119,6 +124,48 @@ impl Snow {
         }
     }
 
+    /// The state of elastic part `fe` and plastic volume ratio `jp`, its stress computed from a
+    /// full SVD (`advance` keeps the stress of what it stores itself; a state built by hand
+    /// needs this).
+    pub fn state<const D: usize>(&self, fe: Matrix<D>, jp: Real) -> SnowState<D> {
+        SnowState {
+            fe,
+            jp,
+            frame: FRAME_IDENTITY,
+            tau: self.full_stress(&fe, jp, 1.0),
+        }
+    }
+
+    /// The stress of `fe` at plastic volume ratio `jp` and hardness `hardness`, from a full SVD.
+    fn full_stress<const D: usize>(
+        &self,
+        fe: &Matrix<D>,
+        jp: Real,
+        hardness: Real,
+    ) -> SymTensor<D> {
+        let (mu, lambda) = self.hardened(jp);
+        let d = svd(fe);
+        SymTensor::of(&FixedCorotated::kirchhoff_principal(
+            mu * hardness,
+            lambda * hardness,
+            &d,
+        ))
+    }
+
+    /// The stress a return mapping keeps (`U diag(t) U^T` of its [`Principal`] frame, `t` the
+    /// fixed-corotated principal stresses at the moduli hardened by the new `jp` and scaled by
+    /// `hardness`), of a particle or of a batch on lanes (the same bits on each lane).
+    #[inline(always)]
+    fn kept_stress<T: Lane, const D: usize>(
+        &self,
+        p: &Principal<T, D>,
+        jp: T,
+        hardness: T,
+    ) -> [T; SYM_WORDS] {
+        let (mu, lambda) = self.hardened_lanes(jp);
+        p.stress(|sigma| FixedCorotated::principal_stress(mu * hardness, lambda * hardness, sigma))
+    }
+
     /// Hardened Lamé parameters `(mu, lambda)` (Pa) at plastic volume ratio `jp` (eq. 3), the
     /// factor clamped to [`Snow::hardening_range`].
     #[inline(always)]
@@ -172,19 +219,36 @@ impl Snow {
 
     /// Elastic trial step of `fe` under `grad_v` over `dt` (s), then the clamp of its singular
     /// values (sec. 5, eq. 10-11); `jp` absorbs what the clamp removed, `frame` keeps the
-    /// decomposition's right singular vectors for the stress.
+    /// decomposition's right singular vectors for the next one, and `tau` the stress of the
+    /// new `fe` (moduli scaled by `hardness`).
     #[inline(always)]
     fn return_map<const D: usize>(
         &self,
-        fe: &mut Matrix<D>,
-        jp: &mut Real,
-        frame: &mut Quat,
+        (fe, jp, frame, tau): (&mut Matrix<D>, &mut Real, &mut Quat, &mut SymTensor<D>),
+        hardness: Real,
         grad_v: &Matrix<D>,
         dt: Real,
     ) {
         let trial = advance_f(fe, grad_v, dt);
         // F_P = F_E^-1 F: J_P absorbs what the clamp removed.
-        *jp *= project_trial(&trial, fe, frame, |sigma| self.clamp(sigma)).0;
+        let (ratio, p) = project_trial(&trial, fe, frame, |sigma| self.clamp(sigma));
+        *jp *= ratio;
+        *tau = SymTensor(self.kept_stress(&p, *jp, hardness));
+    }
+
+    /// [`Snow::return_map`] of the states `0..n` of a batch on lanes, of hardnesses `hardness`.
+    #[inline(always)]
+    fn return_map_lanes<S: KeptStress<D> + JpPart, const D: usize>(
+        &self,
+        s: &mut [S; SIMD_WIDTH],
+        hardness: SimdReal,
+        (grad_v, dt, n): (&LaneMatrix<D>, Real, usize),
+    ) {
+        let trial = advance_f_lanes(s, grad_v, dt);
+        let (ratio, p) = project_trials(s, &trial, first(n), |sigma| self.clamp(sigma));
+        let jp = field_lanes(s, n, |s| s.jp()) * ratio;
+        apply_lanes(s, first(n), jp, |s, jp| s.set_jp(jp));
+        store_stresses(s, first(n), &self.kept_stress(&p, jp, hardness));
     }
 
     /// The clamp of the trial singular values `sigma` (of a particle, or of a batch on lanes)
@@ -208,9 +272,39 @@ impl Snow {
 /// positive, so an inverted trial state shows as `J_P <= 0` (reported as the offending `J`);
 /// otherwise the volume ratio `J = det(F_E) J_P` is checked.
 #[inline(always)]
-fn check_snow<const D: usize>(fe: &Matrix<D>, jp: Real) -> Result<(), Failure> {
+fn check_snow<const D: usize>(fe: &Matrix<D>, jp: Real, tau: &SymTensor<D>) -> Result<(), Failure> {
     let j = if jp > 0.0 { det(fe) * jp } else { jp };
-    admissible(finite(fe) && jp.is_finite(), j)
+    admissible(finite(fe) && jp.is_finite() && tau.is_finite(), j)
+}
+
+/// The plastic volume ratio of the snow states.
+trait JpPart {
+    /// `J_P`.
+    fn jp(&self) -> Real;
+    /// Store a new `J_P`.
+    fn set_jp(&mut self, jp: Real);
+}
+
+impl<const D: usize> JpPart for SnowState<D> {
+    #[inline(always)]
+    fn jp(&self) -> Real {
+        self.jp
+    }
+    #[inline(always)]
+    fn set_jp(&mut self, jp: Real) {
+        self.jp = jp;
+    }
+}
+
+impl<const D: usize> JpPart for VariedSnowState<D> {
+    #[inline(always)]
+    fn jp(&self) -> Real {
+        self.jp
+    }
+    #[inline(always)]
+    fn set_jp(&mut self, jp: Real) {
+        self.jp = jp;
+    }
 }
 
 impl<const D: usize> Constitutive<D> for Snow {
@@ -241,13 +335,14 @@ impl<const D: usize> Constitutive<D> for Snow {
             fe: Matrix::<D>::identity(),
             jp: 1.0,
             frame: FRAME_IDENTITY,
+            tau: SymTensor::ZERO,
         }
     }
 
+    /// The stress the return mapping kept ([`SnowState::tau`]).
     #[inline(always)]
     fn kirchhoff(&self, s: &SnowState<D>) -> Matrix<D> {
-        let (mu, lambda) = self.hardened(s.jp);
-        FixedCorotated::kirchhoff_principal(mu, lambda, &svd_kept(&s.fe, &s.frame))
+        s.tau.matrix()
     }
 
     /// Fixed-corotated energy of the elastic part with the hardened moduli of the stress,
@@ -259,22 +354,20 @@ impl<const D: usize> Constitutive<D> for Snow {
         crate::energy::corotated(mu, lambda, &s.fe) as Real
     }
 
-    /// On lanes: `t` and `U diag(t) U^T`, from the SVD in the kept frame (on lanes in 3D).
+    /// The kept stresses, on lanes.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[SnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let jp = field_lanes(s, n, |s| s.jp);
-        principal_stresses(s, n, |sigma| {
-            let (mu, lambda) = self.hardened_lanes(jp);
-            FixedCorotated::principal_stress(mu, lambda, sigma)
-        })
+        kept_stresses(s, n)
     }
 
     #[inline(always)]
     fn advance(&self, s: &mut SnowState<D>, grad_v: &Matrix<D>, dt: Real) {
-        self.return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
+        let parts = (&mut s.fe, &mut s.jp, &mut s.frame, &mut s.tau);
+        self.return_map(parts, 1.0, grad_v, dt);
     }
 
-    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the clamp per lane.
+    /// The trial, the SVD, the rebuild and the frame on lanes in 3D; the clamp and the kept
+    /// stress on lanes.
     #[inline(always)]
     fn advance_lanes(
         &self,
@@ -283,9 +376,7 @@ impl<const D: usize> Constitutive<D> for Snow {
         dt: Real,
         n: usize,
     ) {
-        let trial = advance_f_lanes(s, grad_v, dt);
-        let (ratio, _) = project_trials(s, &trial, first(n), |sigma| self.clamp(sigma));
-        apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
+        self.return_map_lanes(s, SimdReal::splat(1.0), (grad_v, dt, n));
     }
 
     fn volume_ratio(&self, s: &SnowState<D>) -> Real {
@@ -299,7 +390,7 @@ impl<const D: usize> Constitutive<D> for Snow {
 
     #[inline(always)]
     fn check(&self, s: &SnowState<D>) -> Result<(), Failure> {
-        check_snow(&s.fe, s.jp)
+        check_snow(&s.fe, s.jp, &s.tau)
     }
 }
 
@@ -325,6 +416,9 @@ pub struct VariedSnowState<const D: usize> {
     pub hardness: Real,
     /// Right singular vectors of `fe`, as in `SnowState::frame`.
     pub frame: Quat,
+    /// The stress of `fe`, as in [`SnowState::tau`] (moduli scaled by `hardness`;
+    /// [`VariedSnow::state`] for a state built by hand).
+    pub tau: SymTensor<D>,
 }
 
 impl VariedSnow {
@@ -346,7 +440,25 @@ impl VariedSnow {
             jp: 1.0,
             frame: FRAME_IDENTITY,
             hardness: positive("hardness", hardness)?,
+            tau: SymTensor::ZERO,
         })
+    }
+
+    /// The state of elastic part `fe`, plastic volume ratio `jp` and hardness `hardness`, its
+    /// stress computed as in [`Snow::state`].
+    pub fn state<const D: usize>(
+        &self,
+        fe: Matrix<D>,
+        jp: Real,
+        hardness: Real,
+    ) -> VariedSnowState<D> {
+        VariedSnowState {
+            fe,
+            jp,
+            frame: FRAME_IDENTITY,
+            hardness,
+            tau: self.snow.full_stress(&fe, jp, hardness),
+        }
     }
 }
 
@@ -388,14 +500,14 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
             jp: 1.0,
             frame: FRAME_IDENTITY,
             hardness: 1.0,
+            tau: SymTensor::ZERO,
         }
     }
 
+    /// The stress the return mapping kept, as [`Snow`]'s.
     #[inline(always)]
     fn kirchhoff(&self, s: &VariedSnowState<D>) -> Matrix<D> {
-        let (mu, lambda) = self.snow.hardened(s.jp);
-        let d = svd_kept(&s.fe, &s.frame);
-        FixedCorotated::kirchhoff_principal(mu * s.hardness, lambda * s.hardness, &d)
+        s.tau.matrix()
     }
 
     /// As [`Snow`]'s, with the moduli also scaled by the particle's hardness:
@@ -405,23 +517,16 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         crate::energy::corotated(mu * s.hardness, lambda * s.hardness, &s.fe) as Real
     }
 
-    /// On lanes in 3D, as [`Snow`]'s.
+    /// The kept stresses, on lanes.
     #[inline(always)]
     fn kirchhoff_lanes(&self, s: &[VariedSnowState<D>; SIMD_WIDTH], n: usize) -> LaneMatrix<D> {
-        let (jp, hardness) = (
-            field_lanes(s, n, |s| s.jp),
-            field_lanes(s, n, |s| s.hardness),
-        );
-        principal_stresses(s, n, |sigma| {
-            let (mu, lambda) = self.snow.hardened_lanes(jp);
-            FixedCorotated::principal_stress(mu * hardness, lambda * hardness, sigma)
-        })
+        kept_stresses(s, n)
     }
 
     #[inline(always)]
     fn advance(&self, s: &mut VariedSnowState<D>, grad_v: &Matrix<D>, dt: Real) {
-        self.snow
-            .return_map(&mut s.fe, &mut s.jp, &mut s.frame, grad_v, dt);
+        let parts = (&mut s.fe, &mut s.jp, &mut s.frame, &mut s.tau);
+        self.snow.return_map(parts, s.hardness, grad_v, dt);
     }
 
     /// On lanes in 3D, as [`Snow`]'s.
@@ -433,9 +538,8 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
         dt: Real,
         n: usize,
     ) {
-        let trial = advance_f_lanes(s, grad_v, dt);
-        let (ratio, _) = project_trials(s, &trial, first(n), |sigma| self.snow.clamp(sigma));
-        apply_lanes(s, first(n), ratio, |s, ratio| s.jp *= ratio);
+        let hardness = field_lanes(s, n, |s| s.hardness);
+        self.snow.return_map_lanes(s, hardness, (grad_v, dt, n));
     }
 
     fn volume_ratio(&self, s: &VariedSnowState<D>) -> Real {
@@ -449,7 +553,7 @@ impl<const D: usize> Constitutive<D> for VariedSnow {
 
     #[inline(always)]
     fn check(&self, s: &VariedSnowState<D>) -> Result<(), Failure> {
-        check_snow(&s.fe, s.jp)
+        check_snow(&s.fe, s.jp, &s.tau)
     }
 }
 
@@ -512,27 +616,13 @@ mod tests {
         let m = snow();
         let mut s = <Snow as Constitutive<3>>::rest_state(&m);
         let probe = Matrix3::from_diagonal(&Vector3::new(0.99, 1.0, 1.0));
-        let fresh = <Snow as Constitutive<3>>::kirchhoff(
-            &m,
-            &SnowState {
-                fe: probe,
-                jp: s.jp,
-                frame: FRAME_IDENTITY,
-            },
-        );
+        let fresh = <Snow as Constitutive<3>>::kirchhoff(&m, &m.state(probe, s.jp));
         let grad = Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, -1.0));
         for _ in 0..100 {
             <Snow as Constitutive<3>>::advance(&m, &mut s, &grad, 1e-3);
         }
         assert!(s.jp < 0.8, "{}", s.jp);
-        let packed = <Snow as Constitutive<3>>::kirchhoff(
-            &m,
-            &SnowState {
-                fe: probe,
-                jp: s.jp,
-                frame: FRAME_IDENTITY,
-            },
-        );
+        let packed = <Snow as Constitutive<3>>::kirchhoff(&m, &m.state(probe, s.jp));
         let ratio = packed.norm() / fresh.norm();
         let expect = (m.hardening * (1.0 - s.jp)).exp();
         assert!(

@@ -80,12 +80,7 @@ fn all_models<const D: usize>() {
         &snow,
         40.0,
         |s: &SnowState<D>| (s.fe, s.frame),
-        |s| {
-            snow.kirchhoff(&SnowState {
-                frame: NO_FRAME,
-                ..*s
-            })
-        },
+        |s| snow.kirchhoff(&snow.state(s.fe, s.jp)),
     );
     let varied = VariedSnow::new(snow, 2.0).unwrap();
     check::<D, _>(
@@ -93,12 +88,7 @@ fn all_models<const D: usize>() {
         &varied,
         40.0,
         |s: &VariedSnowState<D>| (s.fe, s.frame),
-        |s| {
-            varied.kirchhoff(&VariedSnowState {
-                frame: NO_FRAME,
-                ..*s
-            })
-        },
+        |s| varied.kirchhoff(&varied.state(s.fe, s.jp, s.hardness)),
     );
     let sand = Sand::klar_2016();
     check::<D, _>(

@@ -4,9 +4,9 @@
 
 use firn_material::{
     Constitutive, Corotated3, CorrectedSand, Failure, FixedCorotated, Fluid, Fracture, NeoHookean,
-    Sand, Snow, SnowState, VariedSnow, ViscousFluid, VonMises,
+    Sand, Snow, VariedSnow, ViscousFluid, VonMises,
 };
-use firn_math::{FRAME_IDENTITY, Matrix3, QUAT_IDENTITY, Real, Vector3, polar3_warm};
+use firn_math::{Matrix3, QUAT_IDENTITY, Real, Vector3, polar3_warm};
 
 fn diag(a: Real, b: Real, c: Real) -> Matrix3 {
     Matrix3::from_diagonal(&Vector3::new(a, b, c))
@@ -52,14 +52,7 @@ fn plastic_models_and_fluid_stay_finite_at_extreme_strain() {
     let sand = Sand::klar_2016();
     let water = Fluid::new(1e5, 7.0, 1000.0).unwrap();
     for (name, f, sign) in cases() {
-        let ts = <Snow as Constitutive<3>>::kirchhoff(
-            &snow,
-            &SnowState {
-                fe: f,
-                jp: 1.0,
-                frame: FRAME_IDENTITY,
-            },
-        );
+        let ts = <Snow as Constitutive<3>>::kirchhoff(&snow, &snow.state(f, 1.0));
         let td = <Sand as Constitutive<3>>::kirchhoff(&sand, &sand.state(f, 0.0));
         let j = f.determinant();
         let tw = <Fluid as Constitutive<3>>::kirchhoff(&water, &j);

@@ -1,7 +1,6 @@
 //! The kept principal frame of [`crate::frame`] for a batch of 3x3 matrices, one per lane of a
-//! [`SimdReal`]: the warm-started Jacobi SVD ([`svd_warm_lanes`]), the SVD in a kept frame
-//! ([`svd_in_frame_lanes`]), the frame of a rotation ([`frame_of_lanes`]) and the two
-//! rebuilds of an SVD ([`LaneSvd`]).
+//! [`SimdReal`]: the warm-started Jacobi SVD ([`svd_warm_lanes`]), the frame of a rotation
+//! ([`frame_of_lanes`]) and the rebuild of an SVD ([`LaneSvd`]).
 //!
 //! Each lane gets the bits the scalar function gives its matrix: the same IEEE operations in
 //! the same order (nalgebra sums a 3-vector's products left to right, and a matrix product
@@ -10,7 +9,7 @@
 //! [`crate::svd()`]) the lane is returned in a bit mask (`1 << l`) for the caller to run the
 //! scalar function on.
 
-use crate::frame::{FIT_TOLERANCE, JACOBI_TOLERANCE, MAX_SWEEPS, SMALL_ANGLE};
+use crate::frame::{JACOBI_TOLERANCE, MAX_SWEEPS, SMALL_ANGLE};
 use crate::simd::{LaneMatrix, SimdReal, array_fn};
 use crate::{Real, Svd, Vector3, quat_rows};
 
@@ -33,12 +32,6 @@ impl LaneSvd {
     #[inline(always)]
     pub fn rebuild(&self, s: &Column) -> LaneMatrix<3> {
         mul_transpose(&scale_columns(&self.u, s), &self.v)
-    }
-
-    /// [`Svd::left_tensor`] per lane: `U diag(t) U^T`.
-    #[inline(always)]
-    pub fn left_tensor(&self, t: &Column) -> LaneMatrix<3> {
-        mul_transpose(&scale_columns(&self.u, t), &self.u)
     }
 
     /// Lane `l` as an [`Svd`].
@@ -117,7 +110,7 @@ fn scale_columns(m: &LaneMatrix<3>, s: &Column) -> LaneMatrix<3> {
 /// [`crate::svd_warm`] of 3D matrices on lanes, warm-started from each lane's kept frame `q`:
 /// the Jacobi sweeps run on every lane until each lane has had a sweep without a rotation (a
 /// lane that skips a pair keeps its columns, selected, so an infinite entry stays as it is),
-/// then `U` and `sigma` as [`svd_in_frame_lanes`] builds them. Returns the SVD and the lanes
+/// then `U` and `sigma` as [`crate::svd_in_frame`] builds them. Returns the SVD and the lanes
 /// left to [`crate::svd_warm`] (those whose warm start gives up: after [`MAX_SWEEPS`], or for
 /// a non-finite, degenerate or inverted matrix); those lanes of the SVD hold no answer.
 #[inline]
@@ -175,25 +168,6 @@ pub fn svd_warm_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32) {
     }
     let (d, bad) = from_columns(&a, v);
     (d, bits(open) | bad)
-}
-
-/// [`crate::svd_in_frame`] of 3D matrices on lanes: the SVD of each lane of `f` in its kept
-/// frame `q`, and the lanes where the frame does not fit (where [`crate::svd_kept`] falls back
-/// to the full SVD); those lanes of the SVD hold no answer.
-#[inline]
-pub fn svd_in_frame_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32) {
-    let v = quat_rows(q);
-    let a = mul(f, &v);
-    let columns: [Column; 3] = array_fn(|i| column(&a, i));
-    let len: Column = array_fn(|i| dot(&columns[i], &columns[i]));
-    let scale = SimdReal::ZERO + len[0] + len[1] + len[2];
-    let tol = SimdReal::splat(FIT_TOLERANCE) * scale;
-    let mut fit = all_lanes();
-    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-        fit &= dot(&columns[i], &columns[j]).abs().simd_le(tol);
-    }
-    let (d, bad) = from_columns(&a, v);
-    (d, bits(!fit) | bad)
 }
 
 /// `frame::from_columns` in 3D on lanes: `U` and `sigma` of `A = F V` with orthogonal columns

@@ -1,6 +1,6 @@
 use super::*;
 use crate::frame::jacobi3;
-use crate::{Matrix3, Quat, SIMD_WIDTH, frame_of, quat_to_matrix, svd, svd_in_frame, svd_warm};
+use crate::{Matrix3, Quat, SIMD_WIDTH, frame_of, quat_to_matrix, svd, svd_warm};
 
 /// A rotation by `angle` about a fixed oblique axis.
 fn rotation(angle: Real) -> Matrix3 {
@@ -99,36 +99,6 @@ fn the_warm_svd_on_lanes_gives_each_lane_the_bits_of_svd_warm() {
     );
 }
 
-/// Each lane of the SVD in a kept frame is bit for bit the scalar one, and it leaves to the
-/// scalar exactly the lanes whose frame does not fit.
-#[test]
-fn the_svd_in_a_frame_on_lanes_gives_each_lane_the_bits_of_svd_in_frame() {
-    let (mut fits, mut misfits) = (0, 0);
-    for (fs, qs) in batches() {
-        // The frames of the matrices themselves (they fit), and the stale frames of `batches`
-        // for the others (most do not).
-        let mut kept = qs;
-        for (l, q) in kept.iter_mut().enumerate().filter(|(l, _)| l % 2 == 0) {
-            *q = frame_of(&svd(&fs[l]).v);
-        }
-        let (d, scalar) = svd_in_frame_lanes(&lanes_of(&fs), &quat_lanes(&kept));
-        for l in 0..SIMD_WIDTH {
-            match svd_in_frame(&fs[l], &kept[l]) {
-                Some(want) => {
-                    fits += 1;
-                    assert_eq!(scalar & (1 << l), 0, "lane {l}");
-                    assert_eq!(svd_bits(&d.lane(l)), svd_bits(&want), "lane {l}");
-                }
-                None => {
-                    misfits += 1;
-                    assert_ne!(scalar & (1 << l), 0, "lane {l}");
-                }
-            }
-        }
-    }
-    assert!(fits > misfits && misfits > 0, "{fits} fit, {misfits} not");
-}
-
 /// The frame of each lane, the rebuilds, and a lane set from a scalar SVD, bit for bit.
 #[test]
 fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
@@ -141,7 +111,7 @@ fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
             }
         }
         let s: Column = std::array::from_fn(|_| SimdReal::new(std::array::from_fn(|_| rng.next())));
-        let (rebuilt, tensor, q) = (d.rebuild(&s), d.left_tensor(&s), frame_of_lanes(&d.v));
+        let (rebuilt, q) = (d.rebuild(&s), frame_of_lanes(&d.v));
         for l in 0..SIMD_WIDTH {
             let one = svd_warm(&fs[l], &qs[l]);
             assert_eq!(svd_bits(&d.lane(l)), svd_bits(&one), "lane {l}");
@@ -150,10 +120,6 @@ fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
             assert_eq!(
                 bits(crate::lane_matrix(&rebuilt, l)),
                 bits(one.rebuild(&sl))
-            );
-            assert_eq!(
-                bits(crate::lane_matrix(&tensor, l)),
-                bits(one.left_tensor(&sl))
             );
             let ql: Quat = std::array::from_fn(|c| q[c].as_array()[l]);
             assert_eq!(ql.map(Real::to_bits), frame_of(&one.v).map(Real::to_bits));

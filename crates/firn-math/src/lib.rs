@@ -15,7 +15,7 @@ pub mod svd;
 pub mod sym;
 
 pub use frame::{FRAME_IDENTITY, frame_matrix, frame_of, svd_in_frame, svd_kept, svd_warm};
-pub use frame_lanes::{LaneSvd, frame_of_lanes, svd_in_frame_lanes, svd_warm_lanes};
+pub use frame_lanes::{LaneSvd, frame_of_lanes, svd_warm_lanes};
 pub use kernel::{Cubic, Kernel, KernelKind, LaneWeights, Quadratic, Weights};
 pub use num::{Approx, Num};
 pub use rotation::{
