@@ -285,27 +285,23 @@ trait JpPart {
     fn set_jp(&mut self, jp: Real);
 }
 
-impl<const D: usize> JpPart for SnowState<D> {
-    #[inline(always)]
-    fn jp(&self) -> Real {
-        self.jp
-    }
-    #[inline(always)]
-    fn set_jp(&mut self, jp: Real) {
-        self.jp = jp;
-    }
+/// [`JpPart`] of the snow states, whose `J_P` is named `jp`.
+macro_rules! jp_part {
+    ($($state:ident),*) => {$(
+        impl<const D: usize> JpPart for $state<D> {
+            #[inline(always)]
+            fn jp(&self) -> Real {
+                self.jp
+            }
+            #[inline(always)]
+            fn set_jp(&mut self, jp: Real) {
+                self.jp = jp;
+            }
+        }
+    )*};
 }
 
-impl<const D: usize> JpPart for VariedSnowState<D> {
-    #[inline(always)]
-    fn jp(&self) -> Real {
-        self.jp
-    }
-    #[inline(always)]
-    fn set_jp(&mut self, jp: Real) {
-        self.jp = jp;
-    }
-}
+jp_part!(SnowState, VariedSnowState);
 
 impl<const D: usize> Constitutive<D> for Snow {
     type State = SnowState<D>;

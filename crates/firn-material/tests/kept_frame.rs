@@ -1,6 +1,6 @@
 //! One decomposition per plastic step: the return mapping (or fracture's damage update) keeps
 //! the principal frame of the deformation it stores, and the next stress evaluation uses it
-//! instead of a second SVD; sand and von Mises keep the stress itself, computed from the
+//! instead of a second SVD; snow, sand and von Mises keep the stress itself, computed from the
 //! return mapping's decomposition. Pinned here: after every `advance` the kept frame fits (so
 //! the cheap path is the one taken), and the stress the state gives equals the full-SVD stress
 //! of what it stores.
@@ -33,8 +33,9 @@ fn gradients<const D: usize>(steps: usize, scale: Real) -> Vec<Matrix<D>> {
 /// stores (`reference`) to `2e-6` of the state's P-wave modulus (`rho c^2`, hardening
 /// included), a strain-equivalent error of 16 `f32` epsilons: both paths round the singular
 /// values near 1 at that level (`sigma - 1` and `ln sigma` cancel there). Measured (build of
-/// 2026-12-25): at most 1.79e-6 (3D sand), 1.55e-6 and 1.38e-6 (3D corrected sand and von
-/// Mises, whose stress is kept from the return mapping), 0.3e-6 to 0.84e-6 for the others.
+/// 2026-12-25, the plastic models keeping their stress from the return mapping): at most
+/// 1.79e-6 (3D sand), 1.55e-6, 1.38e-6 and 1.23e-6 (3D corrected sand, von Mises and snow),
+/// 0.3e-6 to 0.84e-6 in 2D and for fracture (which keeps its frame only).
 /// Against an `f64` SVD of the stored `F_E` (400 steps in 3D), sand's kept stress is within
 /// 1.6e-6 and von Mises' within 1.2e-6, an `f32` full SVD within 0.65e-6 and 0.68e-6: the kept
 /// stress is exact for `U diag(sigma) V^T` with the return mapping's `V`, which the Jacobi
