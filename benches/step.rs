@@ -128,9 +128,9 @@ fn svd(c: &mut Criterion) {
     c.bench_function("polar3", |b| {
         b.iter(|| black_box(firn::math::polar3(black_box(&f))))
     });
-    // The plastic models' two decompositions per step since the kept frame: the return
-    // mapping's SVD of the trial `(I + dt grad v) F_E`, warm-started from the frame of `F_E`,
-    // and the stress's SVD of `F_E` from that frame.
+    // The kept frame's two uses: the return mapping's SVD of the trial `(I + dt grad v) F_E`,
+    // warm-started from the frame of `F_E` (every plastic model), and the SVD of `F_E` in that
+    // frame (fracture's stress; the plastic models keep their stress from the return mapping).
     let kept = firn::math::frame_of(&firn::math::svd3(&f).v);
     // A step's deformation increment `I + dt grad v` of a few 1e-4 (a CFL-limited step of a
     // slowly deforming body; larger increments need more Jacobi sweeps).

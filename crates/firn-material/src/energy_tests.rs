@@ -306,7 +306,7 @@ fn varied_snow<const D: usize>(rng: &mut Rng) -> f64 {
     check(
         &m,
         &cases,
-        |s: &VariedSnowState<D>, f| m.state(*f, s.jp, s.hardness),
+        |s: &VariedSnowState<D>, f| m.state(*f, s.jp, s.hardness).unwrap(),
         STEP,
         rng,
     )

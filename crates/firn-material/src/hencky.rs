@@ -163,29 +163,14 @@ mod tests {
         close(&fr.strain(&frs), &want);
         // Plastic models: the elastic part only, whatever the plastic state says.
         let snow = Snow::new(1.4e5, 0.2, 400.0, 2.5e-2, 7.5e-3, 10.0).unwrap();
-        let mut ss = <Snow as Constitutive<3>>::rest_state(&snow);
-        ss.fe = fe;
-        ss.jp = 0.8;
-        close(&snow.strain(&ss), &want);
+        close(&snow.strain(&snow.state(fe, 0.8)), &want);
         let varied = VariedSnow::new(snow, 2.0).unwrap();
-        let mut vss = varied.rest_state_with::<3>(1.5).unwrap();
-        vss.fe = fe;
-        vss.jp = 0.8;
-        close(&varied.strain(&vss), &want);
+        close(&varied.strain(&varied.state(fe, 0.8, 1.5).unwrap()), &want);
         let sand = Sand::new(3.5e5, 0.3, 2200.0, [35.0, 9.0, 0.2, 10.0], 0.0).unwrap();
-        let mut sd = <Sand as Constitutive<3>>::rest_state(&sand);
-        sd.fe = fe;
-        sd.q = 0.3;
-        close(&sand.strain(&sd), &want);
+        close(&sand.strain(&sand.state(fe, 0.3)), &want);
         let corrected = CorrectedSand(sand);
-        let mut cd = <CorrectedSand as Constitutive<3>>::rest_state(&corrected);
-        cd.fe = fe;
-        cd.vc = 0.1;
-        close(&corrected.strain(&cd), &want);
+        close(&corrected.strain(&corrected.state(fe, 0.0, 0.1)), &want);
         let vm = VonMises::new(2e11, 0.3, 7800.0, 2.5e8, 0.0).unwrap();
-        let mut vms = <VonMises as Constitutive<3>>::rest_state(&vm);
-        vms.fe = fe;
-        vms.alpha = 0.01;
-        close(&vm.strain(&vms), &want);
+        close(&vm.strain(&vm.state(fe, 0.01)), &want);
     }
 }

@@ -2,10 +2,10 @@
 //! (`Constitutive::advance_lanes` and `kirchhoff_lanes` of snow, sand and von Mises): the
 //! elastic trial, the warm-started SVD, the rebuild and the new frame of
 //! [`crate::model::project_trial`], and the stress each state keeps from its return mapping
-//! ([`KeptStress`]), on lanes in 3D ([`firn_math::svd_warm_lanes`]). What a model
+//! ([`ElasticPart::tau`]), on lanes in 3D ([`firn_math::svd_warm_lanes`]). What a model
 //! adds is its projection of the singular values and its principal stresses, each written
 //! once over [`firn_math::Lane`] (its branches as selects), so that they run on lanes here and
-//! on a real in the scalar `advance` and `kirchhoff`; a model is still written once, and each
+//! on a real in the scalar `advance`; a model is still written once, and each
 //! lane gets the bits the scalar path gives it. In 2D the SVDs and rebuilds run per lane (the
 //! closed-form 2x2 SVD is already cheap) and the projection on lanes.
 
@@ -16,8 +16,10 @@ use firn_math::{
     sym_matrix,
 };
 
-/// What the shared steps read and write of a plastic model's state: the elastic part `F_E`
-/// and its kept principal frame.
+/// What the shared steps read and write of a plastic model's state: the elastic part `F_E`,
+/// its kept principal frame, and its stress, which the return mapping computes from the
+/// decomposition it has in hand, so that P2G reads it instead of decomposing `F_E` a second
+/// time.
 pub(crate) trait ElasticPart<const D: usize> {
     /// The elastic part of the deformation gradient.
     fn fe(&self) -> &Matrix<D>;
@@ -27,9 +29,14 @@ pub(crate) trait ElasticPart<const D: usize> {
     fn set(&mut self, fe: Matrix<D>, frame: Quat);
     /// The elastic part and frame, to store new ones entry by entry.
     fn parts_mut(&mut self) -> (&mut Matrix<D>, &mut Quat);
+    /// The kept Kirchhoff stress of [`ElasticPart::fe`].
+    fn tau(&self) -> &SymTensor<D>;
+    /// The kept stress, to store a new one.
+    fn tau_mut(&mut self) -> &mut SymTensor<D>;
 }
 
-/// [`ElasticPart`] of the plastic models' states, whose fields are named `fe` and `frame`.
+/// [`ElasticPart`] of the plastic models' states, whose fields are named `fe`, `frame` and
+/// `tau`.
 macro_rules! elastic_part {
     ($($state:ident),*) => {$(
         impl<const D: usize> ElasticPart<D> for crate::$state<D> {
@@ -49,32 +56,6 @@ macro_rules! elastic_part {
             fn parts_mut(&mut self) -> (&mut Matrix<D>, &mut Quat) {
                 (&mut self.fe, &mut self.frame)
             }
-        }
-    )*};
-}
-
-elastic_part!(
-    SnowState,
-    VariedSnowState,
-    SandState,
-    CorrectedSandState,
-    VonMisesState
-);
-
-/// What the Hencky models (sand, von Mises) keep beyond [`ElasticPart`]: the stress of their
-/// `F_E`, which the return mapping computes from the decomposition it has in hand, so that
-/// P2G reads it instead of decomposing `F_E` a second time.
-pub(crate) trait KeptStress<const D: usize>: ElasticPart<D> {
-    /// The kept Kirchhoff stress of [`ElasticPart::fe`].
-    fn tau(&self) -> &SymTensor<D>;
-    /// The kept stress, to store a new one.
-    fn tau_mut(&mut self) -> &mut SymTensor<D>;
-}
-
-/// [`KeptStress`] of the states whose kept stress is named `tau`.
-macro_rules! kept_stress {
-    ($($state:ident),*) => {$(
-        impl<const D: usize> KeptStress<D> for crate::$state<D> {
             #[inline(always)]
             fn tau(&self) -> &SymTensor<D> {
                 &self.tau
@@ -87,7 +68,7 @@ macro_rules! kept_stress {
     )*};
 }
 
-kept_stress!(
+elastic_part!(
     SnowState,
     VariedSnowState,
     SandState,
@@ -100,7 +81,7 @@ kept_stress!(
 /// in one wide load right after its narrow stores, a store-forwarding stall (8% of a sand
 /// step's samples).
 #[inline(always)]
-pub(crate) fn store_stresses<S: KeptStress<D>, const D: usize>(
+pub(crate) fn store_stresses<S: ElasticPart<D>, const D: usize>(
     s: &mut [S; SIMD_WIDTH],
     lanes: u32,
     tau: &[SimdReal; SYM_WORDS],
@@ -360,11 +341,11 @@ pub(crate) fn apply_lanes<S>(
 /// The return mapping of the Hencky models (sand, von Mises; Lamé parameters `lame`) for the
 /// states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
 /// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]), and the stress each new
-/// `F_E` keeps ([`KeptStress`]): from the return mapping's `U` and projected singular values on
+/// `F_E` keeps ([`ElasticPart::tau`]): from the return mapping's `U` and projected singular values on
 /// the projected lanes, from a full SVD on the inverted ones ([`crate::hencky::full_stress`]).
 /// Returns the mask of the projected lanes and what `project` kept of each.
 #[inline(always)]
-pub(crate) fn return_map_lanes<S: KeptStress<D>, const D: usize, R>(
+pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(
     s: &mut [S; SIMD_WIDTH],
     (grad_v, dt, n): (&LaneMatrix<D>, Real, usize),
     lame: &crate::Lame,
@@ -392,7 +373,7 @@ pub(crate) fn return_map_lanes<S: KeptStress<D>, const D: usize, R>(
 /// with the stress from the return mapping's `U` and projected singular values; returns what
 /// `project` kept.
 #[inline(always)]
-pub(crate) fn return_map<S: KeptStress<D>, const D: usize, R>(
+pub(crate) fn return_map<S: ElasticPart<D>, const D: usize, R>(
     s: &mut S,
     (grad_v, dt): (&Matrix<D>, Real),
     lame: &crate::Lame,
@@ -412,9 +393,9 @@ pub(crate) fn return_map<S: KeptStress<D>, const D: usize, R>(
     Some(kept)
 }
 
-/// The kept stresses ([`KeptStress`]) of the states `0..n` on lanes (zero on the padding).
+/// The kept stresses ([`ElasticPart::tau`]) of the states `0..n` on lanes (zero on the padding).
 #[inline(always)]
-pub(crate) fn kept_stresses<S: KeptStress<D>, const D: usize>(
+pub(crate) fn kept_stresses<S: ElasticPart<D>, const D: usize>(
     s: &[S; SIMD_WIDTH],
     n: usize,
 ) -> LaneMatrix<D> {

@@ -136,8 +136,9 @@ pub struct SandState<const D: usize> {
     /// Right singular vectors of `fe` from the return mapping (the next one's warm start,
     /// `firn_math::frame`; a frame that does not fit `fe` is ignored).
     pub frame: Quat,
-    /// The Kirchhoff stress of `fe` ([`Sand::kirchhoff_of`]), kept by the return mapping from
-    /// its decomposition for the next P2G.
+    /// The Kirchhoff stress of `fe` ([`Sand::kirchhoff_of`], to rounding: within 2e-6 of the
+    /// P-wave modulus, `tests/kept_frame.rs`), kept by the return mapping from its
+    /// decomposition for the next P2G.
     pub tau: SymTensor<D>,
 }
 

@@ -12,8 +12,8 @@ use crate::model::{
     Constitutive, Failure, Principal, admissible, advance_f, finite, project_trial,
 };
 use crate::plastic_lanes::{
-    ElasticPart, KeptStress, advance_f_lanes, apply_lanes, field_lanes, first, gather_fe,
-    kept_stresses, project_trials, store_stresses,
+    ElasticPart, advance_f_lanes, apply_lanes, field_lanes, first, gather_fe, kept_stresses,
+    project_trials, store_stresses,
 };
 use firn_math::{
     FRAME_IDENTITY, Lane, LaneMatrix, Matrix, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal,
@@ -238,7 +238,7 @@ impl Snow {
 
     /// [`Snow::return_map`] of the states `0..n` of a batch on lanes, of hardnesses `hardness`.
     #[inline(always)]
-    fn return_map_lanes<S: KeptStress<D> + JpPart, const D: usize>(
+    fn return_map_lanes<S: ElasticPart<D> + JpPart, const D: usize>(
         &self,
         s: &mut [S; SIMD_WIDTH],
         hardness: SimdReal,
@@ -335,7 +335,7 @@ impl<const D: usize> Constitutive<D> for Snow {
         }
     }
 
-    /// The stress the return mapping kept ([`SnowState::tau`]).
+    /// The stress the return mapping kept ([`SnowState`]'s `tau`).
     #[inline(always)]
     fn kirchhoff(&self, s: &SnowState<D>) -> Matrix<D> {
         s.tau.matrix()
@@ -412,7 +412,7 @@ pub struct VariedSnowState<const D: usize> {
     pub hardness: Real,
     /// Right singular vectors of `fe`, as in `SnowState::frame`.
     pub frame: Quat,
-    /// The stress of `fe`, as in [`SnowState::tau`] (moduli scaled by `hardness`;
+    /// The stress of `fe`, as in [`SnowState`]'s `tau` (moduli scaled by `hardness`;
     /// [`VariedSnow::state`] for a state built by hand).
     pub tau: SymTensor<D>,
 }
@@ -440,21 +440,23 @@ impl VariedSnow {
         })
     }
 
-    /// The state of elastic part `fe`, plastic volume ratio `jp` and hardness `hardness`, its
-    /// stress computed as in [`Snow::state`].
+    /// The state of elastic part `fe`, plastic volume ratio `jp` and hardness `hardness` (> 0,
+    /// finite, as [`VariedSnow::rest_state_with`] asks), its stress computed as in
+    /// [`Snow::state`].
     pub fn state<const D: usize>(
         &self,
         fe: Matrix<D>,
         jp: Real,
         hardness: Real,
-    ) -> VariedSnowState<D> {
-        VariedSnowState {
+    ) -> Result<VariedSnowState<D>, MaterialError> {
+        let hardness = positive("hardness", hardness)?;
+        Ok(VariedSnowState {
             fe,
             jp,
             frame: FRAME_IDENTITY,
             hardness,
             tau: self.snow.full_stress(&fe, jp, hardness),
-        }
+        })
     }
 }
 

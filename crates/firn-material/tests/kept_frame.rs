@@ -2,8 +2,8 @@
 //! the principal frame of the deformation it stores, and the next stress evaluation uses it
 //! instead of a second SVD; snow, sand and von Mises keep the stress itself, computed from the
 //! return mapping's decomposition. Pinned here: after every `advance` the kept frame fits (so
-//! the cheap path is the one taken), and the stress the state gives equals the full-SVD stress
-//! of what it stores.
+//! the next warm start, and fracture's stress, take the cheap path), and the stress the state
+//! gives equals the full-SVD stress of what it stores.
 
 use firn_material::{
     Constitutive, CorrectedSand, CorrectedSandState, Fracture, FractureState, Sand, SandState,
@@ -69,7 +69,7 @@ fn check<const D: usize, M: Constitutive<D>>(
     }
     assert!(
         worst < 2e-6,
-        "{name} D={D}: kept-frame stress off by {worst:e} of the modulus"
+        "{name} D={D}: kept stress off by {worst:e} of the modulus"
     );
     eprintln!("{name} D={D}: largest difference {worst:.2e} of the modulus");
 }
@@ -89,7 +89,7 @@ fn all_models<const D: usize>() {
         &varied,
         40.0,
         |s: &VariedSnowState<D>| (s.fe, s.frame),
-        |s| varied.kirchhoff(&varied.state(s.fe, s.jp, s.hardness)),
+        |s| varied.kirchhoff(&varied.state(s.fe, s.jp, s.hardness).unwrap()),
     );
     let sand = Sand::klar_2016();
     check::<D, _>(

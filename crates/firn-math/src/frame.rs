@@ -3,17 +3,19 @@
 //! without a new SVD.
 //!
 //! A plastic model's return mapping decomposes its trial `F_E` and rebuilds
-//! `F_E = U diag(sigma) V^T` from the projected singular values. Keeping `V` makes the next
-//! stress evaluation cheap: `F_E V = U diag(sigma)`, so `U` and `sigma` follow from the columns
-//! of `F_E V` by one Gram-Schmidt step and a cross product (45 ns against 141 ns for the full
-//! polar decomposition, `docs/algorithms.md` sec. 9). In 2D the frame is the quaternion of a rotation about `z`, so both dimensions
-//! store the same four words.
+//! `F_E = U diag(sigma) V^T` from the projected singular values. Keeping `V` warm-starts the
+//! next step's decomposition ([`svd_warm`]). It also makes a stress evaluation from `F_E`
+//! cheap: `F_E V = U diag(sigma)`, so `U` and `sigma` follow from the columns of `F_E V` by one
+//! Gram-Schmidt step and a cross product (45 ns against 141 ns for the full polar
+//! decomposition, `docs/algorithms.md` sec. 9), which fracture's stress uses (the plastic
+//! models keep their stress itself). In 2D the frame is the quaternion of a rotation about
+//! `z`, so both dimensions store the same four words.
 //!
 //! The kept frame is an optimisation, never a source of truth: [`svd_in_frame`] checks that
 //! the columns of `F V` are orthogonal (off-diagonal of `(F V)^T (F V)` within
 //! [`FIT_TOLERANCE`] of `|F|^2`) and that every `sigma_i > 0` (so `det F > 0`), and
-//! [`svd_kept`] falls back to [`crate::svd()`] when they are not (a state built by hand, an
-//! inverted trial kept for the divergence guard).
+//! [`svd_kept`] falls back to [`crate::svd()`] when they are not (a state built by hand, a
+//! frame that went stale).
 
 use crate::rotation::matrix_to_quat;
 use crate::{Matrix, Matrix3, QUAT_IDENTITY, Quat, Real, Svd, Vector, quat_to_matrix, svd};

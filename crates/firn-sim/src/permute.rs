@@ -201,6 +201,7 @@ mod tests {
                 f32::from_bits(0x7fc0_0000 | i as u32),
                 1.0,
             ];
+            s.tau.0 = std::array::from_fn(|k| real(i, 12 + k));
         }
         let mut p = Permuter::new(&order);
         let (mut x2, mut c2, mut ids2, mut s2) = (x.clone(), c.clone(), ids.clone(), s.clone());
