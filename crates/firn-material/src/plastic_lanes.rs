@@ -357,13 +357,10 @@ pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(
     let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
     let tau = principal.stress(|sigma| crate::hencky::lame_principal(mu, lambda, sigma));
     store_stresses(s, lanes, &tau);
-    for s in s
-        .iter_mut()
-        .take(n)
-        .enumerate()
-        .filter(|(l, _)| lanes & (1 << l) == 0)
-    {
-        *s.1.tau_mut() = crate::hencky::full_stress(lame, s.1.fe());
+    for (l, s) in s.iter_mut().enumerate().take(n) {
+        if lanes & (1 << l) == 0 {
+            *s.tau_mut() = crate::hencky::full_stress(lame, s.fe());
+        }
     }
     (lanes, kept)
 }

@@ -138,3 +138,74 @@ fn plastic_models_reuse_the_frame_of_their_return_mapping_in_2d() {
 fn plastic_models_reuse_the_frame_of_their_return_mapping_in_3d() {
     all_models::<3>();
 }
+
+/// The Hencky stress `U (2 mu ln S + lambda tr(ln S) I) U^T` of `fe` in `f64` (nalgebra's
+/// SVD), stretches floored at 0.05 as `hencky.rs` continues them.
+fn hencky_f64(mu: f64, lambda: f64, fe: &Matrix<3>) -> nalgebra::Matrix3<f64> {
+    let d = fe.map(f64::from).svd(true, true);
+    let u = d.u.expect("U asked for");
+    let e = d.singular_values.map(|s| s.max(0.05).ln());
+    let tr = e.sum();
+    let t = e.map(|e| 2.0 * mu * e + lambda * tr);
+    u * nalgebra::Matrix3::from_diagonal(&t) * u.transpose()
+}
+
+/// The stress sand and von Mises keep against an `f64` Hencky stress of the `F_E` they store,
+/// over the 400 steps of [`check`] in 3D, relative to the P-wave modulus: within `2e-6`, the
+/// bound of [`check`]. Measured (2026-12-25): sand 1.6e-6, von Mises 1.2e-6; an `f32` full
+/// SVD of the same `F_E` is within 0.65e-6 and 0.68e-6 (the kept stress is exact for
+/// `U diag(sigma) V^T` with the return mapping's `V`, orthogonal to a few epsilons).
+#[test]
+fn the_kept_hencky_stress_is_within_2e_6_of_an_f64_one() {
+    fn worst<M: Constitutive<3>>(
+        m: &M,
+        scale: Real,
+        fe: impl Fn(&M::State) -> Matrix<3>,
+        lame: (f64, f64),
+        full: impl Fn(&Matrix<3>) -> Matrix<3>,
+    ) -> (f64, f64) {
+        let mut s = m.rest_state();
+        let (mut kept, mut f32_svd) = (0.0f64, 0.0f64);
+        for g in gradients::<3>(400, scale) {
+            m.advance(&mut s, &g, 1e-3);
+            let want = hencky_f64(lame.0, lame.1, &fe(&s));
+            let modulus = f64::from(m.density() * m.wave_speed_at(&s).powi(2));
+            let off = |t: Matrix<3>| (t.map(f64::from) - want).norm() / modulus;
+            kept = kept.max(off(m.kirchhoff(&s)));
+            f32_svd = f32_svd.max(off(full(&fe(&s))));
+        }
+        (kept, f32_svd)
+    }
+    let sand = Sand::klar_2016();
+    let steel = VonMises::new(2e11, 0.3, 7800.0, 2.5e8, 1e9).unwrap();
+    let of = |l: firn_material::Lame| (f64::from(l.mu), f64::from(l.lambda));
+    for (name, (kept, f32_svd)) in [
+        (
+            "sand",
+            worst(
+                &sand,
+                60.0,
+                |s: &SandState<3>| s.fe,
+                of(sand.lame),
+                |f| sand.kirchhoff_of(f),
+            ),
+        ),
+        (
+            "von Mises",
+            worst(
+                &steel,
+                20.0,
+                |s: &VonMisesState<3>| s.fe,
+                of(steel.lame),
+                |f| steel.kirchhoff_of(f),
+            ),
+        ),
+    ] {
+        eprintln!("{name}: kept stress {kept:.2e}, f32 full SVD {f32_svd:.2e} of the modulus");
+        assert!(
+            kept < 2e-6,
+            "{name}: kept stress off by {kept:e} of the modulus"
+        );
+        assert!(f32_svd < 2e-6, "{name}: f32 SVD off by {f32_svd:e}");
+    }
+}
