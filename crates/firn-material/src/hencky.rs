@@ -30,18 +30,56 @@ pub(crate) fn principal_values<T: Lane, const D: usize>(
     sigma: &[T; D],
     principal: impl Fn(&[T; D]) -> [T; D],
 ) -> [T; D] {
-    let mut s = *sigma;
-    let mut eps = *sigma;
-    for (s, e) in s.iter_mut().zip(&mut eps) {
-        *s = s.max(T::splat(SIGMA_MIN));
-        *e = s.ln();
+    let mut log = *sigma;
+    for e in &mut log {
+        *e = e.max(T::splat(SIGMA_MIN)).ln();
+    }
+    principal_values_of_log(sigma, &log, principal)
+}
+
+/// [`principal_values`] at singular values `sigma` whose logarithms `log` the caller has
+/// (a return mapping's [`Projected`]); a log below `ln SIGMA_MIN` is clamped to it, as the
+/// stretch is.
+#[inline(always)]
+pub(crate) fn principal_values_of_log<T: Lane, const D: usize>(
+    sigma: &[T; D],
+    log: &[T; D],
+    principal: impl Fn(&[T; D]) -> [T; D],
+) -> [T; D] {
+    let floor = T::splat(<Real as Lane>::ln(SIGMA_MIN));
+    let mut eps = *log;
+    for e in &mut eps {
+        *e = e.max(floor);
     }
     let t = principal(&eps);
-    let mut scaled = *sigma;
+    let least = T::splat(SIGMA_MIN);
+    let mut above = sigma[0].cmp_ge(least);
+    for x in &sigma[1..] {
+        above = above & x.cmp_ge(least);
+    }
+    // Above the floor the scale `sigma_i / s_i` is 1; its divisions are skipped where no lane
+    // needs them.
+    if T::all(above) {
+        return t;
+    }
+    let mut scaled = t;
     for i in 0..D {
-        scaled[i] = t[i] * sigma[i] / s[i];
+        let s = sigma[i].max(least);
+        scaled[i] = T::select(sigma[i].cmp_ge(least), t[i], t[i] * sigma[i] / s);
     }
     scaled
+}
+
+/// A Hencky model's projection of a trial's singular values, of a particle or of a batch on
+/// lanes: the projected values and their logarithms, which the projection has in hand (the
+/// log strain it returns to the yield surface), so that the stress and the volume
+/// correction read them instead of taking the logarithms again.
+#[derive(Clone, Copy, Debug)]
+pub struct Projected<T, const D: usize> {
+    /// The projected singular values.
+    pub sigma: [T; D],
+    /// Their logarithms, `ln sigma_i` to rounding (a stretch floored at `1e-6`).
+    pub log: [T; D],
 }
 
 /// The isotropic Hencky stress (St. Venant-Kirchhoff in log strain) of Lamé parameters `mu`,
@@ -50,7 +88,8 @@ pub(crate) fn principal_values<T: Lane, const D: usize>(
 #[inline(always)]
 pub(crate) fn lame<const D: usize>(mu: Real, lambda: Real, d: &Svd<D>) -> Matrix<D> {
     let sigma: [Real; D] = d.sigma.into();
-    d.left_tensor(&Vector::<D>::from(lame_principal(mu, lambda, &sigma)))
+    let t = principal_values(&sigma, |eps| lame_of_log(mu, lambda, eps));
+    d.left_tensor(&Vector::<D>::from(t))
 }
 
 /// [`lame`]'s stress of `fe` from its full SVD, as a state keeps it: what sand and von Mises
@@ -60,22 +99,30 @@ pub(crate) fn full_stress<const D: usize>(l: &crate::Lame, fe: &Matrix<D>) -> Sy
     SymTensor::of(&lame(l.mu, l.lambda, &svd(fe)))
 }
 
-/// The values along the singular vectors of [`lame`]'s stress at singular values `sigma` (of
-/// a particle, or of a batch on lanes).
+/// The values along the singular vectors of [`lame`]'s stress of a return mapping's
+/// projection (of a particle, or of a batch on lanes), from the log strains it has.
 #[inline(always)]
-pub(crate) fn lame_principal<T: Lane, const D: usize>(mu: T, lambda: T, sigma: &[T; D]) -> [T; D] {
-    principal_values(sigma, |eps| {
-        let mut trace = T::splat(0.0);
-        for e in eps {
-            trace = trace + *e;
-        }
-        let (two_mu, volume) = (mu * T::splat(2.0), lambda * trace);
-        let mut t = *eps;
-        for t in &mut t {
-            *t = *t * two_mu + volume;
-        }
-        t
-    })
+pub(crate) fn lame_projected<T: Lane, const D: usize>(
+    mu: T,
+    lambda: T,
+    p: &Projected<T, D>,
+) -> [T; D] {
+    principal_values_of_log(&p.sigma, &p.log, |eps| lame_of_log(mu, lambda, eps))
+}
+
+/// The principal stresses `2 mu eps_i + lambda tr(eps)` of log strains `eps`.
+#[inline(always)]
+fn lame_of_log<T: Lane, const D: usize>(mu: T, lambda: T, eps: &[T; D]) -> [T; D] {
+    let mut trace = T::splat(0.0);
+    for e in eps {
+        trace = trace + *e;
+    }
+    let (two_mu, volume) = (mu * T::splat(2.0), lambda * trace);
+    let mut t = *eps;
+    for t in &mut t {
+        *t = *t * two_mu + volume;
+    }
+    t
 }
 
 /// Smallest stretch whose logarithm [`hencky_strain`] takes: a degenerate `F` gives a large

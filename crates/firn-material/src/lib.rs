@@ -28,7 +28,7 @@ pub use error::MaterialError;
 pub use fixed_corotated::{Corotated3, FixedCorotated};
 pub use fluid::Fluid;
 pub use fracture::{Fracture, FractureState};
-pub use hencky::{hencky_strain, volumetric_strain};
+pub use hencky::{Projected, hencky_strain, volumetric_strain};
 pub use lame::Lame;
 pub use model::{Constitutive, Failure};
 pub use neo_hookean::NeoHookean;

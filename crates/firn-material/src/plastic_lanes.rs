@@ -9,6 +9,7 @@
 //! lane gets the bits the scalar path gives it. In 2D the SVDs and rebuilds run per lane (the
 //! closed-form 2x2 SVD is already cheap) and the projection on lanes.
 
+use crate::hencky::Projected;
 use crate::model::Principal;
 use firn_math::{
     LaneMatrix, Matrix, QUAT_IDENTITY, Quat, Real, SIMD_WIDTH, SYM_WORDS, SimdReal, Svd, SymTensor,
@@ -349,13 +350,18 @@ pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(
     s: &mut [S; SIMD_WIDTH],
     (grad_v, dt, n): (&LaneMatrix<D>, Real, usize),
     lame: &crate::Lame,
-    project: impl FnOnce(&[SimdReal; D]) -> ([SimdReal; D], R),
+    project: impl FnOnce(&[SimdReal; D]) -> (Projected<SimdReal, D>, R),
 ) -> (u32, R) {
     let trial = advance_f_lanes(s, grad_v, dt);
     let lanes = keep_inverted(s, &trial, n);
-    let (kept, principal) = project_trials(s, &trial, lanes, project);
+    let ((log, kept), principal) = project_trials(s, &trial, lanes, |sigma| {
+        let (p, kept) = project(sigma);
+        (p.sigma, (p.log, kept))
+    });
     let (mu, lambda) = (SimdReal::splat(lame.mu), SimdReal::splat(lame.lambda));
-    let tau = principal.stress(|sigma| crate::hencky::lame_principal(mu, lambda, sigma));
+    let tau = principal.stress(|sigma| {
+        crate::hencky::lame_projected(mu, lambda, &Projected { sigma: *sigma, log })
+    });
     store_stresses(s, lanes, &tau);
     for (l, s) in s.iter_mut().enumerate().take(n) {
         if lanes & (1 << l) == 0 {
@@ -374,7 +380,7 @@ pub(crate) fn return_map<S: ElasticPart<D>, const D: usize, R>(
     s: &mut S,
     (grad_v, dt): (&Matrix<D>, Real),
     lame: &crate::Lame,
-    project: impl FnOnce(&[Real; D]) -> ([Real; D], R),
+    project: impl FnOnce(&[Real; D]) -> (Projected<Real, D>, R),
 ) -> Option<R> {
     let trial = crate::model::advance_f(s.fe(), grad_v, dt);
     let (mut fe, mut frame) = (trial, *s.frame());
@@ -383,9 +389,15 @@ pub(crate) fn return_map<S: ElasticPart<D>, const D: usize, R>(
         *s.tau_mut() = crate::hencky::full_stress(lame, &trial);
         return None;
     }
-    let (kept, principal) = crate::model::project_trial(&trial, &mut fe, &mut frame, project);
+    let ((log, kept), principal) =
+        crate::model::project_trial(&trial, &mut fe, &mut frame, |sigma| {
+            let (p, kept) = project(sigma);
+            (p.sigma, (p.log, kept))
+        });
     s.set(fe, frame);
-    let tau = principal.stress(|sigma| crate::hencky::lame_principal(lame.mu, lame.lambda, sigma));
+    let tau = principal.stress(|sigma| {
+        crate::hencky::lame_projected(lame.mu, lame.lambda, &Projected { sigma: *sigma, log })
+    });
     *s.tau_mut() = SymTensor(tau);
     Some(kept)
 }

@@ -22,11 +22,12 @@ fn bits<S: std::fmt::Debug>(s: &S) -> String {
 /// states, of the stresses (`kirchhoff_lanes` against `kirchhoff`) and of the wave speeds. The gradients stretch,
 /// shear and spin each lane differently: most lanes a little per step (the warm start's case),
 /// one by up to a third per step (large steps: the Jacobi sweeps give up now and then), one
-/// crushed through zero volume in a step (an inverted trial) and one with a NaN entry.
+/// crushed through zero volume in a step (an inverted trial) and one with a NaN entry. Then
+/// again at a thousandth of the rates, where whole batches stay off the yield surface (the
+/// projections skip the exponentials no lane takes) and every Jacobi rotation is first order.
 fn same_bits_as_scalar<M: Constitutive<D>, const D: usize>(m: &M, start: M::State) {
     let mut rng = Lcg(3);
-    let dt = 1e-3;
-    for n in [3, SIMD_WIDTH] {
+    for (n, dt) in [(3, 1e-3), (SIMD_WIDTH, 1e-3), (SIMD_WIDTH, 1e-6)] {
         let mut batch = [start; SIMD_WIDTH];
         let mut one = batch;
         for step in 0..60 {
@@ -75,7 +76,7 @@ fn same_bits_as_scalar<M: Constitutive<D>, const D: usize>(m: &M, start: M::Stat
                 );
             }
         }
-        // The states moved, and plastically (the clamp or the cone was reached).
+        // The states moved.
         assert_ne!(bits(&batch[0]), bits(&start));
     }
 }

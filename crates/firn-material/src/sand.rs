@@ -9,6 +9,7 @@
 //! rheology of Jop, Forterre and Pouliquen 2006.
 
 use crate::error::{MaterialError, positive};
+use crate::hencky::Projected;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, finite};
 use crate::plastic_lanes::{apply_lanes, field_lanes, kept_stresses, return_map, return_map_lanes};
@@ -263,7 +264,8 @@ impl Sand {
     /// apex shifted to `tr(eps) = tip_trace`) of the log strain `ln sigma + vc / D` (the volume
     /// correction of Tampubolon 2017; `None` without it: the bits of a zero `vc`, one
     /// exponential fewer), over a step of `dt` seconds (used only by [`Inertial`] friction):
-    /// the projected stretches and the plastic strain increment `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
+    /// the projected stretches with their log strains, and the plastic strain increment
+    /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
     /// one that applies is selected, so each lane gets the bits of a real.
     #[inline(always)]
     pub fn project<T: Lane, const D: usize>(
@@ -272,7 +274,7 @@ impl Sand {
         alpha: T,
         vc: Option<T>,
         dt: Real,
-    ) -> ([T; D], T) {
+    ) -> (Projected<T, D>, T) {
         let (mu, lambda) = (self.lame.mu, self.lame.lambda);
         let d = D as Real;
         let shift = vc.map_or(T::splat(0.0), |vc| vc / T::splat(d));
@@ -309,14 +311,29 @@ impl Sand {
         let along = dgamma / hat_norm;
         // `e^0` is exactly 1 (`exp_of_zero_is_one`), so no correction keeps `p` as it is.
         let scale = vc.map(|_| shift.exp());
-        let mut projected = *sigma;
-        for ((p, e), h) in projected.iter_mut().zip(&eps).zip(&eps_hat) {
-            let surface = (*e - *h * along).exp();
-            let elastic_p = scale.map_or(*p, |s| *p * s);
-            *p = T::select(expands, apex, T::select(elastic, elastic_p, surface));
+        let mut surface = eps;
+        for (s, h) in surface.iter_mut().zip(&eps_hat) {
+            *s = *s - *h * along;
+        }
+        // Where no lane is on the surface its exponentials are skipped (the selects below
+        // take none of them).
+        let off_surface = T::all(expands | elastic);
+        let mut p = Projected {
+            sigma: *sigma,
+            log: eps,
+        };
+        for i in 0..D {
+            let on_surface = if off_surface {
+                surface[i]
+            } else {
+                surface[i].exp()
+            };
+            let elastic_p = scale.map_or(sigma[i], |s| sigma[i] * s);
+            p.sigma[i] = T::select(expands, apex, T::select(elastic, elastic_p, on_surface));
+            p.log[i] = T::select(expands, eps_tip, T::select(elastic, eps[i], surface[i]));
         }
         let plastic = T::select(elastic, T::splat(0.0), dgamma);
-        (projected, T::select(expands, lane_norm(&off_apex), plastic))
+        (p, T::select(expands, lane_norm(&off_apex), plastic))
     }
 
     /// Confining pressure (Pa) of a log strain of trace `tr`, measured from the apex:
@@ -486,19 +503,16 @@ impl CorrectedSand {
         q: T,
         vc: T,
         dt: Real,
-    ) -> ([T; D], (T, T)) {
-        let (sigma, dq) = self
+    ) -> (Projected<T, D>, (T, T)) {
+        let (p, dq) = self
             .0
             .project(trial_sigma, self.0.alpha_lanes::<T, D>(q), Some(vc), dt);
-        let ln_det = |x: &[T; D]| {
-            let mut l = *x;
-            for l in &mut l {
-                *l = l.abs().max(T::splat(1e-6)).ln();
-            }
-            lane_sum(&l)
-        };
-        let vc = (vc + ln_det(trial_sigma) - ln_det(&sigma)).max(T::splat(0.0));
-        (sigma, (dq, vc))
+        let mut ln_trial = *trial_sigma;
+        for l in &mut ln_trial {
+            *l = l.abs().max(T::splat(1e-6)).ln();
+        }
+        let vc = (vc + lane_sum(&ln_trial) - lane_sum(&p.log)).max(T::splat(0.0));
+        (p, (dq, vc))
     }
 }
 
@@ -604,10 +618,16 @@ mod tests {
         hat + k * (tr - m.tip_trace::<3>()) * alpha
     }
 
-    /// [`Sand::project`] of a vector of stretches, rate-independent.
+    /// [`Sand::project`] of a vector of stretches, rate-independent, after checking that the
+    /// log strains it returns are those of the projected stretches (to two rounding errors of
+    /// an exponential and a logarithm).
     fn project(m: &Sand, sigma: &Vector3, alpha: Real) -> (Vector3, Real) {
         let (p, dq) = m.project(&(*sigma).into(), alpha, None, 1e-4);
-        (p.into(), dq)
+        for (s, log) in p.sigma.iter().zip(&p.log) {
+            let err = (s.ln() - log).abs();
+            assert!(err <= 4.0 * Real::EPSILON * (1.0 + log.abs()), "{s} {log}");
+        }
+        (p.sigma.into(), dq)
     }
 
     /// Klar's sand, or a cohesive soil of cohesion `c` (Pa) and constant 30 degree friction.
@@ -692,7 +712,12 @@ mod tests {
                 let (p, dq) = m.project(&lanes, alpha, Some(vc8), 1e-4);
                 let (p0, dq0) = m.project(&lanes, alpha, None, 1e-4);
                 let (pz, dqz) = m.project(&lanes, alpha, Some(SimdReal::ZERO), 1e-4);
-                for (a, b) in p0.iter().chain([&dq0]).zip(pz.iter().chain([&dqz])) {
+                let words = |p: &Projected<SimdReal, 3>, dq| {
+                    let mut w: Vec<SimdReal> = p.sigma.iter().chain(&p.log).copied().collect();
+                    w.push(dq);
+                    w
+                };
+                for (a, b) in words(&p0, dq0).iter().zip(&words(&pz, dqz)) {
                     let bits = |x: &SimdReal| x.to_array().map(Real::to_bits);
                     assert_eq!(bits(a), bits(b), "no correction against a zero one");
                 }
@@ -702,13 +727,17 @@ mod tests {
                     let a = m.alpha::<3>(q[l]);
                     assert_eq!(alpha.to_array()[l].to_bits(), a.to_bits());
                     let (want, want_dq) = m.project(&one, a, Some(vc[l]), 1e-4);
-                    let got: [Real; 3] = std::array::from_fn(|i| p[i].to_array()[l]);
-                    assert_eq!(got.map(Real::to_bits), want.map(Real::to_bits), "lane {l}");
+                    let same = |got: &Projected<SimdReal, 3>, want: &Projected<Real, 3>| {
+                        for (g, w) in [(&got.sigma, &want.sigma), (&got.log, &want.log)] {
+                            let g: [Real; 3] = std::array::from_fn(|i| g[i].to_array()[l]);
+                            assert_eq!(g.map(Real::to_bits), w.map(Real::to_bits), "lane {l}");
+                        }
+                    };
+                    same(&p, &want);
                     assert_eq!(dq.to_array()[l].to_bits(), want_dq.to_bits());
                     let (want, (want_dq, want_vc)) =
                         CorrectedSand(m).project(&one, q[l], vc[l], 1e-4);
-                    let got: [Real; 3] = std::array::from_fn(|i| cp[i].to_array()[l]);
-                    assert_eq!(got.map(Real::to_bits), want.map(Real::to_bits), "lane {l}");
+                    same(&cp, &want);
                     assert_eq!(cdq.to_array()[l].to_bits(), want_dq.to_bits());
                     assert_eq!(cvc.to_array()[l].to_bits(), want_vc.to_bits());
                     let tr: Real = one.iter().map(|s| s.ln() + vc[l] / 3.0).sum();

@@ -3,6 +3,7 @@
 //! logarithmic-strain principal-space formulation of Klar et al. 2016, sec. 6).
 
 use crate::error::{MaterialError, positive};
+use crate::hencky::Projected;
 use crate::lame::Lame;
 use crate::model::{Constitutive, Failure, admissible, finite};
 use crate::plastic_lanes::{apply_lanes, field_lanes, kept_stresses, return_map, return_map_lanes};
@@ -77,11 +78,15 @@ impl VonMises {
     }
 
     /// Radial return of principal stretches `sigma` at plastic strain `alpha` (Simo and Hughes
-    /// 1998, box 3.1): projected stretches and the new `alpha`. Of a particle, or of a batch on
-    /// lanes: the elastic and the plastic results are both evaluated and the one that applies
+    /// 1998, box 3.1): projected stretches with their log strains, and the new `alpha`. Of a
+    /// particle, or of a batch on lanes: the elastic and the plastic results are both evaluated and the one that applies
     /// is selected, so each lane gets the bits of a real.
     #[inline(always)]
-    pub fn project<T: Lane, const D: usize>(&self, sigma: &[T; D], alpha: T) -> ([T; D], T) {
+    pub fn project<T: Lane, const D: usize>(
+        &self,
+        sigma: &[T; D],
+        alpha: T,
+    ) -> (Projected<T, D>, T) {
         let mut eps = *sigma;
         for e in &mut eps {
             *e = e.abs().max(T::splat(1e-6)).ln();
@@ -99,12 +104,24 @@ impl VonMises {
         let elastic = f.cmp_le(T::splat(0.0)) | dev_norm.cmp_eq(T::splat(0.0));
         let dgamma = f / T::splat(2.0 * self.lame.mu + 2.0 / 3.0 * self.hardening);
         let shrink = T::splat(1.0) - dgamma / dev_norm;
-        let mut projected = *sigma;
-        for (p, d) in projected.iter_mut().zip(&dev) {
-            *p = T::select(elastic, *p, (*d * shrink + mean).exp());
+        // Where every lane is elastic the returned state's exponentials are skipped.
+        let all_elastic = T::all(elastic);
+        let mut p = Projected {
+            sigma: *sigma,
+            log: eps,
+        };
+        for i in 0..D {
+            let returned = dev[i] * shrink + mean;
+            let returned_sigma = if all_elastic {
+                returned
+            } else {
+                returned.exp()
+            };
+            p.sigma[i] = T::select(elastic, sigma[i], returned_sigma);
+            p.log[i] = T::select(elastic, eps[i], returned);
         }
         (
-            projected,
+            p,
             T::select(elastic, alpha, alpha + T::splat(root) * dgamma),
         )
     }
@@ -230,7 +247,11 @@ mod tests {
             let m = metal();
             let sigma = Vector3::new(s0, s1, s2);
             let (p, a) = m.project(&sigma.into(), alpha);
-            let p = Vector3::from(p);
+            // The log strains it returns are those of the returned stretches.
+            for (s, log) in p.sigma.iter().zip(&p.log) {
+                prop_assert!((s.ln() - log).abs() <= 4.0 * Real::EPSILON * (1.0 + log.abs()));
+            }
+            let p = Vector3::from(p.sigma);
             let radius = (2.0f32 / 3.0).sqrt() * (m.yield_stress + m.hardening * a);
             prop_assert!(dev_norm(&m, &p) <= radius * (1.0 + 1e-3));
             prop_assert!(a >= alpha);

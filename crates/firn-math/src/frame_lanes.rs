@@ -146,13 +146,22 @@ pub fn svd_warm_lanes(f: &LaneMatrix<3>, q: &[SimdReal; 4]) -> (LaneSvd, u32) {
             // Both of `frame::jacobi3`'s rotations, the first-order one selected where it is
             // exact to `t^3`.
             let small = gamma / (beta - alpha);
-            let zeta = (beta - alpha) / (two * gamma);
-            let signum = zeta.is_sign_negative().select(-one, one);
-            let t = signum / (zeta.abs() + (one + zeta * zeta).sqrt());
-            let c_full = one / (one + t * t).sqrt();
             let first_order = small.abs().simd_lt(SimdReal::splat(SMALL_ANGLE));
-            let c = first_order.select(one - half * small * small, c_full);
-            let s = first_order.select(small, c_full * t);
+            let (c_small, s_small) = (one - half * small * small, small);
+            // Near the kept frame every turning lane is first order: the full rotation's three
+            // divisions and two square roots are skipped, with the bits of its selects.
+            let (c, s) = if (first_order | !turn).all() {
+                (c_small, s_small)
+            } else {
+                let zeta = (beta - alpha) / (two * gamma);
+                let signum = zeta.is_sign_negative().select(-one, one);
+                let t = signum / (zeta.abs() + (one + zeta * zeta).sqrt());
+                let c_full = one / (one + t * t).sqrt();
+                (
+                    first_order.select(c_small, c_full),
+                    first_order.select(s_small, c_full * t),
+                )
+            };
             for m in [&mut a, &mut v] {
                 for row in m.iter_mut() {
                     let (x, y) = (row[i], row[j]);
@@ -263,6 +272,16 @@ pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
         (r(0, 2) - r(2, 0)) / s,
         (r(1, 0) - r(0, 1)) / s,
     ];
+    let w_first = t.simd_gt(SimdReal::ZERO);
+    let normalised = |q: [SimdReal; 4]| {
+        let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+        array_fn(|c| q[c] / n)
+    };
+    // A rotation by less than 120 degrees takes the first branch on every lane: the other
+    // three (three square roots, nine divisions) are skipped, with the bits of the selects.
+    if w_first.all() {
+        return normalised(by_w);
+    }
     let s = (one + r(0, 0) - r(1, 1) - r(2, 2)).sqrt() * two;
     let by_x = [
         (r(2, 1) - r(1, 2)) / s,
@@ -284,7 +303,6 @@ pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
         (r(1, 2) + r(2, 1)) / s,
         quarter * s,
     ];
-    let w_first = t.simd_gt(SimdReal::ZERO);
     let x_first = r(0, 0).simd_gt(r(1, 1)) & r(0, 0).simd_gt(r(2, 2));
     let y_first = r(1, 1).simd_gt(r(2, 2));
     let q: [SimdReal; 4] = array_fn(|c| {
@@ -293,8 +311,7 @@ pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
             x_first.select(by_x[c], y_first.select(by_y[c], by_z[c])),
         )
     });
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    array_fn(|c| q[c] / n)
+    normalised(q)
 }
 
 #[cfg(test)]

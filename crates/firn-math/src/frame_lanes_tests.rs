@@ -67,6 +67,21 @@ fn batches() -> Vec<([Matrix3; SIMD_WIDTH], [Quat; SIMD_WIDTH])> {
         }
         out.push((fs, qs));
     }
+    // Batches that take the shortcuts: every lane a tiny step (each Jacobi rotation first
+    // order) from a matrix rotated by less than 120 degrees (Shepperd's first branch).
+    for k in 0..24 {
+        let mut fs = [Matrix3::identity(); SIMD_WIDTH];
+        let mut qs = [crate::QUAT_IDENTITY; SIMD_WIDTH];
+        for (l, (f, q)) in fs.iter_mut().zip(qs.iter_mut()).enumerate() {
+            let t = 0.005 * (k * SIMD_WIDTH + l) as Real;
+            let stretch = Vector3::new(1.3 + 0.1 * rng.next(), 1.1 + 0.1 * rng.next(), 0.9);
+            let base = rotation(0.37 * t) * Matrix3::from_diagonal(&stretch) * rotation(-t);
+            *q = frame_of(&svd(&base).v);
+            let size = [0.0, 1e-7, 1e-6][(k + l) % 3];
+            *f = (Matrix3::identity() + Matrix3::from_fn(|_, _| size * rng.next())) * base;
+        }
+        out.push((fs, qs));
+    }
     out
 }
 
@@ -103,6 +118,8 @@ fn the_warm_svd_on_lanes_gives_each_lane_the_bits_of_svd_warm() {
 #[test]
 fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
     let mut rng = Lcg(5);
+    // Batches whose every lane takes Shepperd's first branch, and batches that mix branches.
+    let (mut first, mut mixed) = (0, 0);
     for (fs, qs) in batches() {
         let (mut d, scalar) = svd_warm_lanes(&lanes_of(&fs), &quat_lanes(&qs));
         for l in 0..SIMD_WIDTH {
@@ -112,6 +129,11 @@ fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
         }
         let s: Column = std::array::from_fn(|_| SimdReal::new(std::array::from_fn(|_| rng.next())));
         let (rebuilt, q) = (d.rebuild(&s), frame_of_lanes(&d.v));
+        if (0..SIMD_WIDTH).all(|l| svd_warm(&fs[l], &qs[l]).v.trace() > 0.0) {
+            first += 1;
+        } else {
+            mixed += 1;
+        }
         for l in 0..SIMD_WIDTH {
             let one = svd_warm(&fs[l], &qs[l]);
             assert_eq!(svd_bits(&d.lane(l)), svd_bits(&one), "lane {l}");
@@ -125,6 +147,10 @@ fn frames_and_rebuilds_on_lanes_give_each_lane_the_scalar_bits() {
             assert_eq!(ql.map(Real::to_bits), frame_of(&one.v).map(Real::to_bits));
         }
     }
+    assert!(
+        first >= 8 && mixed >= 8,
+        "{first} first-branch, {mixed} mixed"
+    );
     // Every branch of Shepperd's method: rotations by pi about each axis, and near identity.
     let turns = [
         Matrix3::identity(),

@@ -62,6 +62,9 @@ pub trait Lane:
     /// `if_true` where `mask` holds, `if_false` elsewhere (per lane): a formula that branches
     /// on a real evaluates both sides on a batch and selects, with the same bits on each lane.
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
+    /// Whether `mask` holds on every lane: a formula may skip the side of a [`Lane::select`]
+    /// that no lane takes, with the same bits on each lane.
+    fn all(mask: Self::Mask) -> bool;
 }
 
 /// `[f(0), f(1), ..., f(N - 1)]`, built in place and always inlined. `std::array::from_fn` and
@@ -161,6 +164,10 @@ impl Lane for Real {
     fn select(mask: bool, if_true: Self, if_false: Self) -> Self {
         if mask { if_true } else { if_false }
     }
+    #[inline(always)]
+    fn all(mask: bool) -> bool {
+        mask
+    }
 }
 
 impl Lane for SimdReal {
@@ -224,6 +231,10 @@ impl Lane for SimdReal {
     #[inline(always)]
     fn select(mask: Self, if_true: Self, if_false: Self) -> Self {
         mask.select(if_true, if_false)
+    }
+    #[inline(always)]
+    fn all(mask: Self) -> bool {
+        mask.all()
     }
 }
 
