@@ -78,7 +78,10 @@ pub(crate) fn principal_values_of_log<T: Lane, const D: usize>(
 pub struct Projected<T, const D: usize> {
     /// The projected singular values.
     pub sigma: [T; D],
-    /// Their logarithms, `ln sigma_i` to rounding (a stretch floored at `1e-6`).
+    /// Their logarithms, `ln sigma_i` to rounding; where the projection left a trial stretch
+    /// as it was, `ln max(|sigma_i|, 1e-6)` (plus a volume correction's shift). NaN where
+    /// `sigma_i` is: the stress's clamp of the logs at `ln 0.05` would turn a NaN log into a
+    /// finite stress.
     pub log: [T; D],
 }
 
@@ -160,6 +163,60 @@ mod tests {
 
     fn close(a: &Matrix3, b: &Matrix3) {
         assert!((a - b).norm() < 2e-5, "{a} vs {b}");
+    }
+
+    /// The principal stresses of a projection on lanes, bit for bit those of each lane on a
+    /// real, in a batch whose lanes are all above `SIGMA_MIN` (the scale skipped) and in batches
+    /// that mix lanes below it (zero and tiny stretches too), where the scale applies.
+    #[test]
+    fn projected_stresses_on_lanes_give_each_lane_the_bits_of_a_real() {
+        use firn_math::{SIMD_WIDTH, SimdReal};
+        let (mu, lambda) = (3e5 as Real, 4e5 as Real);
+        let batches: [[Real; SIMD_WIDTH]; 3] = [
+            [1.0, 0.9, 1.2, 0.05, 0.3, 2.0, 1.01, 0.7],
+            [1.0, 0.04, 1.2, 0.0, 1e-7, 2.0, 0.049, 0.7],
+            [0.01, 0.02, 0.03, 0.04, 0.05, 0.06, 0.5, 5.0],
+        ];
+        for (k, first) in batches.iter().enumerate() {
+            let sigma: [[Real; SIMD_WIDTH]; 3] =
+                std::array::from_fn(|i| std::array::from_fn(|l| first[(l + 3 * i) % SIMD_WIDTH]));
+            let log = sigma.map(|s| s.map(|x| <Real as Lane>::ln(x.max(1e-6))));
+            let lanes = Projected {
+                sigma: sigma.map(SimdReal::new),
+                log: log.map(SimdReal::new),
+            };
+            let t = lame_projected(SimdReal::splat(mu), SimdReal::splat(lambda), &lanes);
+            for l in 0..SIMD_WIDTH {
+                let one = Projected {
+                    sigma: sigma.map(|s| s[l]),
+                    log: log.map(|s| s[l]),
+                };
+                let want = lame_projected(mu, lambda, &one);
+                let got: [Real; 3] = std::array::from_fn(|i| t[i].to_array()[l]);
+                assert_eq!(
+                    got.map(Real::to_bits),
+                    want.map(Real::to_bits),
+                    "batch {k}, lane {l}"
+                );
+                // Above the floor no scale; below it `t sigma / SIGMA_MIN`.
+                let floor = one.log.map(|e| e.max(<Real as Lane>::ln(SIGMA_MIN)));
+                let tr: Real = floor.iter().sum();
+                for i in 0..3 {
+                    let plain = floor[i] * (2.0 * mu) + lambda * tr;
+                    let s = one.sigma[i];
+                    let expect = if s >= SIGMA_MIN {
+                        plain
+                    } else {
+                        plain * s / SIGMA_MIN
+                    };
+                    assert_eq!(
+                        want[i].to_bits(),
+                        expect.to_bits(),
+                        "batch {k}, lane {l}, {i}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -342,8 +342,9 @@ pub(crate) fn apply_lanes<S>(
 /// The return mapping of the Hencky models (sand, von Mises; Lamé parameters `lame`) for the
 /// states `0..n`: the trial of each ([`advance_f_lanes`]), kept where inverted
 /// ([`keep_inverted`]) and projected elsewhere ([`project_trials`]), and the stress each new
-/// `F_E` keeps ([`ElasticPart::tau`]): from the return mapping's `U` and projected singular values on
-/// the projected lanes, from a full SVD on the inverted ones ([`crate::hencky::full_stress`]).
+/// `F_E` keeps ([`ElasticPart::tau`]): from the return mapping's `U`, projected singular values
+/// and their log strains ([`Projected`]) on the projected lanes, from a full SVD on the
+/// inverted ones ([`crate::hencky::full_stress`]).
 /// Returns the mask of the projected lanes and what `project` kept of each.
 #[inline(always)]
 pub(crate) fn return_map_lanes<S: ElasticPart<D>, const D: usize, R>(

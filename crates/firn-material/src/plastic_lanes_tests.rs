@@ -19,12 +19,13 @@ fn bits<S: std::fmt::Debug>(s: &S) -> String {
 
 /// Runs `steps` steps of a batch of `n` particles through `advance_lanes` and, from the same
 /// states, lane by lane through `advance`, and asserts the same bits after each step, of the
-/// states, of the stresses (`kirchhoff_lanes` against `kirchhoff`) and of the wave speeds. The gradients stretch,
-/// shear and spin each lane differently: most lanes a little per step (the warm start's case),
-/// one by up to a third per step (large steps: the Jacobi sweeps give up now and then), one
-/// crushed through zero volume in a step (an inverted trial) and one with a NaN entry. Then
-/// again at a thousandth of the rates, where whole batches stay off the yield surface (the
-/// projections skip the exponentials no lane takes) and every Jacobi rotation is first order.
+/// states, of the stresses (`kirchhoff_lanes` against `kirchhoff`) and of the wave speeds.
+/// The gradients stretch, shear and spin each lane differently: most lanes a little per step
+/// (the warm start's case), one by up to a third per step (large steps: the Jacobi sweeps give
+/// up now and then), one crushed through zero volume in a step (an inverted trial) and one
+/// with a NaN entry. Then again with a time step a thousand times shorter, where the steel
+/// stays elastic (its batches skip the radial return's exponentials) and the rotations are
+/// smaller (more of them first order).
 fn same_bits_as_scalar<M: Constitutive<D>, const D: usize>(m: &M, start: M::State) {
     let mut rng = Lcg(3);
     for (n, dt) in [(3, 1e-3), (SIMD_WIDTH, 1e-3), (SIMD_WIDTH, 1e-6)] {

@@ -265,8 +265,9 @@ impl Sand {
     /// correction of Tampubolon 2017; `None` without it: the bits of a zero `vc`, one
     /// exponential fewer), over a step of `dt` seconds (used only by [`Inertial`] friction):
     /// the projected stretches with their log strains, and the plastic strain increment
-    /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated and the
-    /// one that applies is selected, so each lane gets the bits of a real.
+    /// `delta q`. Of a particle, or of a batch on lanes: the three cases are evaluated (the
+    /// surface's exponentials only where some lane is on it) and the one that applies is
+    /// selected, so each lane gets the bits of a real.
     #[inline(always)]
     pub fn project<T: Lane, const D: usize>(
         &self,
@@ -493,9 +494,10 @@ impl CorrectedSand {
     }
 
     /// The return mapping of trial singular values `trial_sigma` of a particle (or of a batch
-    /// on lanes) with hardening state `q` and volume correction `vc`: the projected values, the
-    /// plastic strain increment, and the new volume correction `v_c + ln det F_E(trial) - ln
-    /// det F_E`, floored at 0 (Tampubolon 2017, volume correction).
+    /// on lanes) with hardening state `q` and volume correction `vc`: the projected values with
+    /// their log strains, the plastic strain increment, and the new volume correction
+    /// `v_c + ln det F_E(trial) - ln det F_E` (the latter the sum of the projection's log
+    /// strains), floored at 0 (Tampubolon 2017, volume correction).
     #[inline(always)]
     fn project<T: Lane, const D: usize>(
         &self,

@@ -127,6 +127,13 @@ fn the_projection_on_lanes_gives_each_lane_the_bits_of_a_real() {
                     }
                 };
                 same(&p, &want);
+                // With a volume correction too, the log strains are those of the stretches.
+                for (s, log) in want.sigma.iter().zip(&want.log) {
+                    if s.is_finite() && *s >= 1e-6 {
+                        let err = (s.ln() - log).abs();
+                        assert!(err <= 4.0 * Real::EPSILON * (1.0 + log.abs()), "{s} {log}");
+                    }
+                }
                 assert_eq!(dq.to_array()[l].to_bits(), want_dq.to_bits());
                 let (want, (want_dq, want_vc)) = CorrectedSand(m).project(&one, q[l], vc[l], 1e-4);
                 same(&cp, &want);

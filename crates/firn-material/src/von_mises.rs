@@ -79,8 +79,9 @@ impl VonMises {
 
     /// Radial return of principal stretches `sigma` at plastic strain `alpha` (Simo and Hughes
     /// 1998, box 3.1): projected stretches with their log strains, and the new `alpha`. Of a
-    /// particle, or of a batch on lanes: the elastic and the plastic results are both evaluated and the one that applies
-    /// is selected, so each lane gets the bits of a real.
+    /// particle, or of a batch on lanes: the elastic and the plastic results are both evaluated
+    /// (the returned stretches' exponentials only where some lane is plastic) and the one that
+    /// applies is selected, so each lane gets the bits of a real.
     #[inline(always)]
     pub fn project<T: Lane, const D: usize>(
         &self,

@@ -34,7 +34,8 @@ fn gradients<const D: usize>(steps: usize, scale: Real) -> Vec<Matrix<D>> {
 /// included), a strain-equivalent error of 16 `f32` epsilons: both paths round the singular
 /// values near 1 at that level (`sigma - 1` and `ln sigma` cancel there). Measured (build of
 /// 2026-12-25, the plastic models keeping their stress from the return mapping): at most
-/// 1.79e-6 (3D sand), 1.55e-6, 1.38e-6 and 1.23e-6 (3D corrected sand, von Mises and snow),
+/// 1.79e-6 (3D sand), 1.55e-6, 1.42e-6 and 1.23e-6 (3D corrected sand, von Mises and snow;
+/// von Mises 1.38e-6 before its stress read the projection's log strains),
 /// 0.3e-6 to 0.84e-6 in 2D and for fracture (which keeps its frame only).
 /// Against an `f64` SVD of the stored `F_E` (400 steps in 3D), sand's kept stress is within
 /// 1.6e-6 and von Mises' within 1.2e-6, an `f32` full SVD within 0.65e-6 and 0.68e-6: the kept

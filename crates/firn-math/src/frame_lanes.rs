@@ -255,7 +255,8 @@ impl MapWith for Column {
 }
 
 /// [`crate::frame_of`] of 3D rotations on lanes: Shepperd's quaternion of each lane's `v`,
-/// every one of its four branches computed and the lane's own selected.
+/// its four branches computed (only the first where every lane takes it) and the lane's own
+/// selected.
 #[inline]
 pub fn frame_of_lanes(v: &LaneMatrix<3>) -> [SimdReal; 4] {
     let r = |i: usize, j: usize| v[i][j];

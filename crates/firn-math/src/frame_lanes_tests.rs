@@ -67,8 +67,8 @@ fn batches() -> Vec<([Matrix3; SIMD_WIDTH], [Quat; SIMD_WIDTH])> {
         }
         out.push((fs, qs));
     }
-    // Batches that take the shortcuts: every lane a tiny step (each Jacobi rotation first
-    // order) from a matrix rotated by less than 120 degrees (Shepperd's first branch).
+    // Batches that take the shortcuts: every lane a small step from a matrix rotated by less
+    // than 120 degrees (Shepperd's first branch).
     for k in 0..24 {
         let mut fs = [Matrix3::identity(); SIMD_WIDTH];
         let mut qs = [crate::QUAT_IDENTITY; SIMD_WIDTH];
@@ -77,7 +77,9 @@ fn batches() -> Vec<([Matrix3; SIMD_WIDTH], [Quat; SIMD_WIDTH])> {
             let stretch = Vector3::new(1.3 + 0.1 * rng.next(), 1.1 + 0.1 * rng.next(), 0.9);
             let base = rotation(0.37 * t) * Matrix3::from_diagonal(&stretch) * rotation(-t);
             *q = frame_of(&svd(&base).v);
-            let size = [0.0, 1e-7, 1e-6][(k + l) % 3];
+            // Steps that turn the columns (|gamma| ~ 1e-5, above the tolerance's ~2e-6) by
+            // angles below 3e-4, first order (`SMALL_ANGLE` is 1e-3), or not at all.
+            let size = [0.0, 1e-5, 3e-5][(k + l) % 3];
             *f = (Matrix3::identity() + Matrix3::from_fn(|_, _| size * rng.next())) * base;
         }
         out.push((fs, qs));
